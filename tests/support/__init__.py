@@ -1,0 +1,1 @@
+"""Test support: the MicroPython harness and helpers shared by the test rooms."""
