@@ -1,0 +1,3 @@
+from capskin.cli import main
+
+raise SystemExit(main())

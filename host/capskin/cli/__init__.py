@@ -1,0 +1,43 @@
+"""The `capskin` command: a table of thin sub-commands, one module each.
+
+Each module in COMMANDS defines `register(subparsers)` (adds its parser and sets
+`func=run` via `set_defaults`) and `run(args) -> int` (the exit code). Argument parsing stays a
+pure function; errors go to stderr in one clear line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from capskin import __version__
+
+COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="capskin", description="capacitive robot skin: board, host, tools")
+    parser.add_argument("--version", action="version", version=f"capskin {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"capskin.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"capskin.cli.{name}":
+                continue  # not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
