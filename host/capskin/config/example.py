@@ -1,0 +1,96 @@
+"""The commented default configuration printed by `capskin config --example` (it passes --check)."""
+
+EXAMPLE_TOML = """\
+# capskin daemon configuration (TOML). Check a file with: capskin config --check FILE
+# Every key is optional unless marked "required"; unknown keys are rejected (typos).
+
+log_level = "info"            # debug | info | warning | error
+
+# One [[boards]] table per board (a skin may span several links). Each has its own sensors.
+[[boards]]
+name = "board0"
+# port: a device path (/dev/ttyACM0), or any pyserial URL (socket://127.0.0.1:5000, loop://).
+# Empty or "sim" = the simulated board (real firmware on MicroPython).
+port = ""
+baudrate = 115200             # ignored by USB CDC, used by real UARTs
+reconnect_s = 1.0             # wait between reconnect attempts after an unplug
+handshake_timeout_s = 3.0     # hello must arrive within this
+
+# Run-time parameters sent with set_params after the handshake (units as named; see CONTRACTS.md).
+# Leave a key out to keep the board's own value.
+[boards.params]
+n = 100                       # standstill window, samples
+alpha_ff = 500                # standstill std threshold, fF
+max_offset_ff = 500           # c_max = base + this, fF
+touch_offset_ff = 1000        # c_touch = base + this, fF
+period_us = 10000             # sample period, us
+freeze = 1                    # hold reference updates in proximity/contact
+
+# One [[boards.sensors]] per electrode: name (required, unique over all boards), FDC2214 channel
+# (required, 0..3) and the tank constants. The board reports its own constants in hello; a
+# mismatch is logged. CSV replay uses these to turn pF into counts.
+[[boards.sensors]]
+name = "s0"
+channel = 0
+l_nh = 18000                  # tank inductance, nH
+c_tank_ff = 33000             # tank capacitor, fF
+f_ref_hz = 40000000           # reference clock after the divider, Hz
+fin_sel = 2                   # 2 for single-ended electrodes, 1 for differential
+
+[[boards.sensors]]
+name = "s1"
+channel = 1
+
+[[boards.sensors]]
+name = "s2"
+channel = 2
+
+[[boards.sensors]]
+name = "s3"
+channel = 3
+
+# Joint angles for the pose model.
+[joints]
+# source: none | board (angles in the board's frames) | udp (robot controller sends JSON or CBOR
+# datagrams, see examples/udp_joint_sender.py) | file (CSV: t, joint_<name>) | sim (simulated arm)
+source = "none"
+names = ["j1", "j2"]          # the model's joints, in order
+max_age_s = 0.1               # joints older than this (or missing) pause the model, outputs degraded
+udp_host = "127.0.0.1"        # where the UDP joint listener binds
+udp_port = 9871
+file = ""                     # CSV file when source = "file"
+
+# Optional mapping from the source's field names: model joint = scale * field + offset_rad.
+[joints.map.j1]
+from = "j1"
+scale = 1.0
+offset_rad = 0.0
+
+# Host thresholds for the pose model and fusion (numbers, passed by name to capskin.model).
+[model]
+
+[outputs]
+status = true                 # live status line on stderr (frames/s, drops, CRC errors, states)
+
+[outputs.record]
+path = ""                     # FILE.mcap to record to ("" = off; --record overrides)
+flush_s = 1.0                 # longest time data sits in memory; after kill -9 the file is
+                              # readable up to the last flush
+chunk_kb = 256                # MCAP chunk size before compression
+rotate_mb = 0                 # start a new file after this size (0 = never)
+rotate_s = 0                  # start a new file after this time (0 = never)
+
+[outputs.foxglove]            # Foxglove / Lichtblick: open connection ws://127.0.0.1:8765
+enabled = false
+host = "127.0.0.1"
+port = 8765
+
+[outputs.udp]                 # PlotJuggler UDP server: port 9870, protocol json or cbor,
+enabled = false               # "use field as timestamp" = timestamp
+host = "127.0.0.1"
+port = 9870
+encoding = "json"             # json | cbor
+
+[outputs.jsonl]               # one JSON object per frame on stdout
+enabled = false
+"""
