@@ -1,0 +1,154 @@
+"""Joint sources: board frames, UDP (JSON or CBOR `joints` messages), a CSV file, a simulated arm.
+
+Every source ends in `JointInput.push(t_host_s, values)`: values named by the source's fields are
+mapped (config `[joints.map]`: model joint = scale * field + offset_rad) onto the model's joint
+order and stored in a `JointBuffer`. A bad message is counted and skipped, never fatal.
+
+UDP datagram (one message each), JSON text or CBOR with the same map (docs/daemon.md):
+    {"type": "joints", "timestamp": 1765730000.125, "angles_rad": {"j1": 0.1, "j2": -0.5}}
+`timestamp` (float s, host clock `time.time()`) is optional: without it the receive time is used.
+`angles_rad` may also be a list in the order of `joints.names`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import socket
+import time
+from collections.abc import Callable, Mapping, Sequence
+
+import cbor2
+
+from capskin.config import JointMap
+from capskin.joints.buffer import JointBuffer
+
+log = logging.getLogger(__name__)
+MAX_DATAGRAM = 65535
+
+
+class JointMessageError(ValueError):
+    """A joints message that cannot be used; the text says what is wrong."""
+
+
+class JointInput:
+    """Maps named source fields onto the model's joints and feeds the buffer."""
+
+    def __init__(self, names: Sequence[str], max_age_s: float, mapping: Sequence[JointMap] = ()) -> None:
+        self.names = list(names)
+        by_name = {m.name: m for m in mapping}
+        self.maps = [by_name.get(n, JointMap(name=n, source=n)) for n in self.names]
+        self.buffer = JointBuffer(len(self.names), max_age_s)
+        self.n_bad = 0
+
+    def push(self, t_host_s: float, values: Mapping[str, float] | Sequence[float]) -> None:
+        """Raises JointMessageError when a joint is missing or not a finite number."""
+        if isinstance(values, Mapping):
+            raw = []
+            for m in self.maps:
+                if m.source not in values:
+                    raise JointMessageError(f"joint {m.source!r} missing")
+                raw.append(values[m.source])
+        else:
+            if len(values) != len(self.maps):
+                raise JointMessageError(f"{len(values)} angles, expected {len(self.maps)}")
+            raw = list(values)
+        out = []
+        for m, v in zip(self.maps, raw, strict=True):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise JointMessageError(f"joint {m.source!r} is not a finite number: {v!r}")
+            out.append(m.scale * float(v) + m.offset_rad)
+        self.buffer.push(t_host_s, out)
+
+    def push_urad(self, t_host_s: float, angles_urad: Sequence[int]) -> None:
+        """Joints carried in a board's sample frame (µrad ints, in `joints.names` order)."""
+        self.push(t_host_s, [a * 1e-6 for a in angles_urad])
+
+
+def parse_joint_message(data: bytes) -> tuple[float | None, Mapping[str, float] | Sequence[float]]:
+    """Decode one UDP datagram (JSON if it starts with `{`, else CBOR) into (timestamp, angles)."""
+    try:
+        if data[:1] == b"{":
+            msg = json.loads(data.decode("utf-8"))
+        else:
+            msg = cbor2.loads(data)
+    except Exception as exc:  # cbor2 6 errors are not ValueErrors; any decode failure is "bad message"
+        raise JointMessageError(f"not JSON or CBOR: {exc}") from exc
+    if not isinstance(msg, dict):
+        raise JointMessageError("message is not a map")
+    if msg.get("type", "joints") != "joints":
+        raise JointMessageError(f"type is {msg.get('type')!r}, expected 'joints'")
+    ts = msg.get("timestamp")
+    if ts is not None and (isinstance(ts, bool) or not isinstance(ts, (int, float)) or not math.isfinite(ts)):
+        raise JointMessageError(f"timestamp is not a number: {ts!r}")
+    angles = msg.get("angles_rad")
+    if not isinstance(angles, (dict, list)):
+        raise JointMessageError("angles_rad is missing or not a map/list")
+    return (float(ts) if ts is not None else None), angles
+
+
+class UdpJointSource:
+    """Non-blocking UDP listener (127.0.0.1 by default); `poll()` drains pending datagrams."""
+
+    def __init__(
+        self, joints: JointInput, host: str = "127.0.0.1", port: int = 9871, clock=time.time
+    ) -> None:
+        self.joints = joints
+        self.clock = clock
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, port))
+        self.sock.setblocking(False)
+        self.address = self.sock.getsockname()
+        self.n_received = 0
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def poll(self) -> int:
+        n = 0
+        while True:
+            try:
+                data = self.sock.recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return n
+            n += 1
+            self.n_received += 1
+            try:
+                ts, angles = parse_joint_message(data)
+                self.joints.push(ts if ts is not None else self.clock(), angles)
+            except (JointMessageError, ValueError) as exc:
+                self.joints.n_bad += 1
+                log.debug("bad joints datagram skipped: %s", exc)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class FileJointSource:
+    """Joint angles from a CSV file (`t` s, `joint_<name>` rad), played against the host clock.
+
+    The file's t = 0 is placed at `t0_host_s` (the daemon's start); all rows load at once.
+    """
+
+    def __init__(self, joints: JointInput, path: str, t0_host_s: float, stop_on_error: bool = True) -> None:
+        from capskin.record.csv_reader import read_csv
+
+        self.joints = joints
+        for row in read_csv(path, stop_on_error=stop_on_error):
+            joints.push(t0_host_s + row.t_s, row.joints_rad)
+
+    def poll(self) -> int:
+        return 0
+
+
+class CallbackJointSource:
+    """The simulated-arm hook: `fn(t_host_s)` returns angles (names map or joint-order list)."""
+
+    def __init__(
+        self, joints: JointInput, fn: Callable[[float], Mapping[str, float] | Sequence[float]]
+    ) -> None:
+        self.joints, self.fn = joints, fn
+
+    def sample(self, t_host_s: float) -> None:
+        self.joints.push(t_host_s, self.fn(t_host_s))

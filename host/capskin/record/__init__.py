@@ -1,0 +1,1 @@
+"""Recording and reading back: MCAP writer and reader, CSV reader."""

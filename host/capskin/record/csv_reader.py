@@ -1,0 +1,124 @@
+"""CSV input for replay and joint files: `t` (s), `cap_<name>` (pF), `joint_<name>` (rad).
+
+The header names the columns (any order; other columns are ignored); `#` lines are comments.
+A malformed row (wrong field count, not a number, non-finite, time not increasing) is reported
+with its line number: with `stop_on_error` the read stops with CsvError, otherwise the row is
+skipped and reported through `on_error` (a warning by default). Never silent.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+class CsvError(ValueError):
+    """One problem in a CSV file: `str()` names file, line and problem."""
+
+    def __init__(self, path: str, line: int, problem: str) -> None:
+        self.path, self.line, self.problem = path, line, problem
+        super().__init__(f"{path}:{line}: {problem}")
+
+
+@dataclass(frozen=True)
+class CsvRow:
+    line: int
+    t_s: float
+    cap_pf: dict[str, float]
+    joints_rad: dict[str, float]
+
+
+@dataclass(frozen=True)
+class CsvHeader:
+    cap_names: list[str]
+    joint_names: list[str]
+
+
+def _warn(err: CsvError) -> None:
+    log.warning("skipped row: %s", err)
+
+
+def read_header(path: str | Path) -> CsvHeader:
+    for item in _iter(path, stop_on_error=True, on_error=_warn, header_only=True):
+        assert isinstance(item, CsvHeader)
+        return item
+    raise CsvError(str(path), 1, "no header row")
+
+
+def read_csv(
+    path: str | Path, stop_on_error: bool = True, on_error: Callable[[CsvError], None] = _warn
+) -> Iterator[CsvRow]:
+    """Yield the rows of a capskin CSV file in order."""
+    for item in _iter(path, stop_on_error, on_error, header_only=False):
+        if isinstance(item, CsvRow):
+            yield item
+
+
+def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHeader]:
+    name = str(path)
+    try:
+        fh = open(path, newline="", encoding="utf-8")
+    except OSError as exc:
+        raise CsvError(name, 0, f"cannot read: {exc.strerror or exc}") from exc
+    with fh:
+        reader = csv.reader(line for line in fh)
+        header: list[str] | None = None
+        cols: list[tuple[int, str, str]] = []
+        t_col = -1
+        last_t = -math.inf
+        for fields in reader:
+            line = reader.line_num
+            if not fields or fields[0].lstrip().startswith("#"):
+                continue
+            if header is None:
+                header = [f.strip() for f in fields]
+                if "t" not in header:
+                    raise CsvError(name, line, "header has no `t` column")
+                t_col = header.index("t")
+                for i, h in enumerate(header):
+                    for prefix, kind in (("cap_", "cap"), ("joint_", "joint")):
+                        if h.startswith(prefix) and len(h) > len(prefix):
+                            cols.append((i, kind, h[len(prefix) :]))
+                if not any(k == "cap" for _, k, _ in cols) and not any(k == "joint" for _, k, _ in cols):
+                    raise CsvError(name, line, "header has no cap_<name> or joint_<name> column")
+                yield CsvHeader(
+                    [n for _, k, n in cols if k == "cap"], [n for _, k, n in cols if k == "joint"]
+                )
+                if header_only:
+                    return
+                continue
+            try:
+                if len(fields) != len(header):
+                    raise CsvError(name, line, f"{len(fields)} fields, header has {len(header)}")
+                t_s = _number(name, line, "t", fields[t_col])
+                if t_s <= last_t:
+                    raise CsvError(name, line, f"t = {t_s} does not increase (previous {last_t})")
+                cap, joints = {}, {}
+                for i, kind, n in cols:
+                    v = _number(name, line, header[i], fields[i])
+                    (cap if kind == "cap" else joints)[n] = v
+            except CsvError as err:
+                if stop_on_error:
+                    raise
+                on_error(err)
+                continue
+            last_t = t_s
+            yield CsvRow(line, t_s, cap, joints)
+        if header is None:
+            raise CsvError(name, 1, "no header row")
+
+
+def _number(path: str, line: int, column: str, text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise CsvError(path, line, f"column {column}: {text.strip()!r} is not a number") from None
+    if not math.isfinite(v):
+        raise CsvError(path, line, f"column {column}: {text.strip()!r} is not finite")
+    return v
