@@ -1,0 +1,307 @@
+"""Standstill reference tracker and proximity/contact detector, one per channel (paper eqs. 1-9).
+
+API (the firmware and the host's offline pipeline use the same class; host imports it with
+`capskin.paths.import_firmware_module("standstill")`):
+
+    ch = standstill.Channel(l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2, **params)
+    base, prox, flags = ch.update(raw)    # host: raw 28-bit count -> reference count (0 = none yet),
+                                          #   prox 0..PROX_SCALE, flag bits (CONTACT, PROXIMITY, ...)
+    flags = ch.step(raw, in_flags)        # firmware: no tuple; results in ch.base, ch.prox, ch.flags
+    ch.set_params(alpha_ff=300)           # any of PARAMS (units of the CONTRACTS.md table)
+    ch.recalibrate()                      # take the current window mean as the reference now
+    ch.params()                           # dict name -> int, as reported in hello
+
+`in_flags` may carry STALE / ERR_WD / ERR_AW from the chip; STALE, ERR_WD and SATURATED samples do
+not enter the window. Defaults: paper Table I (n = 100, alpha = 0.5 pF, max = base + 0.5 pF
+(eq. 23), touch = base + 1.0 pF (eq. 24)); the beyond-the-paper defaults are from DESIGN.md.
+
+Integer numerics (see DESIGN.md): capacitance rises as the count falls, so pF thresholds become
+count offsets from the reference, computed with floats only in `_refresh` (parameter change, or the
+reference moved more than REFRESH_FF from the linearisation point). The window keeps raw counts;
+its sums are of deviations from an anchor count, quantised by `shift` and clamped at `dmax`, so
+n * S2 and S1 ** 2 stay below 2**30 and nothing allocates per sample.
+"""
+
+import math
+from array import array
+
+# Flag masks: the same numbers as keys.py (a test checks), kept local so the host can import this
+# module alone.
+CONTACT = 1
+PROXIMITY = 2
+BASE_VALID = 4
+DEGRADED = 8
+FROZEN = 16
+ERR_WD = 32
+ERR_AW = 64
+STALE = 128
+SATURATED = 256
+PROX_SCALE = 1000
+FULL_SCALE = 0x0FFFFFFF
+REFRESH_FF = 100  # re-linearise when the reference has moved this far (error: DESIGN.md)
+_MARGIN = 1.25  # dmax covers 1.25x the widest window that can still pass eq. (9)
+_SMALL = 1 << 30
+
+# name: (default, low, high); defaults of the beyond-the-paper features from DESIGN.md
+PARAMS = {
+    "n": (100, 2, 1000),
+    "alpha_ff": (500, 1, 100000),
+    "max_offset_ff": (500, 1, 100000),
+    "touch_offset_ff": (1000, 1, 1000000),
+    "freeze": (1, 0, 1),
+    "freeze_ff": (100, 1, 100000),
+    "debounce": (3, 1, 1000),
+    "hysteresis_ff": (150, 0, 1000000),
+    "stuck_timeout": (1000, 0, _SMALL - 1),
+}
+
+
+def _count(c_pf, k):
+    """Count for electrode capacitance c_pf given k = N * sqrt(C_total_pF) (sections 4.2-4.3)."""
+    return k / math.sqrt(c_pf + 0.0)
+
+
+class Channel:
+    """Tracker and detector for one electrode; see the module docstring for the API."""
+
+    def __init__(self, l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2, **params):
+        if l_nh <= 0 or c_tank_ff < 0 or f_ref_hz <= 0 or fin_sel not in (1, 2):
+            raise ValueError("channel constants: l_nh > 0, c_tank_ff >= 0, f_ref_hz > 0, fin_sel 1/2")
+        self.l_nh = l_nh
+        self.c_tank_ff = c_tank_ff
+        self.f_ref_hz = f_ref_hz
+        self.fin_sel = fin_sel
+        # N * sqrt(C_total) is constant: N = 2**28 / (fin_sel f_ref 2 pi sqrt(L C)), C in pF here
+        self._k = 268435456.0 / (fin_sel * f_ref_hz * 2.0 * math.pi * math.sqrt(l_nh * 1e-9 * 1e-12))
+        for name in PARAMS:
+            setattr(self, name, PARAMS[name][0])
+        self.ring = None
+        self._lin = 0  # linearisation point (count); 0 = not yet
+        self.base = 0
+        self.prox = 0
+        self.flags = 0
+        self.updates = 0  # accepted reference updates (eq. 9 satisfied and not held)
+        self.refreshes = 0
+        self._contact = False
+        self._debounce_run = 0
+        self._stuck = 0
+        self._held = False
+        self.shift = 0
+        self.anchor = 0
+        self.set_params(**params)
+
+    # ---- parameters (floats, allocation allowed) ---------------------------------------------
+    def params(self):
+        return {name: getattr(self, name) for name in PARAMS}
+
+    def set_params(self, **kw):
+        """Validate every value first (ValueError naming the parameter), then apply them all."""
+        for name in kw:
+            if name not in PARAMS:
+                raise ValueError("unknown parameter %r" % (name,))
+            v = kw[name]
+            lo, hi = PARAMS[name][1], PARAMS[name][2]
+            if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+                raise ValueError("%s: %r, valid integer %d..%d" % (name, v, lo, hi))
+        touch = kw.get("touch_offset_ff", self.touch_offset_ff)
+        if kw.get("hysteresis_ff", self.hysteresis_ff) >= touch:
+            raise ValueError("hysteresis_ff: must be below touch_offset_ff (%d)" % touch)
+        new_n = kw.get("n", self.n) != self.n or self.ring is None
+        for name in kw:
+            setattr(self, name, kw[name])
+        if new_n:
+            self.ring = array("i", [0] * self.n)
+            self._reset_window(0)
+        if self._lin:
+            self._refresh(self._lin)
+
+    def c_pf(self, raw):
+        """Electrode capacitance of a count (float): host-side helper, not on the sample path."""
+        if raw <= 0:
+            return float("inf")
+        return (self._k / raw) ** 2 - self.c_tank_ff / 1000.0
+
+    def count(self, c_pf):
+        """Count of an electrode capacitance (float)."""
+        return _count(c_pf + self.c_tank_ff / 1000.0, self._k)
+
+    def _offset(self, c0, d_ff):
+        """Count offset N(c0) - N(c0 + d) (positive): a pF threshold above c0 in counts."""
+        ct = c0 + self.c_tank_ff / 1000.0
+        return int(_count(ct, self._k) - _count(ct + d_ff / 1000.0, self._k) + 0.5)
+
+    def _refresh(self, lin):
+        """Thresholds in counts at linearisation point `lin` (secants of eq. 4, 3, 9 in counts)."""
+        self._lin = lin
+        self.refreshes += 1
+        c0 = self.c_pf(lin)
+        ct = c0 + self.c_tank_ff / 1000.0
+        slope = lin / (2.0 * ct)  # |dN/dC| counts per pF (N ~ C^-1/2)
+        self.k_max = max(1, self._offset(c0, self.max_offset_ff))
+        self.k_touch = max(1, self._offset(c0, self.touch_offset_ff))
+        self.k_clear = self._offset(c0, self.touch_offset_ff - self.hysteresis_ff)
+        self.k_freeze = max(1, self._offset(c0, self.freeze_ff))
+        self.k_band = max(1, self._offset(c0, REFRESH_FF))
+        ps = 0
+        while (self.k_max >> ps) * PROX_SCALE >= _SMALL:
+            ps += 1
+        self._ps = ps
+        n = self.n
+        alpha_cnt = self.alpha_ff / 1000.0 * slope
+        dmax = 32767 // n  # |S1| <= n * dmax < 2**15, so S1**2 and n * S2 < 2**30
+        need = _MARGIN * alpha_cnt * math.sqrt(2.0 * (n - 1))  # widest window with s < alpha
+        shift = 0
+        while (dmax - 1) << shift < need:
+            shift += 1
+        if n * ((dmax + 1) << shift) >= _SMALL:
+            raise ValueError("alpha_ff: %d fF is too large for n = %d at this channel" % (self.alpha_ff, n))
+        alpha_q = alpha_cnt / (1 << shift)
+        self.var_limit = int(alpha_q * alpha_q * n * (n - 1))  # eq. (8)-(9): n*S2 - S1^2 < this
+        self.dmax = dmax
+        if shift != self.shift:
+            self.shift = shift
+            self._rebuild(self.anchor)
+
+    # ---- the window (eqs. 7-8) ---------------------------------------------------------------
+    def _reset_window(self, anchor):
+        self.pos = 0
+        self.count_in = 0
+        self.anchor = anchor
+        self.s1 = 0
+        self.s2 = 0
+        self.s1f = 0
+        self.n_far = 0
+
+    def _rebuild(self, anchor):
+        """Re-anchor and recompute the sums from the ring: O(n), only on a far jump or a new shift."""
+        ring, n, count_in = self.ring, self.n, self.count_in
+        pos = self.pos
+        self.anchor = anchor
+        self.s1 = self.s2 = self.s1f = self.n_far = 0
+        for j in range(count_in):
+            self._add(ring[(pos - 1 - j) % n], 1)
+
+    def _add(self, raw, sign):
+        """Add (sign 1) or remove (sign -1) one sample's deviation from the sums."""
+        shift, dmax = self.shift, self.dmax
+        d = (raw >> shift) - (self.anchor >> shift)
+        f = raw - self.anchor
+        if d > dmax or d < -dmax:
+            self.n_far += sign
+            d = dmax if d > 0 else -dmax
+            f = (dmax + 1) << shift if d > 0 else -((dmax + 1) << shift)
+        self.s1 += sign * d
+        self.s2 += sign * d * d
+        self.s1f += sign * f
+
+    def _push(self, raw):
+        d = (raw >> self.shift) - (self.anchor >> self.shift)
+        if self.count_in == 0 or d > self.dmax or d < -self.dmax:
+            self._store(raw)
+            self._rebuild(raw)  # newest sample far from the anchor: it becomes the anchor
+            return
+        if self.count_in == self.n:
+            self._add(self.ring[self.pos], -1)
+        self._store(raw)
+        self._add(raw, 1)
+
+    def _store(self, raw):
+        n = self.n
+        if self.count_in < n:
+            self.count_in += 1
+        self.ring[self.pos] = raw
+        self.pos = (self.pos + 1) % n
+
+    def window_mean(self):
+        """Mean count of a full window (eq. 7), rounded; 0 if the window is not full or spans far."""
+        if self.count_in < self.n or self.n_far:
+            return 0
+        s1f, n = self.s1f, self.n
+        return self.anchor + (s1f + n // 2) // n
+
+    def still(self):
+        """Eq. (9) s < alpha on the full window, in quantised counts: n S2 - S1^2 < var_limit."""
+        if self.count_in < self.n or self.n_far:
+            return False
+        return self.n * self.s2 - self.s1 * self.s1 < self.var_limit
+
+    def recalibrate(self):
+        """Accept the current window as the reference (host command); no window -> no reference."""
+        m = self.window_mean()
+        self.base = m
+        self._held = False
+        self._stuck = 0
+        if m:
+            self._accept(m)
+
+    def _accept(self, m):
+        self.base = m
+        self.updates += 1
+        lin = self._lin
+        if m - lin > self.k_band or lin - m > self.k_band:
+            self._refresh(m)
+
+    # ---- per sample (integers only) ----------------------------------------------------------
+    def step(self, raw, in_flags=0):
+        """One sample: window, eq. (9) update with freeze, eqs. (3)-(4) with debounce/hysteresis."""
+        flags = in_flags & (ERR_WD | ERR_AW | STALE)
+        if raw <= 0 or raw >= FULL_SCALE:
+            flags |= SATURATED
+        if flags & (STALE | ERR_WD | SATURATED):
+            self.flags = flags | (self.flags & (CONTACT | PROXIMITY | BASE_VALID | DEGRADED | FROZEN))
+            return self.flags
+        if not self._lin:
+            self.anchor = raw
+            self._refresh(raw)
+        self._push(raw)
+        base = self.base
+        if self.still():
+            m = self.window_mean()
+            if base and self.freeze and (self._contact or base - m > self.k_freeze):
+                self._held = True  # (a): a still hand/body is not taken as the reference
+            else:
+                self._held = False
+                self._stuck = 0
+                self._accept(m)
+                base = m
+        if not base:
+            self.prox = 0
+            self.flags = flags
+            return flags
+        flags |= BASE_VALID
+        dc = base - raw  # > 0: capacitance above the reference
+        k_max = self.k_max
+        if dc <= 0:
+            prox = 0
+        elif dc >= k_max:
+            prox = PROX_SCALE
+        else:
+            ps = self._ps
+            prox = ((dc >> ps) * PROX_SCALE + ((k_max >> ps) >> 1)) // (k_max >> ps)  # eq. (4)
+        self.prox = prox
+        if prox > 0:
+            flags |= PROXIMITY
+        if dc > self.k_touch:  # eq. (3), (b): held for `debounce` samples
+            if self._debounce_run < self.debounce:
+                self._debounce_run += 1
+            if self._debounce_run >= self.debounce:
+                self._contact = True
+        else:
+            self._debounce_run = 0
+            if dc <= self.k_clear:  # (b): hysteresis
+                self._contact = False
+        if self._contact:
+            flags |= CONTACT
+        if self._held:
+            flags |= FROZEN
+            if self._stuck < _SMALL - 1:
+                self._stuck += 1
+            if self.stuck_timeout and self._stuck >= self.stuck_timeout:
+                flags |= DEGRADED  # (c): report, do not silently clear
+        self.flags = flags
+        return flags
+
+    def update(self, raw, in_flags=0):
+        """Host convenience: step() and return (base, prox, flags)."""
+        self.step(raw, in_flags)
+        return self.base, self.prox, self.flags
