@@ -1,0 +1,91 @@
+"""Channel names and schemas shared by the MCAP recorder and the Foxglove server.
+
+Device frames are recorded byte-exact as their CBOR payloads (message encoding `cbor`, with a real
+Schema record so PlotJuggler does not skip the channel). Host-side channels are JSON with a JSON
+Schema so Foxglove, Lichtblick and PlotJuggler plot them without plugins.
+"""
+
+from __future__ import annotations
+
+import json
+
+DEVICE_TOPIC = "/capskin/{board}/device"  # every device message, CBOR payload as received
+LINK_TOPIC = "/capskin/{board}/link"  # connect / disconnect / gap events, JSON
+JOINTS_TOPIC = "/capskin/joints"  # joint samples as fed to the model, JSON
+DECISIONS_TOPIC = "/capskin/decisions"  # host decisions per frame, JSON
+
+CBOR_SCHEMA_NAME = "capskin.wire.v1"
+CBOR_SCHEMA_TEXT = (
+    b"capskin device message, protocol v1: CBOR map with integer keys, see protocol/SPEC.md in the "
+    b"capskin repository (envelope key 0 = major version, 1 = message type)."
+)
+
+_SENSOR = {
+    "type": "object",
+    "properties": {
+        "c": {"type": "number", "description": "electrode capacitance, pF"},
+        "base": {"type": ["number", "null"], "description": "reference in use, pF"},
+        "proximity": {"type": "number", "minimum": 0, "maximum": 1},
+        "contact": {"type": "boolean"},
+        "mode": {"type": "string"},
+        "degraded": {"type": "boolean"},
+        "flags": {"type": "integer", "description": "device flag bits"},
+    },
+    "required": ["c", "base", "proximity", "contact", "mode", "degraded"],
+}
+
+DECISIONS_SCHEMA = {
+    "title": "capskin.Decisions",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "number", "description": "host time of the frame, s since the epoch"},
+        "t": {"type": "number", "description": "same as timestamp (replay output key)"},
+        "board": {"type": "string"},
+        "seq": {"type": "integer"},
+        "joints_stale": {"type": "boolean"},
+        "sensors": {"type": "object", "additionalProperties": _SENSOR},
+    },
+    "required": ["timestamp", "t", "sensors"],
+}
+
+JOINTS_SCHEMA = {
+    "title": "capskin.Joints",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "number", "description": "host time of the sample, s since the epoch"},
+        "source": {"type": "string"},
+        "angles_rad": {"type": "object", "additionalProperties": {"type": "number"}},
+    },
+    "required": ["timestamp", "angles_rad"],
+}
+
+LINK_SCHEMA = {
+    "title": "capskin.LinkEvent",
+    "type": "object",
+    "properties": {
+        "timestamp": {"type": "number"},
+        "event": {"type": "string", "enum": ["connected", "disconnected", "gap", "error"]},
+        "detail": {"type": "string"},
+        "lost": {"type": "integer", "description": "frames missing (gap), from sequence numbers"},
+    },
+    "required": ["timestamp", "event"],
+}
+
+JSON_SCHEMAS = {"decisions": DECISIONS_SCHEMA, "joints": JOINTS_SCHEMA, "link": LINK_SCHEMA}
+
+
+def kind_of(topic: str) -> str:
+    """Which schema a topic uses: 'device' (CBOR) or one of JSON_SCHEMAS."""
+    if topic.endswith("/device"):
+        return "device"
+    if topic.endswith("/link"):
+        return "link"
+    if topic == JOINTS_TOPIC:
+        return "joints"
+    if topic == DECISIONS_TOPIC:
+        return "decisions"
+    raise ValueError(f"unknown topic {topic!r}")
+
+
+def schema_bytes(kind: str) -> bytes:
+    return json.dumps(JSON_SCHEMAS[kind], separators=(",", ":"), sort_keys=True).encode()
