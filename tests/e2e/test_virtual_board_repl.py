@@ -1,0 +1,103 @@
+"""The virtual board's REPL through its pty: the real mpremote CLI and plain pyserial, as on a board."""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import serial
+from capskin.sim.virtual_board import VirtualBoard
+
+MPREMOTE = [sys.executable, "-m", "mpremote"]
+
+
+def mpremote(port: str, *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*MPREMOTE, "connect", port, *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture
+def blank_board():
+    """A board with no main.py: it boots to the REPL."""
+    board = VirtualBoard(files={"/boot_note.txt": b"blank\n"})
+    board.start()
+    yield board
+    board.stop()
+
+
+def test_friendly_repl_evaluates_over_the_pty(blank_board):
+    blank_board.wait_for_mode("repl")
+    with serial.serial_for_url(blank_board.port, timeout=2) as ser:
+        ser.write(b"\r\n6*7\r\n")
+        deadline, got = time.monotonic() + 5, b""
+        while b"42" not in got and time.monotonic() < deadline:
+            got += ser.read(ser.in_waiting or 1)
+    assert b"42" in got, got
+
+
+def test_mpremote_exec_eval_and_platform(blank_board):
+    r = mpremote(blank_board.port, "exec", "import sys; print(sys.platform, sys.implementation.name)")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "webassembly micropython"
+    r = mpremote(blank_board.port, "eval", "sum(range(10))")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "45"
+
+
+def test_mpremote_copies_a_file_and_runs_it(blank_board, tmp_path: Path):
+    src = tmp_path / "greet.py"
+    src.write_text("def greet(n):\n    return 'hello ' * n\nprint('loaded', 3 * 14)\n")
+    port = blank_board.port
+    # A copy into a missing directory fails with the errno mpremote knows (ENOENT), not a crash.
+    r = mpremote(port, "fs", "cp", str(src), ":/lib/greet.py")
+    assert r.returncode != 0 and "No such file or directory" in r.stderr
+    r = mpremote(port, "fs", "mkdir", ":/lib", "+", "fs", "cp", str(src), ":/lib/greet.py")
+    assert r.returncode == 0, r.stderr
+    r = mpremote(port, "fs", "sha256sum", ":/lib/greet.py")
+    assert r.returncode == 0, r.stderr
+    assert hashlib.sha256(src.read_bytes()).hexdigest() in r.stdout
+    r = mpremote(port, "exec", "import greet; print(greet.greet(2))")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:2] == ["loaded 42", "hello hello "]
+    back = tmp_path / "back.py"
+    r = mpremote(port, "fs", "cp", ":/lib/greet.py", str(back))
+    assert r.returncode == 0, r.stderr
+    assert back.read_bytes() == src.read_bytes()
+
+
+def test_mpremote_run_and_soft_reset_keep_files(blank_board, tmp_path: Path):
+    script = tmp_path / "script.py"
+    script.write_text("import os\nprint('files', sorted(os.listdir('/')))\n")
+    r = mpremote(blank_board.port, "run", str(script))
+    assert r.returncode == 0, r.stderr
+    assert "boot_note.txt" in r.stdout
+    # A soft reset gives a fresh interpreter (globals gone) with the filesystem kept.
+    r = mpremote(blank_board.port, "exec", "marker = 1")
+    assert r.returncode == 0, r.stderr
+    r = mpremote(
+        blank_board.port,
+        "soft-reset",
+        "exec",
+        "print('marker' in globals(), open('/boot_note.txt').read().strip())",
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False blank"
+
+
+def test_plain_script_main_runs_at_boot_then_repl():
+    main = b"import os\nwith open('/ran.txt', 'w') as f:\n    f.write('yes')\n"
+    with VirtualBoard(files={"/main.py": main}) as board:
+        board.wait_for_mode("repl")
+        r = mpremote(board.port, "exec", "print(open('/ran.txt').read())")
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.strip() == "yes"
+
+
+def test_bad_arguments_are_rejected():
+    with pytest.raises(ValueError, match="tick_us"):
+        VirtualBoard(tick_us=0)
