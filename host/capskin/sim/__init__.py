@@ -1,0 +1,1 @@
+"""Simulation: skin physics and scenarios (`physics`, `scenarios`), the virtual board launcher."""

@@ -1,0 +1,210 @@
+"""Skin physics: each fabric electrode's capacitance on a planar arm in a scripted world.
+
+Why: the scorer and the virtual board need a signal with a known truth (the reference the
+environment gives, the hand's share, the state) to run the real firmware and host against.
+
+Model (units: mm, rad, pF, s), all in the arm's vertical x-z plane:
+- an electrode couples to every object as `gain_pf * mean((d0 / (d0 + dist))**order)` over points
+  along it (tables and walls are planes; an aluminium block is a box placed and removed with a ramp);
+- electrodes on different links couple to each other the same way (pose dependence of Link1 in
+  a 1-DOF arm comes from Link2 swinging past it);
+- a hand at distance d from an electrode adds `0.55 pF * (12 / (12 + d))**1.5` (paper Fig. 3:
+  small at 50 mm, about +0.5 pF just before touch), and a sharp jump to `contact_pf` at d <= 0;
+  physiological tremor (8-12 Hz, sub-mm) moves the hand, and modulates pressure in contact;
+- thermal drift, white noise, and interference spikes that disturb one conversion.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from capskin.sim.physics_paths import HandPath, JointPath
+from capskin.sim.physics_world import Arm, Block, Drift, Plane, Spikes, couple_pf
+
+NONE, PROXIMITY, CONTACT = 0, 1, 2
+STATE_NAMES = ("none", "proximity", "contact")
+PROX_RANGE_MM = 50.0  # paper: proximity level 0 at about 5 cm
+HAND_PEAK_PF = 0.55
+HAND_D0_MM = 12.0
+HAND_RADIUS_MM = 40.0
+
+
+def hand_pf(d_mm: np.ndarray | float, contact_pf: float) -> np.ndarray:
+    """The hand's share of an electrode's capacitance at surface distance d (Fig. 3 shape)."""
+    d = np.asarray(d_mm, dtype=float)
+    near = HAND_PEAK_PF * (HAND_D0_MM / (HAND_D0_MM + np.maximum(d, 0.0))) ** 1.5
+    return np.where(d <= 0.0, contact_pf, np.where(np.isfinite(d), near, 0.0))
+
+
+@dataclass(frozen=True)
+class SkinSample:
+    """One sample of every electrode, with the truth the scorer compares against."""
+
+    t_s: float
+    c_pf: np.ndarray  # measured electrode capacitance, per electrode
+    angles_rad: np.ndarray  # per joint
+    ref_pf: np.ndarray  # what the reference should be: everything but the hand, noise, spikes
+    human_pf: np.ndarray  # the hand's share
+    state: np.ndarray  # int8 per electrode: NONE, PROXIMITY, CONTACT
+    moving: bool = False  # any joint between two different keyframes
+
+
+@dataclass
+class SkinSource:
+    """A scripted, seeded scenario: `sample(t_s)` for any t, cheap per call.
+
+    Noise is drawn from a generator keyed by (seed, t in µs), so a sample depends only on t and
+    the seed; spikes are delivered to the first sample at or after them (one conversion hit),
+    which needs the previous sample time, so give increasing t for spikes to land once.
+    """
+
+    name: str
+    arm: Arm
+    world: Sequence[Plane | Block]
+    joints: Sequence[JointPath]
+    hands: Sequence[HandPath] = ()
+    drift: Drift = field(default_factory=Drift)
+    spikes: Spikes | None = None
+    seed: int = 0
+    period_s: float = 0.15
+    duration_s: float = 60.0
+    description: str = ""
+    noise_pf: float = 0.01
+    contact_pf: float = 1.8
+    tremor_mm: float = 0.4
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != len(self.arm.joint_names):
+            raise ValueError(f"{self.name}: {len(self.joints)} joint paths for {self.arm.joint_names}")
+        names = self.electrode_names
+        for h in self.hands:
+            if h.electrode not in names:
+                raise ValueError(f"{self.name}: hand aimed at unknown electrode {h.electrode!r}")
+        rng = np.random.default_rng([self.seed, 0])
+        k = len(names)
+        self._noise_scale = rng.uniform(0.8, 1.2, k)
+        self._drift_scale = rng.uniform(0.85, 1.15, k)
+        self._drift_phase = rng.uniform(0, 2 * math.pi, k)
+        self._contact_pf = self.contact_pf * rng.uniform(0.9, 1.1)
+        self._tremor_f_hz = rng.uniform(8.0, 12.0, 2)
+        self._tremor_phase = rng.uniform(0, 2 * math.pi, 3)
+        self._hand_idx = [names.index(h.electrode) for h in self.hands]
+        self._last_t: float | None = None
+
+    # metadata (the contract: names, joints, link of each electrode, period)
+    @property
+    def electrode_names(self) -> tuple[str, ...]:
+        return tuple(e.name for e in self.arm.electrodes)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.arm.joint_names
+
+    @property
+    def electrode_links(self) -> tuple[str, ...]:
+        return tuple(self.arm.links[e.link].name for e in self.arm.electrodes)
+
+    def angles_rad(self, t_s: float) -> np.ndarray:
+        return np.array([j.at(t_s) for j in self.joints], dtype=float)
+
+    def moving(self, t_s: float) -> bool:
+        return any(j.moving(t_s) for j in self.joints)
+
+    def reference_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
+        """Noise-free capacitance without the hand: self, world, other links, drift."""
+        pts, _, _ = self.arm.geometry(angles_rad)
+        c = np.array([e.c_self_pf for e in self.arm.electrodes], dtype=float)
+        for obj in self.world:
+            c += obj.weight(t_s) * couple_pf(pts, obj)
+        c += self.arm.mutual_pf(pts)
+        c += self._drift_scale * self.drift.at(t_s) + self.drift.wobble_pf * np.sin(
+            2 * math.pi * t_s / 97.0 + self._drift_phase
+        )
+        return c
+
+    def _tremor_mm(self, t_s: float) -> float:
+        f, p = self._tremor_f_hz, self._tremor_phase
+        return self.tremor_mm * (
+            0.6 * math.sin(2 * math.pi * f[0] * t_s + p[0])
+            + 0.4 * math.sin(2 * math.pi * f[1] * t_s + p[1])
+            + 1.0 * math.sin(2 * math.pi * 0.7 * t_s + p[2])  # slow sway of a hand held "still"
+        )
+
+    def _human(self, t_s: float, pts: np.ndarray, centres: np.ndarray, normals: np.ndarray):
+        k = len(self.arm.electrodes)
+        dist = np.full(k, math.inf)
+        touching = np.zeros(k, dtype=bool)
+        tremor = self._tremor_mm(t_s)
+        for h, kt in zip(self.hands, self._hand_idx, strict=True):
+            d = h.at(t_s)
+            if not math.isfinite(d):
+                continue
+            hand_xy = centres[kt] + normals[kt] * (max(d, 0.0) + HAND_RADIUS_MM)
+            geo = np.linalg.norm(pts - hand_xy, axis=2).min(axis=1) - HAND_RADIUS_MM
+            d_each = np.maximum(geo, 1.0)
+            d_each[kt] = d if d <= 0.0 else max(d + tremor, 0.3)
+            touching[kt] |= d <= 0.0
+            dist = np.minimum(dist, d_each)
+        human = hand_pf(np.where(touching, 0.0, dist), self._contact_pf)
+        human = np.where(touching, human * (1.0 + 0.04 * tremor / max(self.tremor_mm, 1e-9)), human)
+        state = np.where(touching, CONTACT, np.where(dist < PROX_RANGE_MM, PROXIMITY, NONE)).astype(np.int8)
+        return human, state
+
+    def _spikes_pf(self, t_s: float) -> np.ndarray:
+        k = len(self.arm.electrodes)
+        out = np.zeros(k)
+        if self.spikes is None:
+            return out
+        t_prev = self._last_t if self._last_t is not None and self._last_t < t_s else t_s - self.period_s
+        for t_k, amp in self.spikes.events(self.seed, t_prev, t_s, k):
+            del t_k
+            out += amp
+        return out
+
+    def sample(self, t_s: float) -> SkinSample:
+        angles = self.angles_rad(t_s)
+        pts, centres, normals = self.arm.geometry(angles)
+        ref = self.reference_pf(t_s, angles)
+        human, state = self._human(t_s, pts, centres, normals)
+        rng = np.random.default_rng([self.seed, 1, int(round(t_s * 1e6))])
+        noise = rng.standard_normal(len(ref)) * self.noise_pf * self._noise_scale
+        c = ref + human + noise + self._spikes_pf(t_s)
+        self._last_t = t_s
+        return SkinSample(t_s, c, angles, ref, human, state, self.moving(t_s))
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A whole run of a source at its sample period, as arrays (T samples x K electrodes)."""
+
+    t_s: np.ndarray
+    c_pf: np.ndarray
+    angles_rad: np.ndarray
+    ref_pf: np.ndarray
+    human_pf: np.ndarray
+    state: np.ndarray
+    moving: np.ndarray
+    electrode_names: tuple[str, ...]
+    joint_names: tuple[str, ...]
+
+
+def record(source: SkinSource, t_s: np.ndarray | None = None) -> Trace:
+    """Sample a source at its period over its duration (or at the given times)."""
+    if t_s is None:
+        t_s = np.arange(0.0, source.duration_s, source.period_s)
+    samples = [source.sample(float(t)) for t in t_s]
+    return Trace(
+        t_s=np.asarray(t_s, dtype=float),
+        c_pf=np.array([s.c_pf for s in samples]),
+        angles_rad=np.array([s.angles_rad for s in samples]),
+        ref_pf=np.array([s.ref_pf for s in samples]),
+        human_pf=np.array([s.human_pf for s in samples]),
+        state=np.array([s.state for s in samples]),
+        moving=np.array([s.moving for s in samples]),
+        electrode_names=source.electrode_names,
+        joint_names=source.joint_names,
+    )

@@ -1,0 +1,208 @@
+"""The arm and its world for the skin physics: a planar chain of links with electrodes, planes,
+blocks, thermal drift and interference spikes (positions in mm in the arm's x-z plane)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+POINTS_PER_ELECTRODE = 5
+SPIKE_CHUNK_S = 10.0
+
+
+@dataclass(frozen=True)
+class Link:
+    """A rigid link; `joint` is the index of the joint just before it (None: fixed to the last)."""
+
+    name: str
+    length_mm: float
+    joint: int | None
+    offset_rad: float = 0.0  # angle relative to the previous link at a zero joint angle
+
+
+@dataclass(frozen=True)
+class Electrode:
+    """A fabric patch along part of a link, on its +normal side (the side a hand comes from)."""
+
+    name: str
+    link: int
+    start_frac: float = 0.1
+    end_frac: float = 0.9
+    c_self_pf: float = 65.9  # to the robot's own ground, cable and fabric: the pose-free part
+
+
+@dataclass(frozen=True)
+class Arm:
+    """A planar serial chain starting at base_mm, angles measured from +x."""
+
+    links: tuple[Link, ...]
+    electrodes: tuple[Electrode, ...]
+    joint_names: tuple[str, ...]
+    base_mm: tuple[float, float] = (0.0, 120.0)
+    mutual_gain_pf: float = 3.0
+    mutual_d0_mm: float = 60.0
+
+    def __post_init__(self) -> None:
+        used = [lk.joint for lk in self.links if lk.joint is not None]
+        if sorted(used) != list(range(len(self.joint_names))):
+            raise ValueError("each joint must move exactly one link")
+
+    def geometry(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Electrode points (K, P, 2), centres (K, 2) and unit normals (K, 2) at a pose."""
+        origin = np.array(self.base_mm, dtype=float)
+        phi = 0.0
+        starts, dirs = [], []
+        for lk in self.links:
+            phi += lk.offset_rad + (float(angles_rad[lk.joint]) if lk.joint is not None else 0.0)
+            d = np.array([math.cos(phi), math.sin(phi)])
+            starts.append(origin)
+            dirs.append(d * lk.length_mm)
+            origin = origin + d * lk.length_mm
+        u = np.linspace(0.0, 1.0, POINTS_PER_ELECTRODE)
+        pts = np.empty((len(self.electrodes), POINTS_PER_ELECTRODE, 2))
+        normals = np.empty((len(self.electrodes), 2))
+        for k, e in enumerate(self.electrodes):
+            frac = e.start_frac + (e.end_frac - e.start_frac) * u
+            pts[k] = starts[e.link] + frac[:, None] * dirs[e.link]
+            d = dirs[e.link] / np.linalg.norm(dirs[e.link])
+            normals[k] = (-d[1], d[0])
+        return pts, pts.mean(axis=1), normals
+
+    def mutual_pf(self, pts: np.ndarray) -> np.ndarray:
+        """Coupling of each electrode to the electrodes on other links (pose dependent)."""
+        k = len(self.electrodes)
+        out = np.zeros(k)
+        links = [e.link for e in self.electrodes]
+        for a in range(k):
+            for b in range(k):
+                if links[a] == links[b]:
+                    continue
+                dist = np.linalg.norm(pts[a][:, None, :] - pts[b][None, :, :], axis=2)
+                out[a] += self.mutual_gain_pf * float(np.mean(self.mutual_d0_mm / (self.mutual_d0_mm + dist)))
+        return out
+
+
+def _ramp(t_s: float, t0_s: float, ramp_s: float) -> float:
+    if t_s <= t0_s:
+        return 0.0
+    if ramp_s <= 0 or t_s >= t0_s + ramp_s:
+        return 1.0
+    u = (t_s - t0_s) / ramp_s
+    return u * u * (3.0 - 2.0 * u)  # smoothstep: the block is carried in and set down
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A table (normal (0, 1)) or wall (normal (1, 0)): distance |p . n - offset|."""
+
+    name: str
+    normal: tuple[float, float]
+    offset_mm: float
+    gain_pf: float
+    d0_mm: float = 60.0
+    order: int = 1  # a large plane's coupling falls off slowly
+
+    def weight(self, t_s: float) -> float:
+        return 1.0
+
+    def distance_mm(self, pts: np.ndarray) -> np.ndarray:
+        return np.abs(pts @ np.asarray(self.normal, dtype=float) - self.offset_mm)
+
+
+@dataclass(frozen=True)
+class Block:
+    """A box (e.g. the paper's aluminium block), present from t_on to t_off with ramps.
+
+    `y_mm` is its offset out of the arm's plane (outside the motion range)."""
+
+    name: str
+    centre_mm: tuple[float, float]
+    half_mm: tuple[float, float]
+    gain_pf: float
+    d0_mm: float = 40.0
+    y_mm: float = 0.0
+    t_on_s: float = 0.0
+    t_off_s: float = math.inf
+    ramp_s: float = 3.0
+    order: int = 2  # a compact object's coupling falls off faster than a plane's
+
+    def weight(self, t_s: float) -> float:
+        return _ramp(t_s, self.t_on_s, self.ramp_s) * (1.0 - _ramp(t_s, self.t_off_s, self.ramp_s))
+
+    def distance_mm(self, pts: np.ndarray) -> np.ndarray:
+        q = np.abs(pts - np.asarray(self.centre_mm)) - np.asarray(self.half_mm)
+        inplane = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
+        return np.hypot(inplane, self.y_mm)
+
+
+def couple_pf(pts: np.ndarray, obj: Plane | Block) -> np.ndarray:
+    """Per-electrode coupling to one object: gain * mean over points of (d0 / (d0 + dist))**order."""
+    dist = obj.distance_mm(pts)
+    return obj.gain_pf * np.mean((obj.d0_mm / (obj.d0_mm + dist)) ** obj.order, axis=1)
+
+
+@dataclass(frozen=True)
+class Drift:
+    """Thermal drift: a settling exponential plus a linear trend, and a slow wobble (pF)."""
+
+    total_pf: float = 0.0
+    tau_s: float = 300.0
+    rate_pf_per_s: float = 0.0
+    wobble_pf: float = 0.01
+
+    def at(self, t_s: float) -> float:
+        settle = self.total_pf * (1.0 - math.exp(-max(t_s, 0.0) / self.tau_s)) if self.total_pf else 0.0
+        return settle + self.rate_pf_per_s * t_s
+
+
+@dataclass(frozen=True)
+class Spikes:
+    """Interference spikes (EMI from drives, ESD): Poisson events, each disturbing one
+    conversion on a random subset of electrodes, mostly upwards."""
+
+    rate_hz: float
+    amplitude_pf: float = 3.0
+    p_electrode: float = 0.7
+    p_up: float = 0.7
+
+    def _chunk(self, seed: int, chunk: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+        rng = np.random.default_rng([seed, 7, chunk])
+        n = rng.poisson(self.rate_hz * SPIKE_CHUNK_S)
+        t = np.sort(rng.uniform(0.0, SPIKE_CHUNK_S, n)) + chunk * SPIKE_CHUNK_S
+        hit = rng.random((n, k)) < self.p_electrode
+        sign = np.where(rng.random((n, k)) < self.p_up, 1.0, -1.0)
+        amp = hit * sign * self.amplitude_pf * rng.uniform(0.5, 1.0, (n, k))
+        return t, amp
+
+    def events(self, seed: int, t_prev_s: float, t_s: float, k: int) -> Iterator[tuple[float, np.ndarray]]:
+        """Spikes with time in (t_prev_s, t_s]."""
+        first = max(int(math.floor(t_prev_s / SPIKE_CHUNK_S)), 0)
+        last = int(math.floor(t_s / SPIKE_CHUNK_S))
+        for chunk in range(first, last + 1):
+            times, amps = self._chunk(seed, chunk, k)
+            for t, a in zip(times, amps, strict=True):
+                if t_prev_s < t <= t_s:
+                    yield float(t), a
+
+
+def two_link_one_joint(base_mm: Sequence[float] = (0.0, 120.0), link_mm: float = 150.0) -> Arm:
+    """The paper's arm (Sec. IV-A): Link1 fixed, one joint, Link2 on it, 150 mm each."""
+    return Arm(
+        links=(Link("link1", link_mm, None), Link("link2", link_mm, 0)),
+        electrodes=(Electrode("link1", 0), Electrode("link2", 1)),
+        joint_names=("joint1",),
+        base_mm=(float(base_mm[0]), float(base_mm[1])),
+    )
+
+
+def two_link_two_joint(base_mm: Sequence[float] = (0.0, 120.0), link_mm: float = 150.0) -> Arm:
+    """A 2-DOF variant: joint1 turns Link1 (and all after), joint2 turns Link2."""
+    return Arm(
+        links=(Link("link1", link_mm, 0), Link("link2", link_mm, 1)),
+        electrodes=(Electrode("link1", 0), Electrode("link2", 1)),
+        joint_names=("joint1", "joint2"),
+        base_mm=(float(base_mm[0]), float(base_mm[1])),
+    )
