@@ -1,0 +1,248 @@
+"""PoseModelBank: the paper's pose-dependent reference with split-and-score arbitration, for K sensors.
+
+Paper section III.B, eqs. (10)-(22), per sensor k, vectorised over all sensors:
+
+* eq. (10): the reference is c_base = f_{k;i_s,i}(Theta_i), a ridge fit of c against the pose basis
+  over the window from i_s;
+* eq. (11): |c - f(Theta_i)| > beta triggers a split; eqs. (12)-(13): i_e^- = i - eps, i_e^+ = i + eps;
+  the old fit f_{k;i_s,i_e^-} is frozen and a candidate f_{k;i_e^+,i} grows from i_e^+;
+* eqs. (14)-(15): errors delta of both fits at each new sample; eqs. (16)-(18) score the old fit,
+  (19)-(21) the candidate, (22) the draw; the first score to exceed gamma wins: old -> kept (data
+  after i_e^- ignored), candidate -> adopted (i_s = i_e^+), draw -> the candidate restarts at
+  i_e^{++} = i.
+
+Choices the paper leaves open, made explicit:
+
+* every fit is evaluated a priori: the prediction at sample i comes from the fit through i - 1, so a
+  fit is never scored on a sample it has already absorbed (a one-sample candidate would otherwise
+  have delta = 0 by construction);
+* scoring starts once the candidate has a sample (it does not exist before i_e^+);
+* a trigger needs a trusted fit (>= min_samples) at a pose it has seen. Until then the sample is
+  learnt, not judged: this is the paper's assumption that the environment stays as it was while the
+  arm first moves, and the step output says `ready`/`seen` False so the caller reports "learning";
+* a sample that is not finite or beyond c_limit_pf, or a frame without finite joint angles, is
+  neither learnt nor scored, and is reported `valid` False.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from capskin.model.basis import PoseBasis, default_masks
+from capskin.model.config import ModelConfig
+from capskin.model.fits import FitStats, GrowingFits, seen
+
+EVENT_NONE, EVENT_TRIGGER, EVENT_KEPT, EVENT_ADOPTED, EVENT_DRAW = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class ModelStep:
+    """What the bank says about one frame, per sensor (arrays of length K)."""
+
+    ref_pf: np.ndarray  # reference of the fit in charge (finite; meaningful only where ok)
+    candidate_pf: np.ndarray  # candidate's prediction while arbitrating, else equal to ref_pf
+    valid: np.ndarray  # the sample was usable
+    ready: np.ndarray  # the fit in charge has >= min_samples samples
+    seen: np.ndarray  # the fit in charge has seen this pose
+    arbitrating: np.ndarray  # split open: old fit in charge, candidate being scored
+    n_fit: np.ndarray  # samples in the fit in charge
+    n_candidate: np.ndarray  # samples in the candidate (0 when not arbitrating)
+    score_old: np.ndarray  # p_{k;i_s,i_e^-}, eq. (18)
+    score_new: np.ndarray  # p_{k;i_e^+,i}, eq. (21)
+    score_draw: np.ndarray  # p_{k,draw}, eq. (22)
+    event: np.ndarray  # EVENT_* this frame
+    pose_ok: bool  # the joint angles were finite
+
+    @property
+    def ok(self) -> np.ndarray:
+        """The reference may be used: valid sample, trusted fit, pose seen."""
+        return self.valid & self.ready & self.seen
+
+
+class PoseModelBank:
+    """Pose-dependent reference for K sensors on an arm with L joints; `update` once per frame."""
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_joints: int,
+        config: ModelConfig | None = None,
+        *,
+        joint_masks: np.ndarray | None = None,
+        sensor_links: Sequence[int] | None = None,
+        joint_range_rad: np.ndarray | None = None,
+    ) -> None:
+        if n_sensors < 1 or n_joints < 1:
+            raise ValueError(f"need >= 1 sensor and >= 1 joint, got {n_sensors} sensors, {n_joints} joints")
+        cfg = config or ModelConfig()
+        self.config = cfg
+        if joint_masks is None:
+            masks = default_masks(n_sensors, n_joints, sensor_links)
+        else:
+            masks = np.asarray(joint_masks, dtype=bool)
+            if masks.shape != (n_sensors, n_joints):
+                raise ValueError(f"joint_masks must be ({n_sensors}, {n_joints}), got {masks.shape}")
+        self.basis = PoseBasis(
+            masks,
+            cfg.degree,
+            joint_range_rad,
+            cfg.max_interaction,
+            cfg.velocity_terms,
+            cfg.velocity_scale_rad_s,
+            cfg.coverage_bins,
+        )
+        k, p, nj, nb = n_sensors, self.basis.n_terms, n_joints, cfg.coverage_bins
+        self.n_sensors, self.n_joints, self.n_terms = k, nj, p
+        self.n_min = cfg.min_samples or 2 * p
+        ring = cfg.epsilon - 1  # samples i_e^- + 1 .. i - 1 leave the old fit at a trigger
+        self.fits = GrowingFits(self.basis.term_mask, nj, nb, cfg.ridge, ring, cfg.refresh_per_frame)
+        self.c0_pf = np.zeros(k)  # centring offset: the first valid sample of each sensor
+        self._has_c0 = np.zeros(k, dtype=bool)
+        self.split = np.zeros(k, dtype=bool)
+        self.gap = np.zeros(k, dtype=np.int64)  # frames until the candidate starts (i_e^+)
+        self.score_old = np.zeros(k, dtype=np.int64)
+        self.score_new = np.zeros(k, dtype=np.int64)
+        self.score_draw = np.zeros(k, dtype=np.int64)
+        self.theta_old = np.zeros((k, p))
+        self.old = FitStats(np.zeros((k, p, p)), np.zeros((k, p)), np.zeros(k), np.zeros((k, nj, nb)))
+        self.i = 0  # index of the next frame
+        self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
+        self.i_e_minus = np.full(k, -1, dtype=np.int64)
+        self.i_e_plus = np.full(k, -1, dtype=np.int64)
+        self.i_resume = np.full(k, -1, dtype=np.int64)  # kept fit resumed here (gap since i_e^-)
+        self._prev_q: np.ndarray | None = None
+        self._prev_t: float | None = None
+
+    def update(self, c_pf, angles_rad, t_s: float | None = None, learn: bool = True) -> ModelStep:
+        """Evaluate and learn one frame: capacitance per sensor (pF) and joint angles (rad)."""
+        cfg, b = self.config, self.basis
+        c = np.asarray(c_pf, dtype=np.float64)
+        q = np.asarray(angles_rad, dtype=np.float64)
+        if c.shape != (self.n_sensors,):
+            raise ValueError(f"c_pf has shape {c.shape}, expected ({self.n_sensors},)")
+        if q.shape != (self.n_joints,):
+            raise ValueError(f"angles_rad has shape {q.shape}, expected ({self.n_joints},)")
+        if cfg.velocity_terms and t_s is None:
+            raise ValueError("velocity_terms needs t_s on every update")
+        pose_ok = bool(np.all(np.isfinite(q)))
+        if pose_ok:
+            u, inside = b.scale(q)
+            phi = b.features(u, self._velocity(q, t_s))
+            bins = b.bin_of(u)
+        else:
+            phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
+            bins = np.zeros(self.n_joints, dtype=np.int64)
+        phik = phi * self.fits.tmask
+        with np.errstate(invalid="ignore"):
+            valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
+        first = valid & ~self._has_c0
+        self.c0_pf[first] = c[first]
+        self._has_c0 |= first
+        cc = np.where(valid, c - self.c0_pf, 0.0)
+        c_safe = np.where(valid, c, self.c0_pf)
+
+        pred_g = self.c0_pf + self.fits.predict(phik)
+        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
+        split, fits = self.split, self.fits
+        seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen)
+        seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen)
+        ready_g = fits.n >= self.n_min
+        # eq. (11): the fit in charge misses the new sample by more than beta
+        trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
+        # eqs. (14)-(22): score old fit, candidate, or draw
+        scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
+        d_old = np.abs(pred_o - c_safe)  # |delta_{k;i_s,i_e^-}|, eq. (14)
+        d_new = np.abs(pred_g - c_safe)  # |delta_{k;i_e^+,i}|, eq. (15)
+        inc_o = scoring & (d_new > d_old) & (cfg.beta_pf > d_old)  # eqs. (16)-(18)
+        inc_n = scoring & (d_old > d_new) & (cfg.beta_pf > d_new)  # eqs. (19)-(21)
+        inc_d = scoring & ~inc_o & ~inc_n  # eq. (22)
+        self.score_old += inc_o
+        self.score_new += inc_n
+        self.score_draw += inc_d
+        step = ModelStep(
+            ref_pf=np.where(split, pred_o, pred_g),
+            candidate_pf=np.where(split & (fits.n >= 1), pred_g, np.where(split, pred_o, pred_g)),
+            valid=valid,
+            ready=np.where(split, self.old.n >= self.n_min, ready_g),
+            seen=np.where(split, seen_o, seen_g),
+            arbitrating=split.copy(),
+            n_fit=np.where(split, self.old.n, fits.n).astype(np.int64),
+            n_candidate=np.where(split & (self.gap == 0), fits.n, 0).astype(np.int64),
+            score_old=self.score_old.copy(),
+            score_new=self.score_new.copy(),
+            score_draw=self.score_draw.copy(),
+            event=np.zeros(self.n_sensors, dtype=np.int8),
+            pose_ok=pose_ok,
+        )
+        self._transitions(trig, step.event)
+        w = (valid & ~(self.split & (self.gap > 0))) if learn else np.zeros(self.n_sensors, dtype=bool)
+        fits.add(phi, phik, bins, cc, w.astype(np.float64))
+        self.i += 1
+        return step
+
+    def _transitions(self, trig: np.ndarray, event: np.ndarray) -> None:
+        """Apply this frame's trigger and arbitration outcomes (before the sample is learnt)."""
+        cfg, fits, i = self.config, self.fits, self.i
+        waiting = np.flatnonzero(self.split & (self.gap > 0))
+        self.gap[waiting] -= 1
+        fits.reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
+        t = np.flatnonzero(trig)
+        if t.size:  # eqs. (12)-(13): freeze f_{k;i_s,i_e^-}, open the split
+            st = fits.split_off(t)
+            self.theta_old[t], _ = fits.solve(t, st)
+            self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
+            self.split[t] = True
+            self.gap[t] = cfg.epsilon
+            self._clear_scores(t)
+            self.i_e_minus[t] = i - cfg.epsilon
+            self.i_e_plus[t] = i + cfg.epsilon
+            event[t] = EVENT_TRIGGER
+        won_old = np.flatnonzero(self.score_old > cfg.gamma)
+        won_new = np.flatnonzero(self.score_new > cfg.gamma)
+        draw = np.flatnonzero(self.score_draw > cfg.gamma)
+        if won_new.size:  # candidate adopted: i_s = i_e^+
+            self.split[won_new] = False
+            self.i_s[won_new] = self.i_e_plus[won_new]
+            self.i_resume[won_new] = -1
+            self._clear_scores(won_new)
+            event[won_new] = EVENT_ADOPTED
+        if won_old.size:  # old fit kept; samples after i_e^- are ignored, learning resumes now
+            st = FitStats(
+                self.old.gd[won_old], self.old.r[won_old], self.old.n[won_old], self.old.hist[won_old].copy()
+            )
+            theta, inv = fits.solve(won_old, st)
+            fits.restore(won_old, st, theta, inv)
+            self.split[won_old] = False
+            self.i_resume[won_old] = i
+            self._clear_scores(won_old)
+            event[won_old] = EVENT_KEPT
+        if draw.size:  # draw: the candidate restarts at i_e^{++} = i
+            fits.reset(draw)
+            self.i_e_plus[draw] = i
+            self._clear_scores(draw)
+            event[draw] = EVENT_DRAW
+
+    def _clear_scores(self, idx: np.ndarray) -> None:
+        self.score_old[idx] = 0
+        self.score_new[idx] = 0
+        self.score_draw[idx] = 0
+
+    def _velocity(self, q: np.ndarray, t_s: float | None) -> np.ndarray | None:
+        if not self.config.velocity_terms:
+            return None
+        v = np.zeros(self.n_joints)
+        if self._prev_q is not None and self._prev_t is not None and t_s is not None and t_s > self._prev_t:
+            v = (q - self._prev_q) / (t_s - self._prev_t)
+        self._prev_q, self._prev_t = q.copy(), t_s
+        return v
+
+    def active_coefficients(self) -> np.ndarray:
+        """(K, P) coefficients of the fit in charge; f(Theta) = c0_pf + phi_k(Theta) . theta."""
+        return np.where(self.split[:, None], self.theta_old, self.fits.theta)
+
+    def candidate_coefficients(self) -> np.ndarray:
+        """(K, P) coefficients of the candidate (rows of sensors not arbitrating are meaningless)."""
+        return self.fits.theta.copy()

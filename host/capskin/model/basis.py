@@ -1,0 +1,118 @@
+"""The fitted function's basis: Legendre products of joint angles scaled to their range.
+
+The paper fits a 4th-order polynomial of the pose (Table I, section IV.A). Raw monomials of angles
+in radians are badly conditioned at degree 4; here each angle is mapped to u in [-1, 1] over its
+configured range and the terms are products of Legendre polynomials P_n(u), which are bounded by 1
+and near-orthogonal for poses spread over the range. The scaling is fixed (not re-learnt) because
+sufficient statistics are only additive in a fixed basis; the coverage bins below record which part
+of the range the data actually covers.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def exponents(n_joints: int, degree: int, max_interaction: int | None = None) -> np.ndarray:
+    """All exponent tuples with total degree <= `degree`, constant term first, as an (P, L) array."""
+    limit = n_joints if max_interaction is None else min(max_interaction, n_joints)
+    rows = [
+        e
+        for e in itertools.product(range(degree + 1), repeat=n_joints)
+        if sum(e) <= degree and sum(1 for x in e if x) <= limit
+    ]
+    rows.sort(key=lambda e: (sum(e), tuple(-x for x in e)))
+    return np.array(rows, dtype=np.int64).reshape(len(rows), n_joints)
+
+
+def legendre_table(u: np.ndarray, degree: int) -> np.ndarray:
+    """P_0..P_degree at each u: an (L, degree+1) array, by the three-term recurrence."""
+    table = np.empty((u.shape[0], degree + 1))
+    table[:, 0] = 1.0
+    if degree >= 1:
+        table[:, 1] = u
+    for n in range(1, degree):
+        table[:, n + 1] = ((2 * n + 1) * u * table[:, n] - n * table[:, n - 1]) / (n + 1)
+    return table
+
+
+def default_masks(n_sensors: int, n_joints: int, sensor_links: Sequence[int] | None) -> np.ndarray:
+    """Joints that move each sensor: a sensor on link k depends on joints 1..k (all if no links)."""
+    if sensor_links is None:
+        return np.ones((n_sensors, n_joints), dtype=bool)
+    links = np.asarray(sensor_links)
+    if links.shape != (n_sensors,):
+        raise ValueError(f"sensor_links has {links.size} entries, expected one per sensor ({n_sensors})")
+    if np.any(links < 1) or np.any(links > n_joints) or not np.all(links == np.round(links)):
+        raise ValueError(f"sensor_links must be whole link numbers 1..{n_joints}, got {links.tolist()}")
+    return np.arange(n_joints)[None, :] < links[:, None]
+
+
+class PoseBasis:
+    """Feature vector phi(angles[, velocities]) shared by all sensors, and each sensor's term mask."""
+
+    def __init__(
+        self,
+        joint_masks: np.ndarray,
+        degree: int,
+        joint_range_rad: np.ndarray | None = None,
+        max_interaction: int | None = None,
+        velocity_terms: bool = False,
+        velocity_scale_rad_s: float = 1.0,
+        coverage_bins: int = 32,
+    ) -> None:
+        masks = np.asarray(joint_masks, dtype=bool)
+        if masks.ndim != 2 or masks.shape[1] < 1:
+            raise ValueError(f"joint_masks must be (sensors, joints) with >= 1 joint, got {masks.shape}")
+        self.n_sensors, self.n_joints = masks.shape
+        self.degree = degree
+        self.exps = exponents(self.n_joints, degree, max_interaction)
+        self.n_poly = self.exps.shape[0]
+        self.velocity_terms = velocity_terms
+        self.n_terms = self.n_poly + (self.n_joints if velocity_terms else 0)
+        self.velocity_scale_rad_s = velocity_scale_rad_s
+        self.bins = coverage_bins
+        self.lo_rad, self.span_rad = _ranges(joint_range_rad, self.n_joints)
+        uses = np.zeros((self.n_terms, self.n_joints), dtype=bool)
+        uses[: self.n_poly] = self.exps > 0
+        if velocity_terms:
+            uses[self.n_poly :] = np.eye(self.n_joints, dtype=bool)
+        # term j belongs to sensor k iff every joint it uses moves sensor k
+        self.term_mask = ~np.any(uses[None, :, :] & ~masks[:, None, :], axis=2)
+        self.joint_masks = masks
+        self._cols = np.arange(self.n_joints)
+
+    def scale(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u in [-1, 1] per joint (clipped) and whether each joint was inside its range."""
+        u = 2.0 * (angles_rad - self.lo_rad) / self.span_rad - 1.0
+        inside = np.abs(u) <= 1.0
+        return np.clip(u, -1.0, 1.0), inside
+
+    def features(self, u: np.ndarray, velocity_rad_s: np.ndarray | None = None) -> np.ndarray:
+        """phi for one pose: products of P_e(u_l) over joints, then the velocity terms."""
+        table = legendre_table(u, self.degree)
+        phi = np.empty(self.n_terms)
+        phi[: self.n_poly] = np.prod(table[self._cols, self.exps], axis=1)
+        if self.velocity_terms:
+            v = np.zeros(self.n_joints) if velocity_rad_s is None else velocity_rad_s
+            phi[self.n_poly :] = np.clip(v / self.velocity_scale_rad_s, -1.0, 1.0)
+        return phi
+
+    def bin_of(self, u: np.ndarray) -> np.ndarray:
+        """Coverage bin per joint for scaled angles u."""
+        return np.minimum((0.5 * (u + 1.0) * self.bins).astype(np.int64), self.bins - 1)
+
+
+def _ranges(joint_range_rad: np.ndarray | None, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    if joint_range_rad is None:
+        return np.full(n_joints, -math.pi), np.full(n_joints, 2 * math.pi)
+    r = np.asarray(joint_range_rad, dtype=np.float64)
+    if r.shape != (n_joints, 2):
+        raise ValueError(f"joint_range_rad must be (joints, 2) = ({n_joints}, 2), got {r.shape}")
+    if not np.all(np.isfinite(r)) or np.any(r[:, 1] <= r[:, 0]):
+        raise ValueError(f"joint_range_rad needs finite lo < hi for every joint, got {r.tolist()}")
+    return r[:, 0].copy(), r[:, 1] - r[:, 0]

@@ -1,0 +1,108 @@
+"""Parameters of the pose model and the fusion, with the paper's Table I defaults, validated once.
+
+Validation happens here so the per-frame code can trust its parameters; each bad field raises a
+`ValueError` naming the field and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Pose-dependent reference model (paper section III.B, Table I)."""
+
+    beta_pf: float = 0.5  # eq. (11), (17), (20): trigger and acceptance threshold
+    gamma: int = 50  # score a fit must exceed to win the arbitration (samples)
+    epsilon: int = 10  # eqs. (12)-(13): samples left out either side of the trigger
+    degree: int = 4  # total degree of the polynomial in the scaled joint angles
+    max_interaction: int | None = None  # most joints in one term (None: all; 1: additive model)
+    ridge: float = 1e-2  # ridge weight on every coefficient, in units of one unit-feature sample
+    velocity_terms: bool = False  # add one linear term per joint in scaled joint velocity
+    velocity_scale_rad_s: float = 1.0  # joint speed mapped to feature value 1 (clipped at +-1)
+    coverage_bins: int = 32  # bins over each joint's range for "has the model seen this pose"
+    min_seen: int = 3  # samples in the pose's bin (or a neighbour) for the pose to count as seen
+    min_samples: int = 0  # samples before a fit is trusted (0: twice the number of basis terms)
+    c_limit_pf: float = 1e4  # |c| above this is not a capacitance this system measures
+    refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
+    learn_while_still: bool = True  # the bank keeps learning while the arm stands still
+
+    def __post_init__(self) -> None:
+        _positive("beta_pf", self.beta_pf)
+        _int_at_least("gamma", self.gamma, 1)
+        _int_at_least("epsilon", self.epsilon, 1)
+        _int_at_least("degree", self.degree, 0)
+        if self.max_interaction is not None:
+            _int_at_least("max_interaction", self.max_interaction, 1)
+        _positive("ridge", self.ridge)
+        _positive("velocity_scale_rad_s", self.velocity_scale_rad_s)
+        _int_at_least("coverage_bins", self.coverage_bins, 1)
+        _int_at_least("min_seen", self.min_seen, 0)
+        _int_at_least("min_samples", self.min_samples, 0)
+        _positive("c_limit_pf", self.c_limit_pf)
+        _int_at_least("refresh_per_frame", self.refresh_per_frame, 0)
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Still/moving decision and the thresholds of eqs. (1)-(4), (23)-(24) on the host."""
+
+    motion_threshold_rad_s: float = 0.02  # any joint faster than this: the arm moves
+    still_hold_s: float = 0.3  # below threshold this long before the arm counts as still
+    settle_s: float = 1.5  # after a stop, the pose model stays in charge this long (device re-settles)
+    max_offset_pf: float = 0.5  # eq. (23): c_max = base + this
+    touch_offset_pf: float = 1.0  # eq. (24): c_touch = base + this
+    disagree_proximity: float = 0.5  # device and host proximity further apart than this: disagreement
+
+    def __post_init__(self) -> None:
+        _positive("motion_threshold_rad_s", self.motion_threshold_rad_s)
+        _non_negative("still_hold_s", self.still_hold_s)
+        _non_negative("settle_s", self.settle_s)
+        _positive("max_offset_pf", self.max_offset_pf)
+        _positive("touch_offset_pf", self.touch_offset_pf)
+        _positive("disagree_proximity", self.disagree_proximity)
+
+
+def configs_from_mapping(values: Mapping[str, float]) -> tuple[ModelConfig, FusionConfig]:
+    """Split a flat `[model]` table (config file) into the two configs; unknown names are errors."""
+    model_names = {f.name: f for f in fields(ModelConfig)}
+    fusion_names = {f.name: f for f in fields(FusionConfig)}
+    model_kw: dict[str, object] = {}
+    fusion_kw: dict[str, object] = {}
+    for key, value in values.items():
+        if key in model_names:
+            model_kw[key] = _coerce(key, value, model_names[key].type)
+        elif key in fusion_names:
+            fusion_kw[key] = _coerce(key, value, fusion_names[key].type)
+        else:
+            raise ValueError(f"model.{key}: unknown parameter")
+    return ModelConfig(**model_kw), FusionConfig(**fusion_kw)  # type: ignore[arg-type]
+
+
+def _coerce(key: str, value: float, type_name: object) -> object:
+    text = str(type_name)
+    if "bool" in text:
+        return bool(value)
+    if "int" in text:
+        if float(value) != int(value):
+            raise ValueError(f"model.{key}: must be a whole number, got {value}")
+        return int(value)
+    return float(value)
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
+
+
+def _int_at_least(name: str, value: int, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name}: must be a whole number >= {low}, got {value!r}")
