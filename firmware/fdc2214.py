@@ -1,6 +1,6 @@
 """TI FDC2212/FDC2214 driver: registers, configuration, allocation-free reads. Knows no thresholds.
 
-    chip = FDC2214(bus, address=0x2A, channels=4, rcount=0x2089, settlecount=10, fin_sel=2,
+    chip = FDC2214(bus, address=0x2A, channels=4, rcount=0x1700, settlecount=10, fin_sel=2,
                    fref_divider=1, idrive=15, deglitch=5, external_clock=True, f_clk_hz=40_000_000)
     status = chip.read_all(raw, err)   # raw/err: array('i') per channel; returns STATUS
 
@@ -88,7 +88,7 @@ class FDC2214:
         bus,
         address=0x2A,
         channels=4,
-        rcount=0x2089,
+        rcount=0x1700,
         settlecount=10,
         fin_sel=2,
         fref_divider=1,

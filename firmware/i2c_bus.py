@@ -1,0 +1,47 @@
+"""I2C adapters sharing one interface (as machine.I2C): readfrom_mem_into, writeto_mem.
+
+`MachineI2C` on a MicroPython board, `SMBus2I2C` on a Linux board (smbus2), and the simulated
+chip (`fdc2214_sim`) all answer the same two calls, so the driver never knows which it has.
+"""
+
+
+class MachineI2C:
+    """machine.I2C (hardware bus `bus_id`, or SoftI2C when bus_id is None) at `freq` Hz."""
+
+    def __init__(self, bus_id=0, scl=None, sda=None, freq=400_000):
+        import machine
+
+        kw = {"freq": freq}
+        if scl is not None:
+            kw["scl"] = machine.Pin(scl)
+        if sda is not None:
+            kw["sda"] = machine.Pin(sda)
+        self.i2c = machine.SoftI2C(**kw) if bus_id is None else machine.I2C(bus_id, **kw)
+
+    def readfrom_mem_into(self, addr, reg, buf):
+        self.i2c.readfrom_mem_into(addr, reg, buf)
+
+    def writeto_mem(self, addr, reg, buf):
+        self.i2c.writeto_mem(addr, reg, buf)
+
+
+class SMBus2I2C:
+    """Linux /dev/i2c-N through smbus2; reads are write-pointer + repeated-start read (section 3)."""
+
+    def __init__(self, bus=1, smbus=None):
+        if smbus is None:
+            import smbus2
+
+            smbus = smbus2.SMBus(bus)
+        self.smbus = smbus
+
+    def readfrom_mem_into(self, addr, reg, buf):
+        data = self.smbus.read_i2c_block_data(addr, reg, len(buf))
+        for i in range(len(buf)):
+            buf[i] = data[i]
+
+    def writeto_mem(self, addr, reg, buf):
+        self.smbus.write_i2c_block_data(addr, reg, list(buf))
+
+    def close(self):
+        self.smbus.close()

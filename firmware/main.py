@@ -1,0 +1,400 @@
+"""The board's main loop: read every chip, update the standstill trackers, send a sample frame,
+read host commands without blocking. I2C and chip faults become `fault` frames and retries.
+
+    app = App(config=None, bus=None, serial=None, clock=None)   # defaults: board file, machine.I2C,
+    app.step()          # one non-blocking iteration (the virtual board drives this)
+    app.run_forever()   # until a host `stop` command; returns to the REPL
+
+`bus` may be one adapter (used for every chip) or a list indexed by the config's bus number.
+"""
+
+import time
+from array import array
+
+import board_config
+import keys as K
+import standstill
+import wire
+from capskin_version import FIRMWARE_VERSION
+from fdc2214 import FDC2214, ChipError
+
+_MASK30 = 0x3FFFFFFF
+_HALF30 = 0x20000000
+_RETRY_US = 1_000_000  # an offline chip is re-initialised this often
+_ERRORS_OFFLINE = 3  # consecutive failed reads before a chip is declared offline
+
+
+def _diff(a, b):
+    return ((a - b + _HALF30) & _MASK30) - _HALF30
+
+
+class _TimeClock:
+    def ticks_us(self):
+        return time.ticks_us() & _MASK30
+
+
+class _Chip:
+    """One chip's driver with its place in the channel arrays and its fault state."""
+
+    def __init__(self, cfg, bus, offset):
+        self.cfg = cfg
+        self.bus = bus
+        self.offset = offset
+        self.channels = cfg["channels"]
+        self.drv = None
+        self.errors = 0
+        self.next_try = 0
+
+    def init(self):
+        c = self.cfg
+        self.drv = FDC2214(
+            self.bus,
+            address=c["address"],
+            channels=c["channels"],
+            rcount=c["rcount"],
+            settlecount=c["settlecount"],
+            fin_sel=c["fin_sel"],
+            fref_divider=c["fref_divider"],
+            idrive=c["idrive"],
+            deglitch=c["deglitch"],
+            external_clock=c["external_clock"],
+            f_clk_hz=c["f_clk_hz"],
+        )
+        self.errors = 0
+
+
+class App:
+    def __init__(self, config=None, bus=None, serial=None, clock=None):
+        self.clock = clock if clock is not None else _TimeClock()
+        if serial is None:
+            import usb_serial
+
+            serial = usb_serial.USBSerial()
+        self.serial = serial
+        if config is None:
+            config, errors = board_config.load()
+        else:
+            config, errors = board_config.validate(config)
+        self.config = config
+        self.period_us = config["period_us"]
+        self.running = False
+        self.seq = 0
+        self.motion = K.MOTION_UNKNOWN
+        self.faults_sent = 0
+        self.i2c_errors = 0
+        self.overruns = 0
+        self._rx = bytearray(64)
+        self._deframer = wire.Deframer(K.MAX_FRAME)
+        self._bus_list = self._buses(bus)
+        self.chips = []
+        offset = 0
+        for c in config["chips"]:
+            self.chips.append(_Chip(c, self._bus_list[c["bus"]], offset))
+            offset += c["channels"]
+        n = offset
+        self.n = n
+        self.raw = array("i", [0] * n)
+        self.err = array("i", [0] * n)
+        self.base = array("i", [0] * n)
+        self.prox = array("i", [0] * n)
+        self.flags = array("i", [0] * n)
+        self._prev = array("i", [0] * n)
+        self.packer = wire.SamplePacker(n)
+        self.contact_out = self._pin(config["contact_pin"])
+        self.wdt = self._watchdog(config["watchdog_ms"])
+        self._next_us = self.clock.ticks_us()
+        for msg in errors:
+            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, msg)
+        for chip in self.chips:
+            self._try_init(chip)
+        self.trackers = []
+        for i, ch in enumerate(config["channels"]):
+            chip = self._chip_of(i)
+            f_ref = chip.cfg["f_clk_hz"] // chip.cfg["fref_divider"]
+            self.trackers.append(
+                standstill.Channel(
+                    l_nh=ch["l_nh"], c_tank_ff=ch["c_tank_ff"], f_ref_hz=f_ref, fin_sel=chip.cfg["fin_sel"]
+                )
+            )
+        try:
+            self.set_params(config["params"])
+        except ValueError as e:
+            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, "params: " + str(e))
+        self.send_hello()
+
+    # ---- construction helpers ----------------------------------------------------------------
+    def _buses(self, bus):
+        if bus is not None:
+            if isinstance(bus, (list, tuple)):
+                return list(bus)
+            return [bus] * len(self.config["buses"])
+        import i2c_bus
+
+        out = []
+        for b in self.config["buses"]:
+            if b["kind"] == "smbus2":
+                out.append(i2c_bus.SMBus2I2C(b["id"]))
+            else:
+                bus_id = None if b["kind"] == "soft" else b["id"]
+                out.append(i2c_bus.MachineI2C(bus_id, b["scl"], b["sda"], b["freq"]))
+        return out
+
+    def _chip_of(self, i):
+        for chip in self.chips:
+            if chip.offset <= i < chip.offset + chip.channels:
+                return chip
+        raise IndexError(i)
+
+    def _pin(self, num):
+        if num is None:
+            return None
+        try:
+            import machine
+
+            return machine.Pin(num, machine.Pin.OUT, value=0 if self.config["contact_active_high"] else 1)
+        except (ImportError, AttributeError, ValueError, OSError) as e:
+            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, "contact_pin: %r (%s)" % (num, e))
+            return None
+
+    def _watchdog(self, ms):
+        if not ms:
+            return None
+        try:
+            import machine
+
+            return machine.WDT(timeout=ms)
+        except (ImportError, AttributeError, ValueError, OSError):
+            return None  # the board has none
+
+    def _try_init(self, chip):
+        try:
+            chip.init()
+        except ChipError as e:
+            chip.drv = None
+            self.fault(K.SRC_CHIP, K.FAULT_CHIP_ID, str(e))
+        except OSError as e:
+            chip.drv = None
+            self.fault(K.SRC_CHIP, K.FAULT_I2C, "chip 0x%02x init: OSError %s" % (chip.cfg["address"], e))
+        chip.next_try = (self.clock.ticks_us() + _RETRY_US) & _MASK30
+
+    # ---- messages (allocate; not on the sample path) -----------------------------------------
+    def _send(self, msg_type, body):
+        self.serial.write(wire.encode_frame(msg_type, body))
+
+    def fault(self, source, code, detail, ch=None):
+        body = {K.K_SOURCE: source, K.K_CODE: code, K.K_DETAIL: detail[:120]}
+        if ch is not None:
+            body[K.K_CH] = ch
+        self.faults_sent += 1
+        self._send(K.MSG_FAULT, body)
+
+    def params(self):
+        p = self.trackers[0].params() if self.trackers else {}
+        p["period_us"] = self.period_us
+        out = {}
+        for key, name in enumerate(K.PARAM_NAMES):
+            if name in p:
+                out[key] = p[name]
+        return out
+
+    def send_hello(self):
+        chans = []
+        for i, ch in enumerate(self.config["channels"]):
+            t = self.trackers[i]
+            chans.append(
+                {
+                    K.K_NAME: ch["name"],
+                    K.K_L_NH: t.l_nh,
+                    K.K_C_TANK_FF: t.c_tank_ff,
+                    K.K_F_REF_HZ: t.f_ref_hz,
+                    K.K_FIN_SEL: t.fin_sel,
+                }
+            )
+        drv = self.chips[0].drv if self.chips else None
+        body = {
+            K.K_MINOR: K.PROTOCOL_MINOR,
+            K.K_FW_VERSION: FIRMWARE_VERSION,
+            K.K_BOARD: self.config["board"],
+            K.K_CHIP_MFR: drv.manufacturer_id if drv else 0,
+            K.K_CHIP_DEV: drv.device_id if drv else 0,
+            K.K_CHANNELS: chans,
+            K.K_PERIOD_US: self.period_us,
+            K.K_PARAMS: self.params(),
+            K.K_MAX_FRAME: K.MAX_FRAME,
+        }
+        self._send(K.MSG_HELLO, body)
+
+    def set_params(self, by_name):
+        """Apply parameters by name to every tracker (and period_us here); ValueError names the bad one."""
+        p = dict(by_name)
+        period = p.pop("period_us", None)
+        if period is not None and (not isinstance(period, int) or not 1000 <= period <= 10_000_000):
+            raise ValueError("period_us: %r, valid integer 1000..10000000" % (period,))
+        if p and self.trackers:
+            self.trackers[0].set_params(**p)  # validates all before applying any
+            for t in self.trackers[1:]:
+                t.set_params(**p)
+        if period is not None:
+            self.period_us = period
+
+    def _command(self, payload):
+        try:
+            msg_type, body = wire.decode_message(payload)
+        except ValueError as e:
+            text = str(e)
+            code = K.E_UNKNOWN_TYPE if "unknown message type" in text else K.E_BAD_MESSAGE
+            self._send(K.MSG_NACK, {K.K_SEQ: 0, K.K_CMD: 0, K.K_CODE: code, K.K_DETAIL: text[:120]})
+            return
+        seq = body.get(K.K_SEQ, 0)
+        try:
+            self._do(msg_type, body)
+        except ValueError as e:
+            text = str(e)
+            code = K.E_UNKNOWN_PARAM if "unknown parameter" in text else K.E_OUT_OF_RANGE
+            if text.startswith("channel"):
+                code = K.E_BAD_CHANNEL
+            self._send(K.MSG_NACK, {K.K_SEQ: seq, K.K_CMD: msg_type, K.K_CODE: code, K.K_DETAIL: text[:120]})
+            return
+        self._send(K.MSG_ACK, {K.K_SEQ: seq, K.K_CMD: msg_type, K.K_T_US: self.clock.ticks_us()})
+        if msg_type == K.MSG_REQUEST_HELLO:
+            self.send_hello()
+
+    def _do(self, msg_type, body):
+        if msg_type == K.MSG_SET_PARAMS:
+            by_name = {}
+            for key in body[K.K_PARAMS]:
+                if key >= len(K.PARAM_NAMES):
+                    raise ValueError("unknown parameter key %d" % key)
+                by_name[K.PARAM_NAMES[key]] = body[K.K_PARAMS][key]
+            self.set_params(by_name)
+        elif msg_type == K.MSG_RECALIBRATE:
+            ch = body.get(K.K_CH)
+            if ch is not None and ch >= self.n:
+                raise ValueError("channel %d: this board has %d" % (ch, self.n))
+            for i, t in enumerate(self.trackers):
+                if ch is None or ch == i:
+                    t.recalibrate()
+        elif msg_type == K.MSG_SET_MOTION_MODE:
+            if body[K.K_MODE] not in (K.MOTION_UNKNOWN, K.MOTION_STILL, K.MOTION_MOVING):
+                raise ValueError("mode %d unknown" % body[K.K_MODE])
+            self.motion = body[K.K_MODE]
+        elif msg_type == K.MSG_STOP:
+            self.running = False
+        elif msg_type in (K.MSG_PING, K.MSG_REQUEST_HELLO):
+            pass
+        else:
+            raise ValueError("message type %d is not a command" % msg_type)
+
+    def poll_commands(self):
+        n = self.serial.readinto(self._rx)
+        if not n:
+            return
+        for payload in self._deframer.feed(self._rx, n):
+            self._command(bytes(payload))
+
+    # ---- the sample path (no allocation in the steady state) ---------------------------------
+    def _read_chip(self, chip, now):
+        drv = chip.drv
+        if drv is None:
+            if _diff(now, chip.next_try) >= 0:
+                self._try_init(chip)
+            return None
+        try:
+            status = drv.read_all(self.raw, self.err, chip.offset)
+        except OSError as e:
+            self.i2c_errors += 1
+            chip.errors += 1
+            if chip.errors == 1 or chip.errors == _ERRORS_OFFLINE:
+                self.fault(K.SRC_CHIP, K.FAULT_I2C, "chip 0x%02x read: OSError %s" % (chip.cfg["address"], e))
+            if chip.errors >= _ERRORS_OFFLINE:
+                chip.drv = None
+                chip.next_try = now
+            return None
+        chip.errors = 0
+        return status
+
+    def sample(self, now):
+        """Read, update and send one sample of every channel."""
+        raw, err, flags = self.raw, self.err, self.flags
+        trackers = self.trackers
+        contact = False
+        for chip in self.chips:
+            status = self._read_chip(chip, now)
+            off = chip.offset
+            for c in range(chip.channels):
+                i = off + c
+                if status is None:
+                    in_flags = K.STALE
+                else:
+                    in_flags = 0 if status & (8 >> c) else K.STALE
+                    e = err[i]
+                    if e & 2:
+                        in_flags |= K.ERR_WD
+                    if e & 1:
+                        in_flags |= K.ERR_AW
+                t = trackers[i]
+                f = t.step(raw[i], in_flags)
+                flags[i] = f
+                self.base[i] = t.base
+                self.prox[i] = t.prox
+                if f & K.CONTACT:
+                    contact = True
+        if self.contact_out is not None:
+            self.contact_out.value(1 if contact == self.config["contact_active_high"] else 0)
+        self.serial.write(self.packer.pack(self.seq, now, raw, self.base, self.prox, flags))
+        self.seq = (self.seq + 1) & 0xFFFF
+        self._report_changes()
+
+    def _report_changes(self):
+        """A fault frame when a channel turns DEGRADED, ERR_WD or ERR_AW (edges only)."""
+        flags, prev = self.flags, self._prev
+        watch = K.DEGRADED | K.ERR_WD | K.ERR_AW
+        for i in range(self.n):
+            rising = flags[i] & ~prev[i] & watch
+            prev[i] = flags[i]
+            if rising:
+                if rising & K.DEGRADED:
+                    self.fault(K.SRC_CHANNEL, K.FAULT_STUCK, "reference held past stuck_timeout", i)
+                if rising & K.ERR_WD:
+                    self.fault(K.SRC_CHANNEL, K.FAULT_WATCHDOG, "chip watchdog (ERR_WD)", i)
+                if rising & K.ERR_AW:
+                    self.fault(K.SRC_CHANNEL, K.FAULT_AMPLITUDE, "amplitude warning (ERR_AW)", i)
+
+    def step(self):
+        """One iteration: a sample if one is due, then the host's commands. Never blocks."""
+        now = self.clock.ticks_us()
+        due = _diff(now, self._next_us) >= 0
+        if due:
+            late = _diff(now, self._next_us)
+            if late >= self.period_us:
+                self.overruns += 1
+                self._next_us = (now + self.period_us) & _MASK30
+            else:
+                self._next_us = (self._next_us + self.period_us) & _MASK30
+            self.sample(now)
+        if self.wdt is not None:
+            self.wdt.feed()
+        self.poll_commands()
+        return due
+
+    def run_forever(self):
+        """Loop step() at the sample period until a host `stop`; exceptions become faults."""
+        self.running = True
+        sleep_us = getattr(time, "sleep_us", None)
+        try:
+            while self.running:
+                try:
+                    self.step()
+                except Exception as e:  # noqa: BLE001 - the loop must survive; the host is told
+                    self.fault(K.SRC_FIRMWARE, K.FAULT_EXCEPTION, "%s: %s" % (type(e).__name__, e))
+                wait = _diff(self._next_us, self.clock.ticks_us())
+                if sleep_us is not None and wait > 200:
+                    sleep_us(min(wait, 1000))
+        finally:
+            close = getattr(self.serial, "close", None)
+            if close is not None:
+                close()
+
+
+if __name__ == "__main__":
+    App().run_forever()
