@@ -313,11 +313,19 @@ def _outputs(t: _Table) -> OutputsConfig:
 
 
 def _model(t: _Table) -> dict[str, float]:
-    """Host-side thresholds for the pose model / fusion, passed through by name (numbers only)."""
-    out = {}
+    """Host thresholds for the pose model / fusion, checked by capskin.model's own validation."""
+    from capskin.model.config import configs_from_mapping
+
+    out: dict[str, float] = {}
     for key in t.data:
-        out[key] = t.number(key, 0.0, -1e9, 1e9)
-    t.done()
+        out[key] = t.get(key, (int, float, bool), 0.0)
+    try:
+        configs_from_mapping(out)
+    except ValueError as exc:
+        text = str(exc)
+        field_name, _, problem = text.partition(": ")
+        field_name = field_name.removeprefix("model.")
+        raise t.fail(field_name, problem or text) from None
     return out
 
 

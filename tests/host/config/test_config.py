@@ -75,6 +75,9 @@ BAD_FIELDS = [
     (("outputs", "foxglove", "host"), "", "not a host"),
     (("outputs", "record", "flush_s"), 0, "out of range"),
     (("outputs", "record", "colour"), 0, "unknown key"),
+    (("model", "beta_pf"), -1.0, "must be a finite number > 0"),
+    (("model", "gamma"), 2.5, "whole number"),
+    (("model", "nonsense"), 1, "unknown parameter"),
 ]
 
 

@@ -1,0 +1,78 @@
+"""The one interface every output implements, and the fan-out the daemon writes to.
+
+Messages are addressed by topic (`capskin.record.schemas`): device topics carry CBOR payload bytes,
+the others JSON-able dicts with a top-level `timestamp` in float seconds. An output that fails is
+logged and counted, never allowed to stop the daemon or the recording.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any, Protocol
+
+from capskin.record.mcap_writer import Recorder
+
+log = logging.getLogger(__name__)
+
+
+class Sink(Protocol):
+    def send(
+        self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int
+    ) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class RecorderSink:
+    """Everything to the MCAP file: device bytes as CBOR, the rest as JSON."""
+
+    def __init__(self, recorder: Recorder) -> None:
+        self.recorder = recorder
+
+    def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        if isinstance(msg, bytes):
+            self.recorder.write_bytes(topic, msg, log_time_ns, publish_time_ns)
+        else:
+            self.recorder.write_json(topic, msg, log_time_ns)
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self.recorder.metadata(name, data)
+
+    def close(self) -> None:
+        self.recorder.close()
+
+
+class Fanout:
+    """Sends each message to every sink; a sink that raises is counted and the others still get it."""
+
+    def __init__(self, sinks: list[Any] | None = None) -> None:
+        self.sinks: list[Any] = list(sinks or [])
+        self.errors: dict[str, int] = {}
+
+    def add(self, sink: Any) -> None:
+        self.sinks.append(sink)
+
+    def send(
+        self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int | None = None
+    ):
+        pub = log_time_ns if publish_time_ns is None else publish_time_ns
+        for sink in self.sinks:
+            try:
+                sink.send(topic, msg, log_time_ns, pub)
+            except Exception as exc:  # an output must never take the daemon down
+                name = type(sink).__name__
+                self.errors[name] = self.errors.get(name, 0) + 1
+                if self.errors[name] == 1 or self.errors[name] % 1000 == 0:
+                    log.warning("output %s failed (%d times): %s", name, self.errors[name], exc)
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        for sink in self.sinks:
+            if hasattr(sink, "metadata"):
+                sink.metadata(name, data)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            try:
+                sink.close()
+            except Exception as exc:
+                log.warning("closing %s failed: %s", type(sink).__name__, exc)

@@ -1,0 +1,112 @@
+"""Terminal status for operators: a live line (frames/s, drops, CRC errors, sensor states), replay progress.
+
+On a terminal the line is redrawn in place (stderr, `\\r`); otherwise (systemd, pipes) a plain line
+is written every `every_s`, so journald gets a heartbeat instead of a flood.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import IO, Any
+
+
+@dataclass
+class BoardStatus:
+    name: str
+    connected: bool = False
+    frames: int = 0
+    crc_errors: int = 0
+    dropped: int = 0  # frames missing by sequence number
+    bad_messages: int = 0
+    reconnects: int = 0
+    fps: float = 0.0
+    _window: list[tuple[float, int]] = field(default_factory=list)
+
+    def tick(self, now_s: float) -> None:
+        """Frames per second over the last ~2 s."""
+        self._window.append((now_s, self.frames))
+        while len(self._window) > 2 and now_s - self._window[0][0] > 2.0:
+            self._window.pop(0)
+        t0, f0 = self._window[0]
+        self.fps = (self.frames - f0) / (now_s - t0) if now_s > t0 else 0.0
+
+
+def sensor_state(s: dict[str, Any]) -> str:
+    """One word per sensor: the safe reading wins (degraded shows even with contact)."""
+    word = "CONTACT" if s.get("contact") else ("prox" if s.get("proximity", 0) > 0 else "clear")
+    if s.get("degraded"):
+        word = f"{word}?" if word != "clear" else "DEGRADED"
+    return word
+
+
+def render(boards: list[BoardStatus], sensors: dict[str, Any], joints_stale: bool | None) -> str:
+    parts = []
+    for b in boards:
+        link = "up" if b.connected else "DOWN"
+        parts.append(
+            f"{b.name} {link} {b.fps:5.1f} fr/s drop {b.dropped} crc {b.crc_errors} bad {b.bad_messages}"
+            + (f" reconn {b.reconnects}" if b.reconnects else "")
+        )
+    if joints_stale is not None:
+        parts.append("joints STALE" if joints_stale else "joints ok")
+    if sensors:
+        parts.append(" ".join(f"{n}:{sensor_state(s)}" for n, s in sensors.items()))
+    return " | ".join(parts)
+
+
+class StatusLine:
+    def __init__(self, stream: IO[str] | None = None, every_s: float = 0.5, clock=time.monotonic) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.every_s = every_s if self.tty else max(every_s, 10.0)
+        self.clock = clock
+        self._last = -1e18
+        self._width = 0
+
+    def update(self, boards: list[BoardStatus], sensors: dict[str, Any], joints_stale: bool | None) -> bool:
+        now = self.clock()
+        for b in boards:
+            b.tick(now)
+        if now - self._last < self.every_s:
+            return False
+        self._last = now
+        self.write(render(boards, sensors, joints_stale))
+        return True
+
+    def write(self, text: str) -> None:
+        if self.tty:
+            pad = max(0, self._width - len(text))
+            self.stream.write("\r" + text + " " * pad)
+            self._width = len(text)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty and self._width:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+class ProgressLine:
+    """`replay: 42% 12000/28500 messages, 3.1 s` for long files (by bytes or message count)."""
+
+    def __init__(
+        self, total: int, label: str = "replay", stream: IO[str] | None = None, every_s: float = 0.5
+    ):
+        self.total, self.label = max(total, 1), label
+        self.line = StatusLine(stream, every_s)
+        self.start = time.monotonic()
+
+    def update(self, done: int, unit: str = "messages") -> None:
+        now = self.line.clock()
+        if now - self.line._last < self.line.every_s:
+            return
+        self.line._last = now
+        pct = 100.0 * done / self.total
+        self.line.write(f"{self.label}: {pct:3.0f}% {done}/{self.total} {unit}, {now - self.start:.1f} s")
+
+    def close(self) -> None:
+        self.line.close()

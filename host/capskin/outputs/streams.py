@@ -1,0 +1,76 @@
+"""Live streams to other tools: UDP datagrams for PlotJuggler, JSON lines for pipes.
+
+PlotJuggler's UDP server (port 9870, protocol json or cbor, "use field as timestamp" =
+`timestamp`) flattens each datagram into series such as `/sensors/s0/c`. Only host topics are
+sent (device payloads use integer keys that mean nothing to a plotter).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+from typing import IO, Any
+
+import cbor2
+
+from capskin.record.schemas import DECISIONS_TOPIC, JOINTS_TOPIC
+
+MAX_UDP = 65000
+
+
+class UdpSink:
+    """One datagram per decision (and per joint sample); never blocks, drops when the OS buffer is full."""
+
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = 9870, encoding: str = "json", topics=(DECISIONS_TOPIC,)
+    ) -> None:
+        if encoding not in ("json", "cbor"):
+            raise ValueError(f"udp encoding {encoding!r} is not json or cbor")
+        self.address = (host, port)
+        self.encoding = encoding
+        self.topics = set(topics)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        self.n_sent = 0
+        self.n_dropped = 0
+
+    def encode(self, msg: dict[str, Any]) -> bytes:
+        if self.encoding == "cbor":
+            return cbor2.dumps(msg)
+        return json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
+
+    def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        if topic not in self.topics or isinstance(msg, bytes):
+            return
+        data = self.encode(msg)
+        if len(data) > MAX_UDP:
+            self.n_dropped += 1
+            return
+        try:
+            self.sock.sendto(data, self.address)
+            self.n_sent += 1
+        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
+            self.n_dropped += 1  # nobody listening yet, or the receiver is slow: a live view may drop
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class JsonlSink:
+    """One JSON object per frame on a text stream (stdout), flushed per line for pipes."""
+
+    def __init__(self, stream: IO[str] | None = None, topics=(DECISIONS_TOPIC,)) -> None:
+        self.stream = stream if stream is not None else sys.stdout
+        self.topics = set(topics)
+
+    def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        if topic in self.topics and not isinstance(msg, bytes):
+            self.stream.write(json.dumps(msg, separators=(",", ":"), allow_nan=False) + "\n")
+            self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.flush()
+
+
+__all__ = ["JOINTS_TOPIC", "JsonlSink", "UdpSink"]
