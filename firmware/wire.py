@@ -286,55 +286,63 @@ def _dec(b, p, depth):
     raise ValueError("unsupported CBOR major type %d (no floats, tags or simple values)" % major)
 
 
-# Known keys per message: (key, kind, required); kinds: u uint, i int, s text, d {uint: int},
-# U [uint], I [int], C [channel map]. Other keys are ignored (extension point).
+# Known keys per message: (key, kind, required, largest); kinds: u uint, i int, s text,
+# d {uint: int}, U [uint], I [int], C [channel map]. Other keys are ignored (extension point).
 _U, _I, _S, _D, _LU, _LI, _LC = "u", "i", "s", "d", "U", "I", "C"
+_R28 = 0x0FFFFFFF
+_T30 = 0x3FFFFFFF
+_SEQ = (K.K_SEQ, _U, 1, 0xFFFF)
 _SCHEMA = {
     K.MSG_HELLO: (
-        (K.K_MINOR, _U, 1),
-        (K.K_FW_VERSION, _S, 1),
-        (K.K_BOARD, _S, 1),
-        (K.K_CHIP_MFR, _U, 1),
-        (K.K_CHIP_DEV, _U, 1),
-        (K.K_CHANNELS, _LC, 1),
-        (K.K_PERIOD_US, _U, 1),
-        (K.K_PARAMS, _D, 1),
-        (K.K_MAX_FRAME, _U, 1),
-        (K.K_N_JOINTS, _U, 0),
+        (K.K_MINOR, _U, 1, None),
+        (K.K_FW_VERSION, _S, 1, None),
+        (K.K_BOARD, _S, 1, None),
+        (K.K_CHIP_MFR, _U, 1, 0xFFFF),
+        (K.K_CHIP_DEV, _U, 1, 0xFFFF),
+        (K.K_CHANNELS, _LC, 1, None),
+        (K.K_PERIOD_US, _U, 1, None),
+        (K.K_PARAMS, _D, 1, None),
+        (K.K_MAX_FRAME, _U, 1, None),
+        (K.K_N_JOINTS, _U, 0, None),
     ),
     K.MSG_SAMPLE: (
-        (K.K_SEQ, _U, 1),
-        (K.K_T_US, _U, 1),
-        (K.K_RAW, _LU, 1),
-        (K.K_BASE, _LU, 1),
-        (K.K_PROX, _LU, 1),
-        (K.K_FLAGS, _LU, 1),
-        (K.K_JOINTS, _LI, 0),
+        _SEQ,
+        (K.K_T_US, _U, 1, _T30),
+        (K.K_RAW, _LU, 1, _R28),
+        (K.K_BASE, _LU, 1, _R28),
+        (K.K_PROX, _LU, 1, 0xFFFF),
+        (K.K_FLAGS, _LU, 1, 0xFFFF),
+        (K.K_JOINTS, _LI, 0, None),
     ),
     K.MSG_REFERENCE_UPDATE: (
-        (K.K_CH, _U, 1),
-        (K.K_OLD, _U, 1),
-        (K.K_NEW, _U, 1),
-        (K.K_WINDOW, _U, 1),
-        (K.K_T_US, _U, 1),
+        (K.K_CH, _U, 1, None),
+        (K.K_OLD, _U, 1, _R28),
+        (K.K_NEW, _U, 1, _R28),
+        (K.K_WINDOW, _U, 1, None),
+        (K.K_T_US, _U, 1, _T30),
     ),
-    K.MSG_FAULT: ((K.K_SOURCE, _U, 1), (K.K_CODE, _U, 1), (K.K_DETAIL, _S, 0), (K.K_CH, _U, 0)),
-    K.MSG_JOINTS: ((K.K_T_US, _U, 1), (K.K_JOINTS, _LI, 1), (K.K_SOURCE, _U, 1)),
-    K.MSG_ACK: ((K.K_SEQ, _U, 1), (K.K_CMD, _U, 1), (K.K_T_US, _U, 0)),
-    K.MSG_NACK: ((K.K_SEQ, _U, 1), (K.K_CMD, _U, 1), (K.K_CODE, _U, 1), (K.K_DETAIL, _S, 0)),
-    K.MSG_SET_PARAMS: ((K.K_SEQ, _U, 1), (K.K_PARAMS, _D, 1)),
-    K.MSG_SET_MOTION_MODE: ((K.K_SEQ, _U, 1), (K.K_MODE, _U, 1)),
-    K.MSG_RECALIBRATE: ((K.K_SEQ, _U, 1), (K.K_CH, _U, 0)),
-    K.MSG_PING: ((K.K_SEQ, _U, 1),),
-    K.MSG_REQUEST_HELLO: ((K.K_SEQ, _U, 1),),
-    K.MSG_STOP: ((K.K_SEQ, _U, 1),),
+    K.MSG_FAULT: (
+        (K.K_SOURCE, _U, 1, None),
+        (K.K_CODE, _U, 1, None),
+        (K.K_DETAIL, _S, 0, None),
+        (K.K_CH, _U, 0, None),
+    ),
+    K.MSG_JOINTS: ((K.K_T_US, _U, 1, _T30), (K.K_JOINTS, _LI, 1, None), (K.K_SOURCE, _U, 1, None)),
+    K.MSG_ACK: (_SEQ, (K.K_CMD, _U, 1, None), (K.K_T_US, _U, 0, _T30)),
+    K.MSG_NACK: (_SEQ, (K.K_CMD, _U, 1, None), (K.K_CODE, _U, 1, None), (K.K_DETAIL, _S, 0, None)),
+    K.MSG_SET_PARAMS: (_SEQ, (K.K_PARAMS, _D, 1, None)),
+    K.MSG_SET_MOTION_MODE: (_SEQ, (K.K_MODE, _U, 1, None)),
+    K.MSG_RECALIBRATE: (_SEQ, (K.K_CH, _U, 0, None)),
+    K.MSG_PING: (_SEQ,),
+    K.MSG_REQUEST_HELLO: (_SEQ,),
+    K.MSG_STOP: (_SEQ,),
 }
 _CHANNEL = (
-    (K.K_NAME, _S, 1),
-    (K.K_L_NH, _U, 1),
-    (K.K_C_TANK_FF, _U, 1),
-    (K.K_F_REF_HZ, _U, 1),
-    (K.K_FIN_SEL, _U, 1),
+    (K.K_NAME, _S, 1, None),
+    (K.K_L_NH, _U, 1, None),
+    (K.K_C_TANK_FF, _U, 1, None),
+    (K.K_F_REF_HZ, _U, 1, None),
+    (K.K_FIN_SEL, _U, 1, 3),
 )
 
 
@@ -342,9 +350,13 @@ def _is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _kind_ok(kind, v):
+def _uint_ok(v, largest):
+    return _is_int(v) and v >= 0 and (largest is None or v <= largest)
+
+
+def _kind_ok(kind, v, largest):
     if kind == _U:
-        return _is_int(v) and v >= 0
+        return _uint_ok(v, largest)
     if kind == _I:
         return _is_int(v)
     if kind == _S:
@@ -353,28 +365,33 @@ def _kind_ok(kind, v):
         if not isinstance(v, dict):
             return False
         for k in v:
-            if not (_is_int(k) and k >= 0 and _is_int(v[k])):
+            if not (_uint_ok(k, None) and _is_int(v[k])):
                 return False
         return True
     if not isinstance(v, list):
         return False
-    for x in v:
+    for i in range(len(v)):
+        x = v[i]
         if kind == _LC:
             if not isinstance(x, dict):
                 return False
-            _check(x, _CHANNEL, "channel")
-        elif not _kind_ok(_U if kind == _LU else _I, x):
+            v[i] = _check(x, _CHANNEL, "channel")
+        elif not _kind_ok(_U if kind == _LU else _I, x, largest):
             return False
     return True
 
 
 def _check(body, schema, what):
-    for key, kind, required in schema:
+    """The known keys of body, type- and range-checked; unknown keys are dropped (extension point)."""
+    out = {}
+    for key, kind, required, largest in schema:
         if key in body:
-            if not _kind_ok(kind, body[key]):
-                raise ValueError("%s: key %d has the wrong type" % (what, key))
+            if not _kind_ok(kind, body[key], largest):
+                raise ValueError("%s: key %d has the wrong type or is out of range" % (what, key))
+            out[key] = body[key]
         elif required:
             raise ValueError("%s: key %d missing" % (what, key))
+    return out
 
 
 def decode_message(payload):
@@ -384,16 +401,22 @@ def decode_message(payload):
         raise ValueError("%d bytes after the CBOR message" % (len(payload) - end))
     if not isinstance(m, dict):
         raise ValueError("message is not a CBOR map")
-    v = m.pop(K.K_V, None)
+    v = m.get(K.K_V)
+    if v is None:
+        raise ValueError("no protocol major version (key 0); this firmware speaks %d" % K.PROTOCOL_MAJOR)
     if v != K.PROTOCOL_MAJOR:
         raise ValueError(
             "protocol major version %r not supported (this firmware speaks %d)" % (v, K.PROTOCOL_MAJOR)
         )
-    msg_type = m.pop(K.K_TYPE, None)
+    msg_type = m.get(K.K_TYPE)
     schema = _SCHEMA.get(msg_type)
     if schema is None:
         raise ValueError("unknown message type %r" % (msg_type,))
-    _check(m, schema, "message type %d" % msg_type)
+    m = _check(m, schema, "message type %d" % msg_type)
+    if msg_type == K.MSG_SAMPLE:
+        n = len(m[K.K_RAW])
+        if len(m[K.K_BASE]) != n or len(m[K.K_PROX]) != n or len(m[K.K_FLAGS]) != n:
+            raise ValueError("sample: per-channel arrays differ in length")
     return msg_type, m
 
 

@@ -128,6 +128,10 @@ def decode(payload: bytes | bytearray | memoryview) -> Message:
     if not isinstance(m, dict):
         raise ProtocolError(f"message is a {type(m).__name__}, not a CBOR map")
     version = m.get(int(Key.V))
+    if version is None:
+        raise VersionError(
+            f"no protocol major version (key 0) in the envelope; this host speaks {PROTOCOL_MAJOR}"
+        )
     if version != PROTOCOL_MAJOR:
         raise VersionError(
             f"protocol major version {version!r} not supported (this host speaks {PROTOCOL_MAJOR})"
