@@ -164,7 +164,9 @@ class PoseModelBank:
         self.score_draw += inc_d
         step = ModelStep(
             ref_pf=np.where(split, pred_o, pred_g),
-            candidate_pf=np.where(split & (fits.n >= 1), pred_g, np.where(split, pred_o, pred_g)),
+            candidate_pf=np.where(
+                split & (self.gap == 0) & (fits.n >= 1), pred_g, np.where(split, pred_o, pred_g)
+            ),
             valid=valid,
             ready=np.where(split, self.old.n >= self.n_min, ready_g),
             seen=np.where(split, seen_o, seen_g),
