@@ -14,7 +14,7 @@
 //     'L' log     text for the host's log (boot events, internal errors)
 // runPython is synchronous, so the firmware cannot run its own loop here: main.py is imported as
 // a module and its App is stepped once per tick (tools/js/vboard_glue.py). When the App stops
-// (host `stop`), Ctrl-C arrives, or there is no main.py, the REPL takes the stream, friendly and
+// (host `stop`), raises, or there is no main.py, the REPL takes the stream, friendly and
 // raw, as on a board, so mpremote works. Three differences of the wasm port are smoothed over:
 // the raw-paste probe gets "R\x00" (mpremote falls back to the raw REPL), a soft reset boots a
 // fresh interpreter with the files carried over, and Emscripten errno numbers in REPL tracebacks
@@ -148,9 +148,8 @@ function enterRepl(banner) {
   if (!banner) tx.length = before;
 }
 
-function stopApp(reason) {
+function stopApp() {
   vboard.app = null;
-  if (reason) emit(reason);
   log("firmware stopped");
   enterRepl(true);
 }
@@ -183,13 +182,10 @@ async function replFeed(c) {
 
 async function onSerial(data) {
   for (let i = 0; i < data.length; i++) {
-    if (mode === "app") {
-      if (data[i] === 0x03) {
-        stopApp("Traceback (most recent call last):\r\n  File \"main.py\", in <module>\r\nKeyboardInterrupt: \r\n");
-        continue;
-      }
-      rx.push(data[i]);
-    } else if (mode === "repl") {
+    // While the firmware runs every byte is its input, Ctrl-C included (usb_serial.py turns the
+    // interrupt character off because command frames may contain 0x03): a host `stop` ends it.
+    if (mode === "app") rx.push(data[i]);
+    else if (mode === "repl") {
       await replByte(data[i]);
     }
   }
@@ -203,10 +199,10 @@ function onTick(payload) {
   const t0 = process.hrtime.bigint();
   if (mode === "app") {
     try {
-      if (!vboard.tick(Math.round(tUs) % TICKS_PERIOD, caps)) stopApp("");
+      if (!vboard.tick(Math.round(tUs) % TICKS_PERIOD, ...caps)) stopApp();
     } catch (e) {
       emitTraceback(e);
-      stopApp("");
+      stopApp();
     }
   }
   const stepUs = Number(process.hrtime.bigint() - t0) / 1000;

@@ -43,48 +43,57 @@ class _VBoard:
 
         if not hasattr(main, "App"):
             return 0  # a plain script: it ran at import, like main.py on a board
+        import board_config
         import fdc2214_sim
 
         self.clock = fdc2214_sim.SimClock(int(t_us))
-        consts = self._channel_consts()
-        n_chips = (len(consts) + 3) // 4
-        for i in range(n_chips):
-            l_nh, c_tank_ff = consts[i * 4]
+        cfg, _errors = board_config.load()  # the App reports the errors itself as faults
+        offset = 0
+        buses = {}
+        for c in cfg["chips"]:
+            ch = cfg["channels"][offset]
             chip = fdc2214_sim.FDC2214Sim(
-                self.clock, address=0x2A + i, channels=4, l_nh=l_nh, c_tank_ff=c_tank_ff
+                self.clock,
+                address=c["address"],
+                channels=4,
+                f_clk_hz=c["f_clk_hz"],
+                l_nh=ch["l_nh"],
+                c_tank_ff=ch["c_tank_ff"],
             )
-            self.chips.append(chip)
-        self.n = len(consts)
-        bus = self.chips[0] if n_chips == 1 else fdc2214_sim.SimBus(self.chips)
-        self.app = main.App(bus=bus, serial=_VSerial(self.host), clock=self.clock)
+            for i in range(c["channels"]):
+                self.chips.append((chip, i))
+            buses.setdefault(c["bus"], []).append(chip)
+            offset += c["channels"]
+        self.n = len(self.chips)
+        bus_list = []
+        for b in range(len(cfg["buses"])):
+            bus_list.append(fdc2214_sim.SimBus(buses.get(b, [])))
+        self.app = main.App(bus=bus_list, serial=_VSerial(self.host), clock=self.clock)
+        self.app.running = True  # as run_forever() does; a host `stop` clears it
         return 1
 
-    def _channel_consts(self):
-        """(l_nh, c_tank_ff) per channel, from the board configuration if the firmware has one."""
-        try:
-            import board_config
+    def tick(self, t_us, *caps):
+        """Advance simulated time to t_us, set capacitances, one App.step() (as run_forever's body).
 
-            cfg = board_config.load()
-            out = []
-            for ch in cfg["channels"]:
-                out.append((int(ch["l_nh"]), int(ch["c_tank_ff"])))
-            if out:
-                return out
-        except Exception:  # no/old board_config: the simulated chip's defaults
-            pass
-        return [(18000, 33000)] * 4
-
-    def tick(self, t_us, caps):
-        """Advance simulated time to t_us, set capacitances, run one App.step(). 1 = still running."""
+        Returns 1 while the App runs, 0 once a host `stop` ended it."""
         clock = self.clock
         clock.advance_us((int(t_us) - clock.t_us) & 0x3FFFFFFF)
         chips = self.chips
         n = min(self.n, len(caps))
-        for ch in range(n):
-            chips[ch >> 2].set_capacitance_pf(ch & 3, float(caps[ch]))
+        for i in range(n):
+            chip, ch = chips[i]
+            chip.set_capacitance_pf(ch, float(caps[i]))
         app = self.app
-        result = app.step()
-        if result is False or getattr(app, "stopped", False) or getattr(app, "running", True) is False:
+        try:
+            app.step()
+        except Exception as e:  # run_forever turns these into faults and carries on
+            import keys as K
+
+            app.fault(K.SRC_FIRMWARE, K.FAULT_EXCEPTION, type(e).__name__ + ": " + str(e))
+        if not app.running:
+            close = getattr(app.serial, "close", None)
+            if close is not None:
+                close()
             self.app = None
             return 0
         return 1

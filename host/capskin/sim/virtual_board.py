@@ -33,6 +33,7 @@ from capskin.paths import FIRMWARE_DIR, REPO_ROOT
 JS_DIR = REPO_ROOT / "tools" / "js"
 BRIDGE = JS_DIR / "bridge.mjs"
 RUNTIME_PKG = JS_DIR / "node_modules" / "@micropython" / "micropython-webassembly-pyscript"
+TAIL_BYTES = 8192
 DEFAULT_C_PF = 68.0  # a plausible idle electrode (fdc2214.md: tens of pF)
 
 
@@ -121,6 +122,7 @@ class BridgeLink:
         self._thread = threading.Thread(target=self._pump, name="vboard-io", daemon=True)
         self.bytes_out = 0
         self.bytes_in = 0
+        self.tail = bytearray()  # the last TAIL_BYTES the board wrote, for error messages
 
     def start(self) -> None:
         self._thread.start()
@@ -193,6 +195,8 @@ class BridgeLink:
     def _dispatch(self, kind: bytes, payload: bytes) -> None:
         if kind == b"S":
             self.bytes_out += len(payload)
+            self.tail += payload
+            del self.tail[:-TAIL_BYTES]
             self._pty.write(payload)
         elif kind == b"A":
             with self._ack_cv:
@@ -326,6 +330,10 @@ class VirtualBoard:
             want = t_us & 0x3FFFFFFF
             best = min(self._angles, key=lambda e: abs(((e[0] - want + 2**29) & 0x3FFFFFFF) - 2**29))
             return best[1]
+
+    def output_tail(self) -> bytes:
+        """The last bytes the board wrote (tracebacks, banners, frames), for diagnostics."""
+        return bytes(self._link.tail) if self._link else b""
 
     def wait_for_mode(self, mode: str, timeout_s: float = 10.0) -> None:
         """Block until the board is in `mode` ("app" or "repl"); raise VirtualBoardError if not."""
