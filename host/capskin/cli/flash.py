@@ -1,0 +1,44 @@
+"""`capskin flash`: install the firmware and the board configuration on a MicroPython board."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from capskin.flash import board_json
+from capskin.flash.board import FlashError
+from capskin.flash.flow import flash
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "flash",
+        help="install firmware and configuration on a board",
+        description="Compile firmware/ with mpy-cross, copy it with mpremote (staged, verified, then "
+        "switched), write /capskin_board.json, reset, and check the board's hello.",
+    )
+    p.add_argument("--port", help="serial port or URL (default: the one MicroPython board found)")
+    p.add_argument("--config", help="daemon TOML (its [[boards]]) or a board JSON file to write to the board")
+    p.add_argument("--board", help="which [[boards]] entry of the TOML (by name) when it has several")
+    p.add_argument("--dry-run", action="store_true", help="list what would be copied; change nothing")
+    p.add_argument(
+        "--config-only", action="store_true", help="write only the configuration, keep the firmware"
+    )
+    p.add_argument("--hello-timeout", type=float, default=10.0, help="seconds to wait for hello after reset")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        cfg = board_json.load(args.config, args.board) if args.config else None
+        flash(
+            args.port,
+            cfg,
+            dry_run=args.dry_run,
+            config_only=args.config_only,
+            hello_timeout_s=args.hello_timeout,
+        )
+    except FlashError as exc:
+        print(f"capskin flash: {exc}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,72 @@
+"""`capskin flash` end to end: reach the board, check it, build, install, reset, verify `hello`."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from capskin.flash import board as board_mod
+from capskin.flash import build, install
+from capskin.flash.board import FlashError
+from capskin.paths import FIRMWARE_DIR
+
+
+@dataclass
+class FlashResult:
+    port: str
+    info: board_mod.BoardInfo | None
+    items: list[build.Item]
+    hello_fw: str | None = None
+    seconds: float = 0.0
+
+
+def flash(
+    port: str | None,
+    board_json: dict[str, Any] | None,
+    *,
+    dry_run: bool = False,
+    config_only: bool = False,
+    firmware_dir: Path = FIRMWARE_DIR,
+    say: install.Say = print,
+    hello_timeout_s: float = 10.0,
+) -> FlashResult:
+    """Install firmware (unless config_only) and configuration on the board at `port` (or the one found)."""
+    t0 = time.monotonic()
+    if config_only and board_json is None:
+        raise FlashError("--config-only needs a configuration: give --config FILE")
+    port = port or board_mod.find_port()
+    version = build.firmware_version(firmware_dir)
+    transport = board_mod.connect(port)
+    try:
+        info = board_mod.probe(transport)
+        say(
+            f"board on {port}: MicroPython {info.version_text} ({info.platform}, {info.machine}), "
+            f"mpy v{info.mpy_version[0]}.{info.mpy_version[1]}, {info.free_bytes} bytes free"
+        )
+        build.check_board(info)
+        items = [] if config_only else build.build(info, firmware_dir)
+        cfg = [install.config_item(board_json)] if board_json is not None else []
+        build.check_space(items + cfg, info)
+        if dry_run:
+            for item in cfg + items:
+                size = f"{len(item.data)} bytes, sha256 {item.sha256[:12]}"
+                say(f"would copy {item.dest} ({size}) from {item.source}")
+            transport.exit_raw_repl()
+            return FlashResult(port, info, items, None, time.monotonic() - t0)
+        say(f"installing firmware {version}" if items else "installing the configuration")
+        install.install(transport, items, board_json, None if config_only else version, say)
+        install.soft_reset(transport)
+        transport = None
+    finally:
+        if transport is not None:
+            transport.close()
+    check = install.read_hello(port, hello_timeout_s)
+    if not config_only:
+        install.check_hello(check, version)
+    say(
+        f"board says hello: firmware {check.hello.fw_version}, board {check.hello.board!r}, "
+        f"{len(check.hello.channels)} channels ({check.seconds:.1f} s after reset)"
+    )
+    return FlashResult(port, info, items, check.hello.fw_version, time.monotonic() - t0)
