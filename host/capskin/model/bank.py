@@ -116,8 +116,13 @@ class PoseModelBank:
         self._prev_q: np.ndarray | None = None
         self._prev_t: float | None = None
 
-    def update(self, c_pf, angles_rad, t_s: float | None = None, learn: bool = True) -> ModelStep:
-        """Evaluate and learn one frame: capacitance per sensor (pF) and joint angles (rad)."""
+    def update(
+        self, c_pf, angles_rad, t_s: float | None = None, learn: bool | np.ndarray = True
+    ) -> ModelStep:
+        """Evaluate and learn one frame: capacitance per sensor (pF) and joint angles (rad).
+
+        `learn` (all sensors or one flag per sensor) False: evaluate only, the sample is not learnt.
+        """
         cfg, b = self.config, self.basis
         c = np.asarray(c_pf, dtype=np.float64)
         q = np.asarray(angles_rad, dtype=np.float64)
@@ -180,7 +185,11 @@ class PoseModelBank:
             pose_ok=pose_ok,
         )
         self._transitions(trig, step.event)
-        w = (valid & ~(self.split & (self.gap > 0))) if learn else np.zeros(self.n_sensors, dtype=bool)
+        w = (
+            valid
+            & ~(self.split & (self.gap > 0))
+            & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
+        )
         fits.add(phi, phik, bins, cc, w.astype(np.float64))
         self.i += 1
         return step

@@ -150,16 +150,16 @@ class GrowingFits:
 
 
 def seen(hist: np.ndarray, bins: np.ndarray, joint_masks: np.ndarray, inside: np.ndarray, min_seen: int):
-    """Whether each sensor's fit has >= min_seen samples in the pose's bin or a neighbour, per joint.
+    """Whether each sensor's fit has seen this pose: per joint, >= min_seen samples in the pose's bin,
+    or in both neighbouring bins (interpolation is trusted, extrapolation past the data is not).
 
     Joints that do not move a sensor are ignored; a joint outside its range is never seen.
     """
     nb = hist.shape[2]
     cols = np.arange(hist.shape[1])
-    count = hist[:, cols, bins].copy()
-    left = bins > 0
-    right = bins < nb - 1
-    count[:, left] += hist[:, cols[left], bins[left] - 1]
-    count[:, right] += hist[:, cols[right], bins[right] + 1]
-    ok = (count >= min_seen) & inside[None, :]
+    own = hist[:, cols, bins] >= min_seen
+    left = hist[:, cols, np.maximum(bins - 1, 0)] >= min_seen
+    right = hist[:, cols, np.minimum(bins + 1, nb - 1)] >= min_seen
+    between = left & right & (bins > 0)[None, :] & (bins < nb - 1)[None, :]
+    ok = (own | between) & inside[None, :]
     return np.all(ok | ~joint_masks, axis=1)

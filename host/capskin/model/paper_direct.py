@@ -49,12 +49,17 @@ class DirectPaperModel:
         for joint in range(self.basis.n_joints):
             if not self.basis.joint_masks[k, joint]:
                 continue
-            hits = sum(1 for j in window if abs(int(self.bins[j][joint]) - int(bins[joint])) <= 1)
-            if not inside[joint] or hits < self.config.min_seen or not 0 <= bins[joint] < nb:
+            here = int(bins[joint])
+            count = [sum(1 for j in window if int(self.bins[j][joint]) == here + d) for d in (-1, 0, 1)]
+            ok = [x >= self.config.min_seen for x in count]
+            between = ok[0] and ok[2] and 0 < here < nb - 1
+            if not inside[joint] or not (ok[1] or between):
                 return False
         return True
 
-    def update(self, c_pf, angles_rad, t_s: float | None = None, learn: bool = True) -> ModelStep:
+    def update(
+        self, c_pf, angles_rad, t_s: float | None = None, learn: bool | np.ndarray = True
+    ) -> ModelStep:
         cfg, b, i = self.config, self.basis, self.i
         c = np.asarray(c_pf, dtype=np.float64)
         q = np.asarray(angles_rad, dtype=np.float64)
@@ -74,6 +79,7 @@ class DirectPaperModel:
         ints = {n: np.zeros(self.k, dtype=np.int64) for n in ("n_fit", "n_cand", "so", "sn", "sd")}
         event = np.zeros(self.k, dtype=np.int8)
         learnt = np.zeros(self.k, dtype=bool)
+        learn_k = np.broadcast_to(np.asarray(learn, dtype=bool), (self.k,))
         for k in range(self.k):
             ck = c[k] if valid[k] else self.c0[k]
             phik = phi * self.tmask[k]
@@ -120,7 +126,7 @@ class DirectPaperModel:
                 event[k] = EVENT_KEPT
             elif sc[2] > cfg.gamma:
                 self.win[k], self.scores[k], event[k] = [], [0, 0, 0], EVENT_DRAW
-            learnt[k] = learn and valid[k] and not (self.split[k] and self.gap[k] > 0)
+            learnt[k] = learn_k[k] and valid[k] and not (self.split[k] and self.gap[k] > 0)
         for k in np.flatnonzero(learnt):
             self.win[k].append(i)
         self.phi.append(phi)

@@ -1,0 +1,183 @@
+"""Fusion: still or moving from the joints, device standstill reference vs pose model, per-sensor output.
+
+Which reference is in charge (`mode`):
+
+* "still": the arm stands still and has been still for `settle_s`, and the device has a valid
+  standstill reference (paper eqs. 7-9): that reference is used. A trusted pose model is a second
+  opinion: the safe answer (proximity max, contact or) wins and `disagree` shows any difference.
+* "moving": the arm moves, or stopped less than `settle_s` ago (the device's window still holds
+  motion), or the device has no valid reference: the pose model (eq. 10) is used where it is
+  trusted (enough samples, pose seen). While the arm moves the device's reference belongs to another
+  pose, so its proximity/contact are not used (the device is told the arm moves; its faults still
+  count).
+* "learning": neither reference is trusted. The paper assumes the environment stays as it was for
+  the first seconds of motion, so that the pose model can learn it; that is exactly the time it is in
+  "learning". A learning sensor is never "all clear": proximity and contact are still computed
+  against the best value available (so a large change still alarms), and `base_valid` is False.
+
+`degraded` marks values that must not be trusted: device faults, a sample that is not finite or
+out of range, or joint angles that are missing. Eqs. (1)-(4) with (23)-(24) give proximity and
+contact on the host.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from capskin.model.bank import ModelStep, PoseModelBank
+from capskin.model.config import FusionConfig, ModelConfig
+
+MODE_STILL, MODE_MOVING, MODE_LEARNING = "still", "moving", "learning"
+
+
+@dataclass(frozen=True)
+class DeviceResult:
+    """The device's standstill result for one frame, in host units (arrays of length K)."""
+
+    base_pf: np.ndarray  # NaN where the device has no reference
+    proximity: np.ndarray  # 0..1
+    contact: np.ndarray
+    degraded: np.ndarray  # DEGRADED, STALE, SATURATED, ERR_WD or ERR_AW: not to be trusted
+
+    @property
+    def trusted(self) -> np.ndarray:
+        return np.isfinite(self.base_pf) & ~self.degraded
+
+
+@dataclass(frozen=True)
+class Decisions:
+    """One frame's output per sensor (arrays of length K, `mode` a tuple of strings)."""
+
+    t_s: float
+    moving: bool  # the arm moves (from the joint angles)
+    base_pf: np.ndarray  # reference in use; always finite
+    base_valid: np.ndarray  # the reference is trusted (False in "learning")
+    proximity: np.ndarray  # eq. (4), 0..1
+    contact: np.ndarray  # eq. (3)
+    mode: tuple[str, ...]
+    degraded: np.ndarray
+    disagree: np.ndarray  # device and pose model both trusted and they differ
+    model: ModelStep  # pose model state: arbitrating, candidate, scores, ...
+
+    @property
+    def all_clear(self) -> np.ndarray:
+        """Nothing near, and the sensor is sure of it."""
+        learning = np.array([m == MODE_LEARNING for m in self.mode], dtype=bool)
+        return self.base_valid & ~learning & ~self.degraded & ~self.contact & (self.proximity == 0)
+
+
+def proximity_contact(
+    c_pf: np.ndarray, base_pf: np.ndarray, cfg: FusionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eqs. (1)-(4) with (23)-(24): contact if c > base + touch, else proximity clipped to 0..1."""
+    with np.errstate(invalid="ignore"):
+        contact = c_pf > base_pf + cfg.touch_offset_pf
+        prox = np.clip((c_pf - base_pf) / cfg.max_offset_pf, 0.0, 1.0)
+    prox = np.where(np.isfinite(prox), prox, 0.0)
+    return contact, np.where(contact, 1.0, prox)
+
+
+class MotionDetector:
+    """Moving when any joint is faster than the threshold; still after `still_hold_s` below it."""
+
+    def __init__(self, cfg: FusionConfig) -> None:
+        self.cfg = cfg
+        self.moving = False
+        self.t_stop_s = -math.inf  # when the arm last became still
+        self._last_fast_s = -math.inf
+        self._prev: tuple[float, np.ndarray] | None = None
+
+    def update(self, t_s: float, angles_rad: np.ndarray) -> bool:
+        if not np.all(np.isfinite(angles_rad)) or not math.isfinite(t_s):
+            return self.moving  # unknown: keep the last decision (the frame is degraded anyway)
+        if self._prev is not None and t_s > self._prev[0]:
+            speed = np.max(np.abs(angles_rad - self._prev[1])) / (t_s - self._prev[0])
+            if speed > self.cfg.motion_threshold_rad_s:
+                self._last_fast_s = t_s
+                self.moving = True
+            elif self.moving and t_s - self._last_fast_s >= self.cfg.still_hold_s:
+                self.moving = False
+                self.t_stop_s = t_s
+        if self._prev is None or t_s > self._prev[0]:
+            self._prev = (t_s, angles_rad.copy())
+        return self.moving
+
+    def settled(self, t_s: float) -> bool:
+        return not self.moving and t_s - self.t_stop_s >= self.cfg.settle_s
+
+
+class Fusion:
+    """Runs the pose model bank and combines it with the device's result, one frame per `step`."""
+
+    def __init__(
+        self,
+        n_sensors: int,
+        n_joints: int,
+        model: ModelConfig | None = None,
+        config: FusionConfig | None = None,
+        **bank_kw,
+    ) -> None:
+        self.config = config or FusionConfig()
+        self.bank = PoseModelBank(n_sensors, n_joints, model, **bank_kw)
+        self.motion = MotionDetector(self.config)
+        self.n_sensors = n_sensors
+        self._last_base = np.zeros(n_sensors)
+
+    def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
+        cfg, k = self.config, self.n_sensors
+        c = np.asarray(c_pf, dtype=np.float64)
+        q = np.asarray(angles_rad, dtype=np.float64)
+        moving = self.motion.update(float(t_s), q) if q.shape == (self.bank.n_joints,) else self.motion.moving
+        settled = self.motion.settled(float(t_s))
+        dev_ok = device.trusted if device is not None else np.zeros(k, dtype=bool)
+        learn: bool | np.ndarray = True
+        if not moving:
+            learn = self.bank.config.learn_while_still
+            if device is not None:  # do not learn what the device sees as an object (cf. its freeze)
+                learn = learn & ~(device.contact | (device.proximity > 0))
+        ms = self.bank.update(c, q, t_s, learn=learn)
+        model_ok = ms.ok
+        use_dev = dev_ok & settled
+        use_model = ~use_dev & model_ok
+        dev_base = device.base_pf if device is not None else np.full(k, np.nan)
+        # best finite value for a learning sensor: the model's fit, the device's, the sample, the last
+        fallback = np.where(ms.valid & (ms.n_fit > 0), ms.ref_pf, dev_base)
+        fallback = np.where(np.isfinite(fallback), fallback, np.where(ms.valid, c, self._last_base))
+        base = np.where(use_dev, dev_base, np.where(use_model, ms.ref_pf, fallback))
+        base = np.where(np.isfinite(base), base, self._last_base)
+        self._last_base = base
+        c_eval = np.where(ms.valid, c, base)
+        contact, prox = proximity_contact(c_eval, base, cfg)
+        disagree = np.zeros(k, dtype=bool)
+        if device is not None:
+            m_contact, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
+            both = use_dev & model_ok
+            disagree = both & (
+                (m_contact != device.contact) | (np.abs(m_prox - device.proximity) > cfg.disagree_proximity)
+            )
+            dev_contact = device.contact | contact  # the device's debounced answer, or ours on its base
+            contact = np.where(use_dev, dev_contact | (both & m_contact), contact)
+            prox = np.where(
+                use_dev, np.maximum(np.maximum(device.proximity, prox), np.where(both, m_prox, 0)), prox
+            )
+            prox = np.where(contact, 1.0, prox)
+        mode = tuple(
+            MODE_STILL if d else (MODE_MOVING if m else MODE_LEARNING)
+            for d, m in zip(use_dev, use_model, strict=True)
+        )
+        degraded = ~ms.valid | (device.degraded if device is not None else False)
+        return Decisions(
+            t_s=float(t_s),
+            moving=moving,
+            base_pf=base,
+            base_valid=use_dev | use_model,
+            proximity=prox,
+            contact=contact,
+            mode=mode,
+            degraded=np.asarray(degraded, dtype=bool),
+            disagree=disagree,
+            model=ms,
+        )

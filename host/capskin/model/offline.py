@@ -1,0 +1,98 @@
+"""OfflinePipeline: what a board plus the host would decide, in process, from pF and joint angles.
+
+Per channel the capacitance is turned into the chip's count with the channel's conversion
+constants (`capskin.protocol.units.pf_to_counts`, CONTRACTS.md formula), the firmware's own
+`standstill.py` tracker runs on that count (imported from `firmware/`, the same code as on a board),
+the host sees the count back as pF (quantised as on the wire), and `Fusion` combines the device's
+standstill result with the pose model. CSV replay (daemon) and the scorer (simulation) both use it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from capskin.model.config import FusionConfig, ModelConfig
+from capskin.model.fusion import Decisions, DeviceResult, Fusion
+from capskin.paths import import_firmware_module
+from capskin.protocol.messages import ChannelConfig
+from capskin.protocol.units import counts_to_pf, pf_to_counts
+
+# Defaults of firmware/standstill.py's Channel: 18 uH, 33 pF tank, 40 MHz reference, fin_sel 2
+DEFAULT_CHANNEL = dict(l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
+
+
+class OfflinePipeline:
+    """Board (pF -> count -> standstill tracker) plus host (Fusion) for K channels and L joints."""
+
+    def __init__(
+        self,
+        sensor_names: Sequence[str],
+        joint_names: Sequence[str],
+        period_s: float = 0.01,
+        *,
+        channels: Sequence[ChannelConfig] | None = None,
+        model: ModelConfig | None = None,
+        fusion: FusionConfig | None = None,
+        standstill_params: Mapping[str, int] | None = None,
+        **bank_kw,
+    ) -> None:
+        k, n_joints = len(sensor_names), len(joint_names)
+        if k < 1 or n_joints < 1:
+            raise ValueError(f"need >= 1 sensor and >= 1 joint, got {k} sensors and {n_joints} joints")
+        if not period_s > 0:
+            raise ValueError(f"period_s must be > 0, got {period_s}")
+        if channels is None:
+            channels = [ChannelConfig(name=name, **DEFAULT_CHANNEL) for name in sensor_names]
+        if len(channels) != k:
+            raise ValueError(f"{len(channels)} channel constants for {k} sensors")
+        self.sensor_names, self.joint_names = list(sensor_names), list(joint_names)
+        self.channels = list(channels)
+        self.ss = import_firmware_module("standstill")
+        params = dict(standstill_params or {})
+        self.trackers = [
+            self.ss.Channel(
+                l_nh=ch.l_nh, c_tank_ff=ch.c_tank_ff, f_ref_hz=ch.f_ref_hz, fin_sel=ch.fin_sel, **params
+            )
+            for ch in self.channels
+        ]
+        window = self.trackers[0].n
+        if fusion is None:  # the device's window must refill after a stop before its reference counts
+            fusion = FusionConfig(settle_s=window * period_s + 0.5)
+        self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
+        self._raw = np.zeros(k, dtype=np.int64)
+        self._bad_mask = (
+            self.ss.DEGRADED | self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW
+        )
+
+    def step(self, t_s: float, c_pf, angles_rad) -> Decisions:
+        """One sample period: every channel's tracker, then the host fusion."""
+        c = np.asarray(c_pf, dtype=np.float64)
+        if c.shape != (len(self.trackers),):
+            raise ValueError(f"c_pf has shape {c.shape}, expected ({len(self.trackers)},)")
+        k = c.size
+        seen_pf = np.full(k, np.nan)
+        base_pf = np.full(k, np.nan)
+        prox = np.zeros(k)
+        contact = np.zeros(k, dtype=bool)
+        degraded = np.zeros(k, dtype=bool)
+        ss = self.ss
+        for j, (tracker, channel) in enumerate(zip(self.trackers, self.channels, strict=True)):
+            in_flags = 0
+            if np.isfinite(c[j]) and c[j] + channel.c_tank_ff * 1e-3 > 0:
+                self._raw[j] = pf_to_counts(float(c[j]), channel)
+            else:
+                in_flags = ss.STALE  # no conversion this period: the count is repeated and flagged
+            raw = int(self._raw[j])
+            tracker.step(raw, in_flags)
+            flags = tracker.flags
+            if not in_flags and raw > 0:
+                seen_pf[j] = counts_to_pf(raw, channel)
+            if flags & ss.BASE_VALID and tracker.base > 0:
+                base_pf[j] = counts_to_pf(int(tracker.base), channel)
+            prox[j] = tracker.prox / ss.PROX_SCALE
+            contact[j] = bool(flags & ss.CONTACT)
+            degraded[j] = bool(flags & self._bad_mask)
+        device = DeviceResult(base_pf=base_pf, proximity=prox, contact=contact, degraded=degraded)
+        return self.fusion.step(t_s, seen_pf, angles_rad, device)
