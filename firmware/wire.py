@@ -5,6 +5,8 @@ See protocol/SPEC.md. The sample path (SamplePacker.pack) and the receive path p
 messages (encode_frame, decode_message) are rare and may allocate.
 """
 
+import math
+import struct
 from array import array
 
 import keys as K
@@ -257,8 +259,10 @@ def _dec(b, p, depth):
         for i in range(size):
             v = (v << 8) | b[p + i]
         p += size
+    elif ai == 31:
+        raise ValueError("indefinite-length CBOR is not deterministic CBOR")
     else:
-        raise ValueError("unsupported CBOR item 0x%02x" % ib)
+        raise ValueError("reserved CBOR item 0x%02x" % ib)
     if major == 0:
         return v, p
     if major == 1:
@@ -283,7 +287,33 @@ def _dec(b, p, depth):
             x, p = _dec(b, p, depth + 1)
             m[k] = x
         return m, p
-    raise ValueError("unsupported CBOR major type %d (no floats, tags or simple values)" % major)
+    if major == 6:  # a tag: kept as a tuple, which no known key accepts
+        x, p = _dec(b, p, depth + 1)
+        return ("tag", v, x), p
+    # major 7: simple values and floats (only in keys this side ignores; known keys reject them)
+    if ai == 20 or ai == 21:
+        return ai == 21, p
+    if ai == 22 or ai == 23:
+        return None, p
+    if ai == 25:
+        return _half(v), p
+    if ai == 26:
+        return struct.unpack(">f", v.to_bytes(4, "big"))[0], p
+    if ai == 27:
+        return struct.unpack(">d", v.to_bytes(8, "big"))[0], p
+    raise ValueError("unsupported CBOR simple value %d" % v)
+
+
+def _half(h):
+    exp = (h >> 10) & 0x1F
+    mant = h & 0x3FF
+    if exp == 0:
+        x = math.ldexp(mant, -24)
+    elif exp == 31:
+        x = math.inf if mant == 0 else math.nan
+    else:
+        x = math.ldexp(mant + 1024, exp - 25)
+    return -x if h & 0x8000 else x
 
 
 # Known keys per message: (key, kind, required, largest); kinds: u uint, i int, s text,
