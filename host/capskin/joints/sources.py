@@ -41,6 +41,7 @@ class JointInput:
         self.maps = [by_name.get(n, JointMap(name=n, source=n)) for n in self.names]
         self.buffer = JointBuffer(len(self.names), max_age_s)
         self.n_bad = 0
+        self.on_push: Callable[[float, list[float]], None] | None = None  # e.g. the recorder
 
     def push(self, t_host_s: float, values: Mapping[str, float] | Sequence[float]) -> None:
         """Raises JointMessageError when a joint is missing or not a finite number."""
@@ -59,7 +60,10 @@ class JointInput:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise JointMessageError(f"joint {m.source!r} is not a finite number: {v!r}")
             out.append(m.scale * float(v) + m.offset_rad)
+        before = self.buffer.n_pushed
         self.buffer.push(t_host_s, out)
+        if self.on_push is not None and self.buffer.n_pushed > before:
+            self.on_push(t_host_s, out)
 
     def push_urad(self, t_host_s: float, angles_urad: Sequence[int]) -> None:
         """Joints carried in a board's sample frame (µrad ints, in `joints.names` order)."""

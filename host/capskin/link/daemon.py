@@ -1,0 +1,145 @@
+"""The live daemon loop: every board session, the joint source, the pipeline and the outputs.
+
+One thread, non-blocking polls, a short sleep when nothing arrived. SIGINT and SIGTERM end the
+loop; the outputs (and so the MCAP file) are closed in `finally`, so both leave a complete file.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from capskin.config import Config
+from capskin.joints.sources import CallbackJointSource, FileJointSource, JointInput, UdpJointSource
+from capskin.link.pipeline import Pipeline
+from capskin.link.session import BoardSession
+from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.status import StatusLine
+from capskin.outputs.streams import JsonlSink, UdpSink
+from capskin.record.mcap_writer import Recorder
+
+log = logging.getLogger(__name__)
+IDLE_SLEEP_S = 0.002
+
+
+@dataclass
+class Daemon:
+    cfg: Config
+    record_path: str = ""
+    jsonl: bool = False
+    status: bool = True
+    sim_joints: Callable[[float], Any] | None = None  # simulated-arm hook (virtual board)
+    stop_after_s: float = 0.0  # 0 = run until signalled
+    sessions: list[BoardSession] = field(default_factory=list)
+
+    def build(self) -> None:
+        cfg = self.cfg
+        self.out = Fanout()
+        path = self.record_path or cfg.outputs.record.path
+        self.recorder: Recorder | None = None
+        if path:
+            r = cfg.outputs.record
+            self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
+            self.out.add(RecorderSink(self.recorder))
+            self.out.metadata("run", run_metadata(cfg))
+        if cfg.outputs.udp:
+            self.out.add(UdpSink(cfg.outputs.udp_host, cfg.outputs.udp_port, cfg.outputs.udp_encoding))
+        if self.jsonl or cfg.outputs.jsonl:
+            self.out.add(JsonlSink(sys.stdout))
+        if cfg.outputs.foxglove:
+            from capskin.outputs.foxglove_ws import FoxgloveSink
+
+            fox = FoxgloveSink(cfg.outputs.foxglove_host, cfg.outputs.foxglove_port)
+            log.info("foxglove: ws://%s:%d", fox.host, fox.port)
+            self.out.add(fox)
+        self.joints: JointInput | None = None
+        self.sources: list[Any] = []
+        j = cfg.joints
+        if j.source != "none" and j.names:
+            self.joints = JointInput(j.names, j.max_age_s, j.mapping)
+        self.pipeline = Pipeline(cfg, self.out, self.joints)
+        if self.joints is not None:
+            if j.source == "udp":
+                src = UdpJointSource(self.joints, j.udp_host, j.udp_port)
+                log.info("joints: UDP on %s:%d", *src.address)
+                self.sources.append(src)
+            elif j.source == "file":
+                self.sources.append(FileJointSource(self.joints, j.file, time.time()))
+            elif j.source == "sim":
+                if self.sim_joints is None:
+                    raise ValueError('joints.source = "sim" needs the simulated board')
+                self.sim = CallbackJointSource(self.joints, self.sim_joints)
+        for b in cfg.boards:
+            self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
+        self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
+
+    def run(self) -> int:
+        self._stop = False
+
+        def handler(signum, frame):  # noqa: ARG001 - signal signature
+            self._stop = True
+
+        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        start = time.monotonic()
+        try:
+            while not self._stop:
+                n = 0
+                for src in self.sources:
+                    n += src.poll()
+                if getattr(self, "sim", None) is not None:
+                    self.sim.sample(time.time())
+                for s in self.sessions:
+                    n += s.poll()
+                if self.status_line is not None:
+                    self.status_line.update(
+                        [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
+                    )
+                if self.stop_after_s and time.monotonic() - start >= self.stop_after_s:
+                    break
+                if n == 0:
+                    time.sleep(IDLE_SLEEP_S)
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self.close()
+        failed = [s.cfg.name for s in self.sessions if s.state == "failed"]
+        return 3 if failed else 0
+
+    def close(self) -> None:
+        for s in self.sessions:
+            s.close()
+        for src in self.sources:
+            if hasattr(src, "close"):
+                src.close()
+        if self.status_line is not None:
+            self.status_line.close()
+        self.out.close()
+        if self.recorder is not None:
+            log.info("recording closed: %s", ", ".join(str(p) for p in self.recorder.parts))
+
+
+def run_metadata(cfg: Config) -> dict[str, str]:
+    """Run information for the recording, with the configuration text so replay needs no other file."""
+    import os
+
+    from capskin import __version__
+    from capskin.config import EXAMPLE_TOML
+
+    text = EXAMPLE_TOML
+    if os.path.isfile(cfg.source):
+        with open(cfg.source, encoding="utf-8") as fh:
+            text = fh.read()
+    return {
+        "config_toml": text,
+        "capskin_version": __version__,
+        "config": cfg.source,
+        "started_unix_s": f"{time.time():.6f}",
+        "boards": " ".join(f"{b.name}={b.port or 'sim'}" for b in cfg.boards),
+        "sensors": " ".join(cfg.sensor_names()),
+        "joints": f"{cfg.joints.source}:{','.join(cfg.joints.names)}",
+    }

@@ -1,0 +1,230 @@
+"""A fake board on `socket://127.0.0.1:PORT` that speaks the real protocol (capskin.protocol).
+
+For tests and for trying the daemon without Node: it answers request_hello with a hello, acks
+commands, streams sample frames from a capacitance function, and can be unplugged, replugged and
+made to send corrupt bytes. The device-side detection here is deliberately crude (a fixed
+reference); the real detector is the firmware's and runs on the virtual board.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+from capskin.protocol import (
+    Ack,
+    ChannelConfig,
+    Deframer,
+    Flag,
+    Hello,
+    ProtocolError,
+    RequestHello,
+    Sample,
+    SetParams,
+    counts_to_pf,
+    decode,
+    encode,
+    encode_frame,
+    frame,
+    pf_to_counts,
+)
+from capskin.protocol.keys import PROX_SCALE, SEQ_WRAP, T_WRAP_US
+
+CHANNEL = ChannelConfig(name="e0", l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
+
+
+class FakeBoard:
+    def __init__(
+        self,
+        c_pf: Callable[[float], Sequence[float]] = lambda t: (20.0, 20.0, 20.0, 20.0),
+        n_channels: int = 4,
+        period_s: float = 0.01,
+        t0_us: int = 0,
+        joints: Callable[[float], Sequence[float]] | None = None,
+        major: int | None = None,
+        touch_pf: float = 1.0,
+    ) -> None:
+        self.c_pf, self.n, self.period_s, self.joints = c_pf, n_channels, period_s, joints
+        self.touch_pf = touch_pf
+        self.major = major
+        self.channels = tuple(
+            ChannelConfig(f"e{i}", CHANNEL.l_nh, CHANNEL.c_tank_ff, CHANNEL.f_ref_hz, CHANNEL.fin_sel)
+            for i in range(n_channels)
+        )
+        self.base_counts = [pf_to_counts(c, ch) for c, ch in zip(c_pf(0.0), self.channels, strict=True)]
+        self._srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._srv.bind(("127.0.0.1", 0))
+        self.port = self._srv.getsockname()[1]
+        self.url = f"socket://127.0.0.1:{self.port}"
+        self._srv.listen(1)
+        self._srv.settimeout(0.05)
+        self._conn: socket.socket | None = None
+        self._plugged = threading.Event()
+        self._plugged.set()
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self.seq = 0
+        self.t0_us = t0_us
+        self.start = time.monotonic()
+        self.received: list[object] = []
+        self.params: dict[int, int] = {}
+        self.n_sent = 0
+        self.n_connections = 0
+        self._inject: list[bytes] = []
+        self._thread = threading.Thread(target=self._run, name="fake-board", daemon=True)
+        self._thread.start()
+
+    # -- test controls --------------------------------------------------------------------------
+    def unplug(self) -> None:
+        self._plugged.clear()
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+                self._conn = None
+
+    def replug(self) -> None:
+        self._plugged.set()
+
+    def inject(self, data: bytes) -> None:
+        with self._lock:
+            self._inject.append(data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.unplug()
+        self._srv.close()
+
+    def __enter__(self) -> FakeBoard:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the board ------------------------------------------------------------------------------
+    def hello(self) -> Hello:
+        return Hello(
+            fw_version="fake-0.1",
+            board="fake",
+            chip_mfr=0x5449,
+            chip_dev=0x3055,
+            channels=self.channels,
+            period_us=int(self.period_s * 1e6),
+            params=dict(self.params),
+            max_frame=2060,
+            n_joints=None,
+        )
+
+    def sample(self, t_s: float) -> Sample:
+        raws, bases, proxs, flags = [], [], [], []
+        for c, ch, base in zip(self.c_pf(t_s), self.channels, self.base_counts, strict=True):
+            raw = pf_to_counts(c, ch)
+            c0 = counts_to_pf(base, ch)
+            d = c - c0
+            f = int(Flag.BASE_VALID)
+            prox = max(0, min(PROX_SCALE, int(PROX_SCALE * d / self.touch_pf)))
+            if prox:
+                f |= int(Flag.PROXIMITY) | int(Flag.FROZEN)
+            if d > self.touch_pf:
+                f |= int(Flag.CONTACT)
+            raws.append(raw)
+            bases.append(base)
+            proxs.append(prox)
+            flags.append(f)
+        joints = None
+        if self.joints is not None:
+            joints = tuple(int(round(a * 1e6)) for a in self.joints(t_s))
+        t_us = (self.t0_us + int(round(t_s * 1e6))) % T_WRAP_US
+        return Sample(
+            self.seq % SEQ_WRAP, t_us, tuple(raws), tuple(bases), tuple(proxs), tuple(flags), joints
+        )
+
+    def _payload(self, data: bytes) -> bytes:
+        if self.major is None:
+            return data
+        import cbor2
+
+        m = cbor2.loads(data)
+        m[0] = self.major
+        return frame(cbor2.dumps(m, canonical=True))
+
+    def _send(self, conn: socket.socket, msg: object) -> None:
+        data = encode_frame(msg) if self.major is None else self._payload(encode(msg))  # type: ignore[arg-type]
+        conn.sendall(data)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            conn = self._conn
+            now = time.monotonic()
+            k = int((now - self.start) / self.period_s)
+            next_t = self.start + (k + 1) * self.period_s
+            if k >= self.seq:  # the board samples whether or not anyone listens: seq k at k periods
+                self.seq = k
+                s = self.sample(k * self.period_s)
+                self.seq = k + 1
+                if conn is not None:
+                    try:
+                        with self._lock:
+                            for junk in self._inject:
+                                conn.sendall(junk)
+                            self._inject.clear()
+                        self._send(conn, s)
+                        self.n_sent += 1
+                    except OSError:
+                        self._drop()
+            if conn is None:
+                self._accept()
+                continue
+            self._read(conn)
+            time.sleep(max(0.0, min(0.002, next_t - time.monotonic())))
+
+    def _drop(self) -> None:
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+            self._conn = None
+
+    def _accept(self) -> None:
+        if not self._plugged.is_set():
+            time.sleep(0.005)
+            return
+        try:
+            conn, _ = self._srv.accept()
+        except (TimeoutError, OSError):
+            return
+        conn.setblocking(False)
+        self._deframer = Deframer()
+        with self._lock:
+            self._conn = conn
+        self.n_connections += 1
+
+    def _read(self, conn: socket.socket) -> None:
+        try:
+            data = conn.recv(4096)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            self._drop()
+            return
+        if not data:
+            self._drop()
+            return
+        for payload in self._deframer.feed(data):
+            try:
+                msg = decode(payload)
+            except ProtocolError:
+                continue
+            self.received.append(msg)
+            try:
+                if isinstance(msg, RequestHello):
+                    self._send(conn, self.hello())
+                elif isinstance(msg, SetParams):
+                    self.params.update(msg.params)
+                    self._send(conn, Ack(seq=msg.seq, cmd=int(type(msg).TYPE)))
+                elif hasattr(msg, "seq") and type(msg).__name__ in ("Ping", "Recalibrate", "SetMotionMode"):
+                    self._send(conn, Ack(seq=msg.seq, cmd=int(type(msg).TYPE)))
+            except OSError:
+                self._drop()

@@ -1,0 +1,141 @@
+"""Replay: recorded device payloads and joints through the live Pipeline; CSV through OfflinePipeline.
+
+A recording carries its configuration (metadata `run.config_toml`), so `capskin replay run.mcap`
+needs no other file; `--config` overrides it (e.g. other model thresholds).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+from capskin.config import Config, loads_config
+from capskin.joints.sources import JointInput
+from capskin.link.pipeline import Pipeline
+from capskin.link.session import DeviceMessage, LinkEvent
+from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.status import ProgressLine
+from capskin.protocol import ProtocolError, decode
+from capskin.record import schemas
+from capskin.record.csv_reader import CsvError, read_csv
+from capskin.record.mcap_reader import Recording, iter_recording
+from capskin.record.mcap_writer import Recorder
+
+log = logging.getLogger(__name__)
+Emit = Callable[[dict[str, Any]], None]
+
+
+class _Collect:
+    """A sink that hands decision messages to the caller (stdout in the CLI)."""
+
+    def __init__(self, emit: Emit | None) -> None:
+        self.emit = emit
+
+    def send(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
+        if topic == schemas.DECISIONS_TOPIC and self.emit is not None:
+            self.emit(msg)
+
+    def close(self) -> None:
+        pass
+
+
+def config_of_recording(path: str) -> Config:
+    """The configuration the recording was made with (from its run metadata)."""
+    rec = Recording(path)
+    for _ in iter_recording(path, rec):
+        if "run" in rec.metadata:
+            break
+    text = rec.metadata.get("run", {}).get("config_toml")
+    if not text:
+        raise ValueError(f"{path}: recording has no run.config_toml metadata; pass --config")
+    return loads_config(text, f"{path} (run metadata)")
+
+
+def replay_recording(
+    path: str, cfg: Config | None, emit: Emit | None, record: str = "", progress: bool = False
+) -> tuple[int, str]:
+    """Run the recording through the Pipeline; returns (decisions made, truncation problem or '')."""
+    cfg = cfg or config_of_recording(path)
+    out = Fanout([_Collect(emit)])
+    if record:
+        out.add(RecorderSink(Recorder(record)))
+    joints = JointInput(cfg.joints.names, cfg.joints.max_age_s) if cfg.joints.source != "none" else None
+    pipe = Pipeline(cfg, out, joints, record_raw=bool(record))
+    rec = Recording(path)
+    bar = ProgressLine(os.path.getsize(path)) if progress else None
+    n_bad = 0
+    try:
+        for i, m in enumerate(iter_recording(path, rec)):
+            if m.topic.endswith("/device"):
+                board = m.topic.split("/")[2]
+                try:
+                    msg = decode(m.data)
+                except ProtocolError as exc:
+                    n_bad += 1
+                    log.warning("%s: message %d on %s skipped: %s", path, i, m.topic, exc)
+                    continue
+                pipe.on_device(DeviceMessage(board, m.data, msg, m.log_time_ns))
+            elif m.topic == schemas.JOINTS_TOPIC and joints is not None and cfg.joints.source != "board":
+                j = m.json()
+                joints.push(j["timestamp"], j["angles_rad"])
+            elif m.topic.endswith("/link") and record:
+                j = m.json()
+                ev = LinkEvent(
+                    m.topic.split("/")[2], j["event"], j.get("detail", ""), m.log_time_ns, j.get("lost", 0)
+                )
+                pipe.on_event(ev)
+            if bar is not None and i % 256 == 0:
+                bar.update(i, "messages")
+    finally:
+        if bar is not None:
+            bar.close()
+        out.close()
+    problem = f"truncated at byte {rec.truncated_at}: {rec.problem}" if rec.truncated else ""
+    return pipe.n_decisions, problem
+
+
+def replay_csv_file(path: str, cfg: Config, emit: Emit | None, stop_on_error: bool, progress: bool) -> int:
+    """CSV capacitances (+ joints) through OfflinePipeline; returns the number of malformed rows."""
+    from capskin.model.offline import OfflinePipeline
+
+    sensors = [s for b in cfg.boards for s in b.sensors]
+    errors: list[CsvError] = []
+
+    def report(err: CsvError) -> None:
+        errors.append(err)
+        log.warning("skipped row: %s", err)
+
+    pipeline = OfflinePipeline.from_config(cfg)  # type: ignore[attr-defined]
+    bar = ProgressLine(os.path.getsize(path)) if progress else None
+    try:
+        for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
+            c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
+            angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
+            d = pipeline.step(row.t_s, c_pf, angles)
+            if emit is not None:
+                emit(decisions_to_json(row.t_s, [s.name for s in sensors], c_pf, d))
+            if bar is not None and row.line % 256 == 0:
+                bar.update(row.line, "lines")
+    finally:
+        if bar is not None:
+            bar.close()
+    return len(errors)
+
+
+def decisions_to_json(t_s: float, names: list[str], c_pf: list[float], d: Any) -> dict[str, Any]:
+    """The replay JSON object for one OfflinePipeline step."""
+    sensors = {}
+    for i, n in enumerate(names):
+        base = float(d.base_pf[i])
+        sensors[n] = {
+            "c": c_pf[i] if math.isfinite(c_pf[i]) else None,
+            "base": base if math.isfinite(base) else None,
+            "proximity": float(d.proximity[i]),
+            "contact": bool(d.contact[i]),
+            "mode": str(d.mode[i]) if hasattr(d, "mode") else "offline",
+            "degraded": bool(d.degraded[i]),
+        }
+    return {"t": t_s, "timestamp": t_s, "sensors": sensors}

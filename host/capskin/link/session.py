@@ -1,0 +1,250 @@
+"""One board's session: open, handshake (hello, version check), set_params, frames, reconnect.
+
+Non-blocking: the daemon calls `poll()` for every board in one loop, so several boards share a
+thread and a recording. Damaged frames are counted (CRC/COBS/oversize) and skipped; undecodable
+messages are counted and skipped; sequence gaps are counted and reported as link events; a lost
+link is reopened every `reconnect_s`, and the gap is marked when frames resume.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from capskin.config import BoardConfig
+from capskin.link.transport import LinkLost, SerialTransport
+from capskin.outputs.status import BoardStatus
+from capskin.protocol import (
+    Ack,
+    Deframer,
+    Hello,
+    Nack,
+    Param,
+    ProtocolError,
+    RequestHello,
+    Sample,
+    SetParams,
+    VersionError,
+    decode,
+    encode_frame,
+)
+from capskin.protocol.keys import PROTOCOL_MAJOR, SEQ_WRAP
+
+log = logging.getLogger(__name__)
+SILENCE_S = 2.0  # no frame for this long while live: the link is treated as lost
+
+
+@dataclass(frozen=True)
+class DeviceMessage:
+    """One intact device message as received: the payload is what gets recorded, byte-exact."""
+
+    board: str
+    payload: bytes
+    msg: Any
+    arrival_ns: int
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    board: str
+    event: str  # connected | disconnected | gap | error
+    detail: str
+    arrival_ns: int
+    lost: int = 0
+
+
+@dataclass
+class _Pending:
+    name: str
+    sent_ns: int
+
+
+class HandshakeError(RuntimeError):
+    """The board answered but cannot be used (wrong protocol, missing channels)."""
+
+
+@dataclass
+class BoardSession:
+    cfg: BoardConfig
+    on_message: Callable[[DeviceMessage], None]
+    on_event: Callable[[LinkEvent], None]
+    opener: Callable[[str, int], Any] = SerialTransport
+    clock_ns: Callable[[], int] = time.time_ns
+    state: str = "closed"  # closed | handshake | live | failed
+    hello: Hello | None = None
+    status: BoardStatus = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.status = BoardStatus(self.cfg.name)
+        self.transport: Any = None
+        self.deframer = Deframer()
+        self._cmd_seq = 0
+        self._pending: dict[int, _Pending] = {}
+        self._last_seq: int | None = None
+        self._gap_reason = ""  # set when a live link was lost: the next frame marks the gap
+        self._warned = False
+        self._next_try_ns = 0
+        self._deadline_ns = 0
+        self._last_rx_ns = 0
+        self._crc_base = 0
+
+    # -- connection -------------------------------------------------------------------------
+    def _try_open(self, now_ns: int) -> None:
+        self._next_try_ns = now_ns + int(self.cfg.reconnect_s * 1e9)
+        try:
+            self.transport = self.opener(self.cfg.port, self.cfg.baudrate)
+        except LinkLost as exc:
+            if not self._warned:
+                self._warned = True
+                log.warning("%s: %s (retrying every %.1f s)", self.cfg.name, exc, self.cfg.reconnect_s)
+            return
+        self._crc_base += self.deframer.stats.damaged
+        self.deframer = Deframer()
+        self.state = "handshake"
+        self.hello = None
+        self._deadline_ns = now_ns + int(self.cfg.handshake_timeout_s * 1e9)
+        self._last_rx_ns = now_ns
+        self.send(RequestHello, "request_hello")
+
+    def _lost(self, reason: str, now_ns: int) -> None:
+        if self.transport is not None:
+            self.transport.close()
+            self.transport = None
+        was_live = self.state == "live"
+        self.state = "closed"
+        self.status.connected = False
+        self._next_try_ns = now_ns + int(self.cfg.reconnect_s * 1e9)
+        if was_live:
+            log.warning("%s: link lost: %s", self.cfg.name, reason)
+            self.on_event(LinkEvent(self.cfg.name, "disconnected", reason, now_ns))
+            self._gap_reason = "reconnect"
+            self._warned = False
+
+    def close(self) -> None:
+        if self.transport is not None:
+            self.transport.close()
+            self.transport = None
+        self.state = "closed"
+        self.status.connected = False
+
+    # -- commands -----------------------------------------------------------------------------
+    def send(self, cls: type, name: str, **fields: Any) -> int | None:
+        """Send a command (a protocol dataclass taking `seq`); returns its seq, None if the link is down."""
+        if self.transport is None:
+            return None
+        seq = self._cmd_seq
+        self._cmd_seq = (self._cmd_seq + 1) % SEQ_WRAP
+        try:
+            self.transport.write(encode_frame(cls(seq=seq, **fields)))
+        except LinkLost as exc:
+            self._lost(str(exc), self.clock_ns())
+            return None
+        self._pending[seq] = _Pending(name, self.clock_ns())
+        return seq
+
+    # -- the loop -------------------------------------------------------------------------------
+    def poll(self) -> int:
+        """Read and handle whatever arrived; returns the number of messages handled."""
+        now = self.clock_ns()
+        if self.state in ("closed",):
+            if now >= self._next_try_ns:
+                self._try_open(now)
+            if self.transport is None:
+                return 0
+        try:
+            data = self.transport.read_available()
+        except LinkLost as exc:
+            self._lost(str(exc), now)
+            return 0
+        n = 0
+        if data:
+            self._last_rx_ns = now
+            for payload in self.deframer.feed(data):
+                self._handle(payload, now)
+                n += 1
+            self.status.crc_errors = self._crc_base + self.deframer.stats.damaged
+        if self.state == "handshake" and now > self._deadline_ns:
+            self._lost(f"no hello within {self.cfg.handshake_timeout_s} s", now)
+        elif self.state == "live" and now - self._last_rx_ns > SILENCE_S * 1e9:
+            self._lost(f"silent for {SILENCE_S} s", now)
+        return n
+
+    def _handle(self, payload: bytes, now_ns: int) -> None:
+        try:
+            msg = decode(payload)
+        except VersionError as exc:
+            self.status.bad_messages += 1
+            self.state = "failed" if self.state == "handshake" else self.state
+            self.on_event(LinkEvent(self.cfg.name, "error", str(exc), now_ns))
+            log.error("%s: %s", self.cfg.name, exc)
+            return
+        except ProtocolError as exc:
+            self.status.bad_messages += 1
+            log.debug("%s: bad message skipped: %s", self.cfg.name, exc)
+            return
+        if isinstance(msg, Hello):
+            self._on_hello(msg, payload, now_ns)
+            return
+        if self.state != "live":
+            return  # frames before the hello cannot be converted (no channel constants yet)
+        if isinstance(msg, Sample):
+            self._check_seq(msg.seq, now_ns)
+            self.status.frames += 1
+        elif isinstance(msg, (Ack, Nack)):
+            pending = self._pending.pop(msg.seq, None)
+            what = pending.name if pending else f"command {msg.seq}"
+            if isinstance(msg, Nack):
+                log.warning("%s: %s refused: code %d %s", self.cfg.name, what, msg.code, msg.detail or "")
+        self.on_message(DeviceMessage(self.cfg.name, payload, msg, now_ns))
+
+    def _on_hello(self, hello: Hello, payload: bytes, now_ns: int) -> None:
+        problem = check_hello(self.cfg, hello)
+        if problem:
+            self.state = "failed"
+            self.on_event(LinkEvent(self.cfg.name, "error", problem, now_ns))
+            log.error("%s: %s", self.cfg.name, problem)
+            return
+        self.hello = hello
+        self.state = "live"
+        self.status.connected = True
+        if self._gap_reason:
+            self.status.reconnects += 1
+        self.on_message(DeviceMessage(self.cfg.name, payload, hello, now_ns))
+        detail = f"{hello.board} firmware {hello.fw_version} protocol {PROTOCOL_MAJOR}.{hello.minor}"
+        self.on_event(LinkEvent(self.cfg.name, "connected", detail, now_ns))
+        log.info("%s: connected: %s", self.cfg.name, detail)
+        if self.cfg.params:
+            self.send(
+                SetParams, "set_params", params={int(Param[k.upper()]): v for k, v in self.cfg.params.items()}
+            )
+
+    def _check_seq(self, seq: int, now_ns: int) -> None:
+        last = self._last_seq
+        self._last_seq = seq
+        if last is None:
+            return
+        lost = (seq - last - 1) % SEQ_WRAP
+        if lost or self._gap_reason:
+            self.status.dropped += lost
+            reason = self._gap_reason or "sequence"
+            self.on_event(LinkEvent(self.cfg.name, "gap", reason, now_ns, lost))
+        self._gap_reason = ""
+
+
+def check_hello(cfg: BoardConfig, hello: Hello) -> str:
+    """Why this board cannot serve this configuration ('' if it can); constant mismatches are logged."""
+    n = len(hello.channels)
+    for s in cfg.sensors:
+        if s.channel >= n:
+            return f"sensor {s.name} is on channel {s.channel} but the board has {n} channel(s)"
+        ch = hello.channels[s.channel]
+        mine = (s.l_nh, s.c_tank_ff, s.f_ref_hz, s.fin_sel)
+        theirs = (ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel)
+        if mine != theirs:
+            log.info(
+                "%s: board reports %s for %s (config %s); using the board's", cfg.name, theirs, s.name, mine
+            )
+    return ""

@@ -1,0 +1,41 @@
+"""Byte transports to a board: anything `serial.serial_for_url` opens (/dev/tty*, pty, socket://, loop://).
+
+The session only needs `read_available() -> bytes` (never blocks), `write(bytes)` and `close()`;
+an unplugged board shows up as `LinkLost` from either, whatever the transport.
+"""
+
+from __future__ import annotations
+
+import serial
+
+
+class LinkLost(OSError):
+    """The board went away (unplugged, socket closed, pty gone); the text says how."""
+
+
+class SerialTransport:
+    def __init__(self, url: str, baudrate: int = 115200) -> None:
+        try:
+            self.port = serial.serial_for_url(url, baudrate=baudrate, timeout=0, write_timeout=1.0)
+        except (serial.SerialException, ValueError, OSError) as exc:
+            raise LinkLost(f"cannot open {url}: {exc}") from exc
+        self.url = url
+
+    def read_available(self, limit: int = 65536) -> bytes:
+        try:
+            data = self.port.read(limit)  # timeout=0: whatever is there now, up to limit
+        except (serial.SerialException, OSError) as exc:
+            raise LinkLost(f"{self.url}: {exc}") from exc
+        return bytes(data)
+
+    def write(self, data: bytes) -> None:
+        try:
+            self.port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise LinkLost(f"{self.url}: {exc}") from exc
+
+    def close(self) -> None:
+        try:
+            self.port.close()
+        except (serial.SerialException, OSError):
+            pass
