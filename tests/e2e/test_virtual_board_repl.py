@@ -101,3 +101,41 @@ def test_plain_script_main_runs_at_boot_then_repl():
 def test_bad_arguments_are_rejected():
     with pytest.raises(ValueError, match="tick_us"):
         VirtualBoard(tick_us=0)
+
+
+def test_capskin_sim_prints_the_port_and_stops_on_ctrl_c():
+    import signal
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "capskin", "sim", "--scenario", "fig12a", "--fast"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = proc.stdout.readline().strip()
+        assert port.startswith("/dev/pts/"), proc.stderr.read() if proc.poll() is not None else port
+        with serial.serial_for_url(port, timeout=0.1) as ser:
+            got = b""
+            deadline = time.monotonic() + 5
+            while got.count(b"\x00") < 5 and time.monotonic() < deadline:
+                got += ser.read(256)
+        assert got.count(b"\x00") >= 5, got  # frames end with 0x00 delimiters
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()
+
+
+def test_capskin_sim_unknown_scenario_names_the_known_ones():
+    r = subprocess.run(
+        [sys.executable, "-m", "capskin", "sim", "--scenario", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and "unknown scenario 'nope'" in r.stderr and "known:" in r.stderr
