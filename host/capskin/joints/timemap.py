@@ -58,12 +58,15 @@ class DeviceClock:
         self.offset_s = 0.0  # host time at device time dev0
         self.drift = 0.0  # host seconds per device second, minus 1
         self.n_updates = 0
+        self._last_total: int | None = None
+        self._last_out = 0.0
 
     def reset(self) -> None:
         self.unwrapper.reset()
         self._pairs.clear()
         self._since_fit = 0
         self.n_updates = 0
+        self._last_total = None
 
     def update(self, t_us: int, t_host_s: float) -> float:
         """Record one arrival and return the frame's time in host seconds."""
@@ -78,7 +81,13 @@ class DeviceClock:
         else:  # cheap envelope update between fits: a less-delayed frame lowers the offset
             d = dev_s - self._dev0_s
             self.offset_s = min(self.offset_s, t_host_s - (1.0 + self.drift) * d)
-        return self.map_us(self.unwrapper.total_us)
+        total = self.unwrapper.total_us
+        t = self.map_us(total)
+        # a less-delayed frame lowers the offset; frames stay in order all the same (1 µs apart at least)
+        if self._last_total is not None and total > self._last_total:
+            t = max(t, self._last_out + 1e-6)
+        self._last_total, self._last_out = total, t
+        return t
 
     def _fit(self) -> None:
         self._since_fit = 0

@@ -10,6 +10,7 @@ whose flags are not "valid and healthy" is degraded too. Never "all clear" by de
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -21,6 +22,8 @@ from capskin.config import Config, SensorConfig
 from capskin.joints.sources import JointInput
 from capskin.joints.timemap import DeviceClock
 from capskin.link.session import DeviceMessage, LinkEvent
+from capskin.model import configs_from_mapping
+from capskin.model.fusion import DeviceResult, Fusion
 from capskin.outputs.base import Fanout
 from capskin.protocol import Flag, Hello, Sample, counts_to_pf
 from capskin.protocol.keys import PROX_SCALE
@@ -36,6 +39,7 @@ class _Board:
     sensors: tuple[SensorConfig, ...]
     clock: DeviceClock = field(default_factory=DeviceClock)
     hello: Hello | None = None
+    fusion: Fusion | None = None
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:
@@ -91,6 +95,8 @@ class Pipeline:
         if isinstance(msg, Hello):
             board.hello = msg
             board.clock.reset()  # a (re)connected board: its clock may have restarted
+            if self.joints is not None and board.fusion is None:
+                board.fusion = self._fusion(len(board.sensors), msg)
             self.out.metadata(f"board:{dm.board}", hello_metadata(msg))
             return None
         if isinstance(msg, Sample) and board.hello is not None:
@@ -108,10 +114,15 @@ class Pipeline:
         assert board.hello is not None
         view = device_view(board.hello, sample, board.sensors)
         joints_stale = False
+        angles = None
         if self.joints is not None:
-            joints_stale = self.joints.buffer.at(t_s).stale
+            js = self.joints.buffer.at(t_s)
+            joints_stale, angles = js.stale, js.angles_rad
         self.joints_stale = joints_stale if self.joints is not None else None
-        sensors = self._decide(view, board.sensors, joints_stale)
+        if board.fusion is not None and not joints_stale and angles is not None:
+            sensors = self._fuse(board, view, t_s, angles)
+        else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
+            sensors = self._decide(view, board.sensors, joints_stale)
         self.latest.update(sensors)
         msg = {"timestamp": t_s, "t": t_s, "board": board.name, "seq": sample.seq, "sensors": sensors}
         if self.joints is not None:
@@ -120,11 +131,46 @@ class Pipeline:
         self.out.send(schemas.DECISIONS_TOPIC, msg, int(round(t_s * 1e9)))
         return msg
 
+    def _fusion(self, k: int, hello: Hello) -> Fusion:
+        """Per board; settle_s defaults to the device's window refill time, as in OfflinePipeline."""
+        assert self.joints is not None
+        model, fusion = configs_from_mapping(self.cfg.model)
+        if "settle_s" not in self.cfg.model:
+            n = hello.param("n") or 100
+            fusion = dataclasses.replace(fusion, settle_s=n * hello.period_us * 1e-6 + 0.5)
+        return Fusion(k, len(self.joints.names), model, fusion)
+
+    def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
+        """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""
+        assert board.fusion is not None
+        flags = v["flags"]
+        device = DeviceResult(
+            base_pf=np.where((flags & int(Flag.BASE_VALID)) != 0, v["base_pf"], np.nan),
+            proximity=v["prox"],
+            contact=(flags & int(Flag.CONTACT)) != 0,
+            degraded=(flags & (UNTRUSTED | int(Flag.ERR_AW))) != 0,
+        )
+        c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
+        d = board.fusion.step(t_s, c, angles, device)
+        out: dict[str, dict[str, Any]] = {}
+        for i, s in enumerate(board.sensors):
+            out[s.name] = {
+                "c": _finite(v["c_pf"][i]),
+                "base": _finite(d.base_pf[i]),
+                "proximity": float(d.proximity[i]),
+                "contact": bool(d.contact[i]),
+                "mode": d.mode[i],
+                "degraded": bool(d.degraded[i]),
+                "flags": int(flags[i]),
+                "disagree": bool(d.disagree[i]),
+            }
+        return out
+
     def _decide(self, v: dict[str, np.ndarray], sensors: Sequence[SensorConfig], joints_stale: bool):
         """Device decisions with the safe reading winning: untrusted flags or stale joints -> degraded.
 
-        The pose model (capskin.model Fusion) plugs in here when it is available; while joints are
-        stale it is paused and the device's standstill reference stands, marked degraded.
+        While joints are stale the pose model is paused (not stepped, not learning) and the device's
+        standstill reference stands, marked degraded ("paused"); without joints it is "device".
         """
         out: dict[str, dict[str, Any]] = {}
         for i, s in enumerate(sensors):
@@ -135,7 +181,7 @@ class Pipeline:
                 "base": _finite(v["base_pf"][i]),
                 "proximity": float(v["prox"][i]),
                 "contact": bool(f & Flag.CONTACT),
-                "mode": "device",
+                "mode": "paused" if joints_stale else "device",
                 "degraded": (not valid) or joints_stale,
                 "flags": f,
             }

@@ -108,7 +108,26 @@ def replay_csv_file(path: str, cfg: Config, emit: Emit | None, stop_on_error: bo
         errors.append(err)
         log.warning("skipped row: %s", err)
 
-    pipeline = OfflinePipeline.from_config(cfg)  # type: ignore[attr-defined]
+    from capskin.model import configs_from_mapping
+    from capskin.protocol import ChannelConfig
+
+    if not cfg.joints.names:
+        raise ValueError(
+            f"{cfg.source}: joints.names is empty; CSV replay needs the joints of the pose model"
+        )
+    channels = [ChannelConfig(s.name, s.l_nh, s.c_tank_ff, s.f_ref_hz, s.fin_sel) for s in sensors]
+    params = dict(cfg.boards[0].params) if cfg.boards else {}
+    period_s = params.pop("period_us", 10000) * 1e-6
+    model, fusion = configs_from_mapping(cfg.model)
+    pipeline = OfflinePipeline(
+        [s.name for s in sensors],
+        list(cfg.joints.names),
+        period_s,
+        channels=channels,
+        model=model,
+        fusion=fusion if "settle_s" in cfg.model else None,
+        standstill_params=params,
+    )
     bar = ProgressLine(os.path.getsize(path)) if progress else None
     try:
         for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
@@ -135,7 +154,8 @@ def decisions_to_json(t_s: float, names: list[str], c_pf: list[float], d: Any) -
             "base": base if math.isfinite(base) else None,
             "proximity": float(d.proximity[i]),
             "contact": bool(d.contact[i]),
-            "mode": str(d.mode[i]) if hasattr(d, "mode") else "offline",
+            "mode": d.mode[i],
             "degraded": bool(d.degraded[i]),
+            "disagree": bool(d.disagree[i]),
         }
     return {"t": t_s, "timestamp": t_s, "sensors": sensors}

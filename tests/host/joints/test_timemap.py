@@ -42,6 +42,7 @@ def test_mapping_follows_offset_and_drift_through_the_wrap(offset_s, drift_ppm, 
     period_us = 10_000
     n = 3000  # 30 s of frames; with start near the wrap this crosses it
     worst = 0.0
+    prev = 0.0
     for k in range(n):
         dev_us = start_us + k * period_us
         true_host = offset_s + (1 + drift_ppm * 1e-6) * dev_us * 1e-6
@@ -49,6 +50,8 @@ def test_mapping_follows_offset_and_drift_through_the_wrap(offset_s, drift_ppm, 
         if k % 50 == 0:
             delay = 0.0  # some frames arrive with the minimum delay (as USB does often)
         mapped = clock.update(dev_us % T_WRAP_US, true_host + delay)
+        assert k == 0 or mapped > prev  # frames stay in order whatever the delays
+        prev = mapped
         if k > 500:
             worst = max(worst, abs(mapped - true_host))
     assert worst <= max_delay_ms * 1e-3 + 2e-4
