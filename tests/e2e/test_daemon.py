@@ -1,0 +1,106 @@
+"""`capskin run` / `capskin replay` as real processes against a fake board on socket://127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+from capskin.link.fake_board import FakeBoard
+from capskin.record.mcap_reader import read_recording
+
+CLI = [sys.executable, "-m", "capskin"]
+
+
+def _c(t: float):
+    return (20.0 + (2.0 if (t % 1.0) > 0.5 else 0.0), 20.0, 20.5, 20.0)
+
+
+def _start(fb: FakeBoard, tmp_path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        CLI + ["run", "--port", fb.url, "--no-status", "--jsonl", *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_lines(p: subprocess.Popen, n: int, timeout_s: float = 30.0) -> list[str]:
+    lines, end = [], time.monotonic() + timeout_s
+    while len(lines) < n and time.monotonic() < end:
+        line = p.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+    return lines
+
+
+def _finish(p: subprocess.Popen, sig: int) -> tuple[str, str]:
+    p.send_signal(sig)
+    try:
+        p.wait(timeout=20)  # logs on stderr are a few lines: the pipe cannot fill
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+    out, err = p.stdout.read(), p.stderr.read()  # read() also returns what readline() buffered
+    p.stdout.close()
+    p.stderr.close()
+    return out, err
+
+
+def test_record_sigterm_then_replay_equals_live(tmp_path):
+    rec = tmp_path / "live.mcap"
+    with FakeBoard(_c) as fb:
+        p = _start(fb, tmp_path, "--record", str(rec))
+        first = _wait_lines(p, 150)
+        out, err = _finish(p, signal.SIGTERM)
+    assert p.returncode == 0, err
+    live = [json.loads(x) for x in first + out.splitlines()]
+    assert len(live) >= 150 and any(m["sensors"]["s0"]["contact"] for m in live)
+    info, msgs = read_recording(rec)
+    assert not info.truncated  # SIGTERM closed the file cleanly (summary + footer)
+    assert "config_toml" in info.metadata["run"] and info.metadata["board:board0"]["fw_version"] == "fake-0.1"
+    topics = {m.topic for m in msgs}
+    assert {"/capskin/board0/device", "/capskin/decisions", "/capskin/board0/link"} <= topics
+    cmd = CLI + ["replay", str(rec), "--jsonl", "--no-progress"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    replayed = [json.loads(x) for x in r.stdout.splitlines()]
+    assert replayed == live  # same decisions, same times, same order
+
+
+def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
+    rec = tmp_path / "killed.mcap"
+    cfg = tmp_path / "c.toml"
+    from capskin.config import EXAMPLE_TOML
+
+    cfg.write_text(EXAMPLE_TOML.replace("flush_s = 1.0", "flush_s = 0.1"))
+    with FakeBoard(_c) as fb:
+        p = _start(fb, tmp_path, "--config", str(cfg), "--record", str(rec))
+        lines = _wait_lines(p, 100)
+        time.sleep(0.3)  # > flush_s
+        _finish(p, signal.SIGKILL)
+    assert len(lines) == 100
+    info, msgs = read_recording(rec)
+    assert info.truncated
+    decided = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
+    live_seqs = [json.loads(x)["seq"] for x in lines]
+    assert decided[: len(live_seqs)] == live_seqs  # everything printed before the last flush is there
+    r = subprocess.run(
+        CLI + ["replay", str(rec), "--no-progress"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0 and "recording ends early" in r.stderr
+
+
+def test_bad_config_and_no_port(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[boards]]\nname = 'b'\n")
+    r = subprocess.run(CLI + ["run", "--config", str(bad)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and f"{bad}: boards[0].sensors: a board needs at least one" in r.stderr
+    r = subprocess.run(CLI + ["run", "--seconds", "1"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "no simulated board is available" in r.stderr
+    r = subprocess.run(CLI + ["replay", str(tmp_path / "x.txt")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "expected .mcap or .csv" in r.stderr
