@@ -42,7 +42,7 @@ def paper_world() -> list[Plane | Block]:
 
 
 def aluminium_block(
-    x_mm: float, t_on_s: float, ramp_s: float, y_mm: float = 0.0, gain_pf: float = 6.0
+    x_mm: float, t_on_s: float, ramp_s: float, y_mm: float = 0.0, gain_pf: float = 4.5
 ) -> Block:
     """The paper's aluminium block on the table under x_mm, carried in over ramp_s."""
     return Block(

@@ -48,7 +48,7 @@ def test_block_scenarios_raise_the_reference_of_their_link() -> None:
     for name, link in (("fig12b", 0), ("fig12d", 1)):
         tr = record(scenarios.get(name, 0))
         step = tr.ref_pf[-1] - tr.ref_pf[0]
-        assert step[link] > 1.0  # larger than the touch offset: a fixed reference would fail
+        assert 0.5 < step[link] < 1.0  # over c_max, under c_touch (the paper reports no contact)
         assert step[1 - link] < step[link]
         assert not (tr.state == CONTACT).any()
 

@@ -1,0 +1,1 @@
+"""The scorer: methods, metrics and the table of `capskin score`."""

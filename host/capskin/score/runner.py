@@ -1,0 +1,131 @@
+"""Run methods over scenarios and score them: `run_scenario(name, seed)` -> rows and streams.
+
+Each method gets its own fresh source built from the same seed, so every method sees the
+identical signal; the truth comes from the same samples.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from capskin.plot.stream import DecisionStream
+from capskin.score.methods import METHODS, Method
+from capskin.score.metrics import Bounds, Score, score
+from capskin.sim import scenarios
+from capskin.sim.physics import SkinSource, Trace, record
+
+DEFAULT_METHODS = ("capskin", "fixed", "lta")
+
+
+# Environment-change scenarios: the paper's method reports proximity while the block comes in and
+# until its window (n samples) or its arbitration (gamma samples) has taken the change in.
+ENV_CHANGE = {"fig12b", "fig12d", "fig13be"}
+
+
+def bounds_for(source: SkinSource) -> Bounds:
+    """What capskin must meet on a scenario (the tests assert these on the paper scenarios; the
+    harder ones use the same bounds and the table shows where capskin misses them). Latency:
+    0.5 s or 4 sample periods (a debounce of a few samples), whichever is longer. Environment
+    changes: proximity false rate up to 0.2 (the transient described above)."""
+    lat = max(0.5, 4 * source.period_s)
+    if source.name in ENV_CHANGE:
+        return Bounds(latency_max_s=lat, prox_false_rate_max=0.2)
+    return Bounds(latency_max_s=lat)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the table: a method on a scenario, or why it could not run."""
+
+    scenario: str
+    method: str
+    seed: int
+    score: Score | None
+    error: str = ""
+    failures: tuple[str, ...] = field(default=())
+
+
+def run_method(method: Method, source: SkinSource, trace: Trace) -> DecisionStream:
+    """Feed the trace's samples to the method in order; collect its decisions."""
+    base, prox, contact, mode = [], [], [], []
+    for i, t in enumerate(trace.t_s):
+        step = method.step(float(t), trace.c_pf[i], trace.angles_rad[i])
+        base.append(step.base_pf)
+        prox.append(step.proximity)
+        contact.append(step.contact)
+        mode.append(step.mode or ("",) * len(trace.electrode_names))
+    return DecisionStream(
+        sensors=trace.electrode_names,
+        t_s=trace.t_s,
+        c_pf=trace.c_pf,
+        base_pf=np.array(base, dtype=float),
+        proximity=np.array(prox, dtype=float),
+        contact=np.array(contact, dtype=bool),
+        mode=mode,
+        joints=trace.joint_names,
+        joint_t_s=trace.t_s,
+        angles_rad=trace.angles_rad,
+        ref_pf=trace.ref_pf,
+        state=trace.state,
+        title=f"{source.name} ({method.name})",
+    )
+
+
+def score_stream(stream: DecisionStream, human_pf: np.ndarray) -> Score:
+    assert stream.state is not None and stream.ref_pf is not None
+    return score(
+        stream.t_s, stream.state, human_pf, stream.ref_pf, stream.base_pf, stream.proximity, stream.contact
+    )
+
+
+def run_scenario(
+    name: str, seed: int = 0, methods: Sequence[str] = DEFAULT_METHODS
+) -> tuple[list[Row], dict[str, DecisionStream]]:
+    """Score every method on one scenario; a method that cannot be built gives an error row."""
+    trace = record(scenarios.get(name, seed))
+    rows: list[Row] = []
+    streams: dict[str, DecisionStream] = {}
+    for m in methods:
+        source = scenarios.get(name, seed)
+        try:
+            method = METHODS[m](source)
+        except (ImportError, TypeError, ValueError) as exc:
+            rows.append(Row(name, m, seed, None, error=f"not run: {type(exc).__name__}: {exc}"))
+            continue
+        stream = run_method(method, source, trace)
+        s = score_stream(stream, trace.human_pf)
+        fails = tuple(bounds_for(source).failures(s)) if m == "capskin" else ()
+        rows.append(Row(name, m, seed, s, failures=fails))
+        streams[m] = stream
+    return rows, streams
+
+
+def _f(x: float, fmt: str) -> str:
+    return "-" if math.isnan(x) else format(x, fmt)
+
+
+def table(rows: Sequence[Row]) -> str:
+    """The score table as markdown, failures included (capskin rows are checked against BOUNDS)."""
+    head = (
+        "| scenario | method | contact recall | latency median / max (s) | false contacts "
+        "| prox recall | prox false rate | ref RMS (pF) | bounds |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for r in rows:
+        if r.score is None:
+            lines.append(f"| {r.scenario} | {r.method} | {r.error} | | | | | | FAIL |")
+            continue
+        s = r.score
+        recall = f"{s.contact_detected}/{s.contact_events}" if s.contact_events else "-"
+        lat = f"{_f(s.latency_median_s, '.2f')} / {_f(s.latency_max_s, '.2f')}" if s.latencies_s else "-"
+        check = ("FAIL: " + "; ".join(r.failures) if r.failures else "ok") if r.method == "capskin" else ""
+        lines.append(
+            f"| {r.scenario} | {r.method} | {recall} | {lat} | {s.false_contacts} | "
+            f"{_f(s.prox_recall, '.2f')} | {_f(s.prox_false_rate, '.3f')} | "
+            f"{_f(s.ref_rms_pf, '.3f')} | {check} |"
+        )
+    return "\n".join(lines)

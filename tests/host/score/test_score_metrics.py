@@ -1,0 +1,112 @@
+"""Scorer metrics on constructed cases: events, latency, false contacts, rates, reference error."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from capskin.score.metrics import CONTACT_GRACE_S, DETECT_LEVEL, Bounds, runs, score
+from capskin.sim.physics import CONTACT, NONE, PROXIMITY
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+DT = 0.1
+
+
+def _case(n: int = 200):
+    t = np.arange(n) * DT
+    state = np.zeros((n, 1), dtype=np.int8)
+    human = np.zeros((n, 1))
+    ref = np.full((n, 1), 68.0)
+    return t, state, human, ref
+
+
+@given(st.lists(st.booleans(), max_size=60))
+def test_runs_cover_exactly_the_true_samples(mask: list[bool]) -> None:
+    m = np.array(mask, dtype=bool)
+    out = np.zeros(len(m), dtype=bool)
+    for a, b in runs(m):
+        assert a <= b and not out[a : b + 1].any()
+        out[a : b + 1] = True
+    np.testing.assert_array_equal(out, m)
+    assert all(b2 > b1 + 1 for (_, b1), (b2, _) in zip(runs(m), runs(m)[1:], strict=False))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(20, 120),  # onset sample
+    st.integers(3, 40),  # length
+    st.integers(0, 8),  # detection delay in samples
+)
+def test_latency_is_first_report_minus_onset(onset: int, length: int, delay: int) -> None:
+    t, state, human, ref = _case()
+    state[onset : onset + length] = CONTACT
+    contact = np.zeros((len(t), 1), dtype=bool)
+    contact[onset + delay : onset + length] = True
+    s = score(t, state, human, ref, ref.copy(), np.zeros_like(ref), contact)
+    assert s.contact_events == 1
+    if delay < length:
+        assert s.contact_detected == 1 and s.false_contacts == 0
+        assert math.isclose(s.latency_max_s, delay * DT, abs_tol=1e-9)
+    else:
+        assert s.contact_detected == 0 and s.contact_recall == 0.0
+
+
+def test_false_contact_events_are_runs_outside_every_truth_window() -> None:
+    t, state, human, ref = _case()
+    state[50:60] = CONTACT
+    contact = np.zeros((len(t), 1), dtype=bool)
+    contact[50:60] = True  # the real one
+    contact[61:63] = True  # chatter just after release: inside the release grace, not false
+    contact[100:101] = True  # a spike: false
+    contact[150:155] = True  # another: false
+    s = score(t, state, human, ref, ref.copy(), np.zeros_like(ref), contact)
+    assert (s.contact_detected, s.false_contacts) == (1, 2)
+
+
+def test_report_after_the_grace_does_not_count_as_detection() -> None:
+    t, state, human, ref = _case()
+    state[50:55] = CONTACT
+    contact = np.zeros((len(t), 1), dtype=bool)
+    late = 54 + int(round(CONTACT_GRACE_S / DT)) + 1
+    contact[late : late + 3] = True
+    s = score(t, state, human, ref, ref.copy(), np.zeros_like(ref), contact)
+    assert s.contact_detected == 0
+
+
+def test_proximity_rates_count_the_defined_samples() -> None:
+    t, state, human, ref = _case(100)
+    state[10:30] = PROXIMITY
+    human[10:20] = 0.05  # too far to count for recall
+    human[20:30] = 0.3  # counted: 10 samples
+    prox = np.zeros((100, 1))
+    prox[25:30] = 1.0  # detects 5 of the 10
+    prox[80:84] = DETECT_LEVEL  # 4 false samples among the 80 NONE ones
+    prox[90] = DETECT_LEVEL * 0.99  # below the level: not a report
+    s = score(t, state, human, ref, ref.copy(), prox, np.zeros((100, 1), dtype=bool))
+    assert s.prox_recall == 0.5
+    assert s.prox_false_rate == 4 / 80
+    assert (state == NONE).sum() == 80
+
+
+@given(st.floats(-2.0, 2.0), st.integers(0, 50))
+def test_reference_error_is_rms_over_valid_samples(offset_pf: float, n_invalid: int) -> None:
+    t, state, human, ref = _case(100)
+    base = ref + offset_pf
+    base[:n_invalid] = np.nan
+    s = score(t, state, human, ref, base, np.zeros_like(ref), np.zeros((100, 1), dtype=bool))
+    assert math.isclose(s.ref_rms_pf, abs(offset_pf), abs_tol=1e-9)
+
+
+def test_bounds_name_what_failed() -> None:
+    t, state, human, ref = _case()
+    state[50:60] = CONTACT
+    contact = np.zeros((len(t), 1), dtype=bool)
+    contact[100] = True
+    s = score(t, state, human, ref, ref + 0.5, np.zeros_like(ref), contact)
+    fails = Bounds().failures(s)
+    assert any("contact recall" in f for f in fails)
+    assert any("false contacts" in f for f in fails)
+    assert any("ref RMS" in f for f in fails)
+    ok = score(t, state, human, ref, ref.copy(), np.zeros_like(ref), state == CONTACT)
+    assert Bounds().failures(ok) == []
