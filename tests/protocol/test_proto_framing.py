@@ -194,3 +194,12 @@ def test_firmware_deframer_matches_host_on_micropython(micropython):
         "print('cases', len(cases))\n"
     )
     assert micropython.run(code, timeout=120).text.strip() == "cases 40"
+
+
+def test_spec_worked_example():
+    """The hand-derived frame in SPEC.md: nothing here comes from the encoder under test."""
+    from capskin.protocol import Ping, encode_frame
+
+    want = bytes.fromhex("02a308010113020 1ad1800".replace(" ", ""))
+    assert encode_frame(Ping(1)) == want
+    assert fw_wire().encode_frame(19, {2: 1}) == want

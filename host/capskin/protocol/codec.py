@@ -13,7 +13,7 @@ import cbor2
 
 from capskin.protocol.framing import frame
 from capskin.protocol.keys import MAX_PAYLOAD, PROTOCOL_MAJOR, Key, MsgType
-from capskin.protocol.messages import MESSAGE_CLASSES, ChannelConfig, Field, Message
+from capskin.protocol.messages import MESSAGE_CLASSES, ChannelConfig, Field, Message, Sample
 
 
 class ProtocolError(ValueError):
@@ -122,6 +122,49 @@ def _loads(payload: bytes) -> Any:
     return obj
 
 
+_RAW_MAX = (1 << 28) - 1
+
+
+def _ints_in(values: Any, largest: int) -> bool:
+    return (
+        type(values) is list
+        and all(type(v) is int for v in values)
+        and (not values or (min(values) >= 0 and max(values) <= largest))
+    )
+
+
+def _fast_sample(m: dict) -> Sample | None:
+    """The common sample, checked in bulk (the per-field path is ~10x slower); None = take that path."""
+    try:
+        seq, t_us, raw, base, prox, flags = m[2], m[3], m[4], m[5], m[6], m[7]
+    except KeyError:
+        return None
+    joints = m.get(8)
+    n = len(raw) if type(raw) is list else -1
+    if not (
+        type(seq) is int
+        and 0 <= seq <= 0xFFFF
+        and type(t_us) is int
+        and 0 <= t_us < (1 << 30)
+        and _ints_in(raw, _RAW_MAX)
+        and _ints_in(base, _RAW_MAX)
+        and _ints_in(prox, 0xFFFF)
+        and _ints_in(flags, 0xFFFF)
+        and len(base) == len(prox) == len(flags) == n
+        and (joints is None or (type(joints) is list and all(type(v) is int for v in joints)))
+    ):
+        return None
+    return Sample(
+        seq,
+        t_us,
+        tuple(raw),
+        tuple(base),
+        tuple(prox),
+        tuple(flags),
+        None if joints is None else tuple(joints),
+    )
+
+
 def decode(payload: bytes | bytearray | memoryview) -> Message:
     """The typed message of one payload; raises ProtocolError (VersionError) naming the problem."""
     m = _loads(bytes(payload))
@@ -140,8 +183,11 @@ def decode(payload: bytes | bytearray | memoryview) -> Message:
     cls = MESSAGE_CLASSES.get(type_id) if _is_int(type_id) else None
     if cls is None:
         raise ProtocolError(f"unknown message type {type_id!r}")
-    name = MsgType(type_id).name.lower()
-    msg = _from_map(cls, m, name)
+    if type_id == MsgType.SAMPLE:
+        fast = _fast_sample(m)
+        if fast is not None:
+            return fast
+    msg = _from_map(cls, m, MsgType(type_id).name.lower())
     if type_id == MsgType.SAMPLE:
         n = len(msg.raw)
         if not (len(msg.base) == len(msg.prox) == len(msg.flags) == n):

@@ -1,0 +1,66 @@
+"""units: counts_to_pf against the datasheet formula, and its inverse pf_to_counts (hypothesis)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from capskin.protocol import ChannelConfig, counts_to_pf, pf_to_counts
+from capskin.protocol.units import pf_per_count
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+channels = st.builds(
+    ChannelConfig,
+    st.just("e"),
+    st.integers(1_000, 1_000_000),  # 1 uH .. 1 mH
+    st.integers(1_000, 1_000_000),  # 1 pF .. 1 nF
+    st.integers(1_000_000, 43_400_000),
+    st.sampled_from([1, 2]),
+)
+REF = ChannelConfig("e0", 18000, 33000, 40_000_000, 1)
+
+
+def formula_pf(raw: int, ch: ChannelConfig) -> float:
+    """The contract's formula written out independently."""
+    f_sensor = ch.fin_sel * ch.f_ref_hz * raw / 2**28
+    c_total_f = 1 / ((ch.l_nh * 1e-9) * (2 * math.pi * f_sensor) ** 2)
+    return c_total_f * 1e12 - ch.c_tank_ff / 1000
+
+
+@settings(max_examples=200)
+@given(channels, st.integers(1, 2**28 - 1))
+def test_counts_to_pf_is_the_formula(ch, raw):
+    assert counts_to_pf(raw, ch) == pytest.approx(formula_pf(raw, ch), rel=1e-12, abs=1e-9)
+    assert counts_to_pf(np.array([raw, raw]), ch) == pytest.approx(
+        [formula_pf(raw, ch)] * 2, rel=1e-12, abs=1e-9
+    )
+
+
+@settings(max_examples=200)
+@given(channels, st.integers(1000, 2**28 - 1))
+def test_counts_round_trip_exactly(ch, raw):
+    c = counts_to_pf(raw, ch)
+    if c + ch.c_tank_ff * 1e-3 <= 0:
+        return
+    assert pf_to_counts(c, ch) == raw
+    assert pf_to_counts(np.array([c]), ch).tolist() == [raw]
+
+
+@settings(max_examples=200)
+@given(st.floats(0.0, 500.0))
+def test_pf_round_trip_within_one_count(c_pf):
+    raw = pf_to_counts(c_pf, REF)
+    assert abs(counts_to_pf(raw, REF) - c_pf) <= 0.5 * pf_per_count(raw, REF) * 1.001
+
+
+def test_capacitance_rises_as_the_count_falls_and_edges():
+    raws = np.array([38_000_000, 38_100_000, 38_200_000])
+    c = counts_to_pf(raws, REF)
+    assert np.all(np.diff(c) < 0)
+    assert counts_to_pf(0, REF) == math.inf
+    assert counts_to_pf(np.array([0]), REF)[0] == np.inf
+    with pytest.raises(ValueError, match="positive"):
+        pf_to_counts(-40.0, REF)
+    assert pf_to_counts(0.0, ChannelConfig("x", 1, 1, 1_000_000, 1)) == 2**28 - 1  # clipped at full scale
