@@ -67,7 +67,6 @@ def test_version_error_names_both_versions():
 
 def test_cddl_rejects_what_it_can_see():
     """The validator alone catches wrong types, ranges, missing keys and the wrong version."""
-    schema = cddl_for("capskin-message")
     for name in (
         "unknown_version",
         "seq_text",
@@ -81,7 +80,6 @@ def test_cddl_rejects_what_it_can_see():
         rule = cddl_rule(MsgType(m[1]).name.lower())
         with pytest.raises(Exception, match="validat"):
             cddl_for(rule).validate_cbor(bytes.fromhex(vec["hex"]))
-    assert schema is not None
 
 
 # One body for both interpreters: it reads the vectors from /vectors/*.json and prints one line per check.
