@@ -88,6 +88,7 @@ class Channel:
         self._held = False
         self.shift = 0
         self.anchor = 0
+        self.limited = False
         self.set_params(**params)
 
     # ---- parameters (floats, allocation allowed) ---------------------------------------------
@@ -113,7 +114,7 @@ class Channel:
             self.ring = array("i", [0] * self.n)
             self._reset_window(0)
         if self._lin:
-            self._refresh(self._lin)
+            self._refresh(self._lin, True)
 
     def c_pf(self, raw):
         """Electrode capacitance of a count (float): host-side helper, not on the sample path."""
@@ -130,7 +131,7 @@ class Channel:
         ct = c0 + self.c_tank_ff / 1000.0
         return int(_count(ct, self._k) - _count(ct + d_ff / 1000.0, self._k) + 0.5)
 
-    def _refresh(self, lin):
+    def _refresh(self, lin, strict=False):
         """Thresholds in counts at linearisation point `lin` (secants of eq. 4, 3, 9 in counts)."""
         self._lin = lin
         self.refreshes += 1
@@ -153,14 +154,20 @@ class Channel:
         shift = 0
         while (dmax - 1) << shift < need:
             shift += 1
-        if n * ((dmax + 1) << shift) >= _SMALL:
-            raise ValueError("alpha_ff: %d fF is too large for n = %d at this channel" % (self.alpha_ff, n))
+        self.limited = False
+        while shift and n * ((dmax + 1) << shift) >= _SMALL:
+            if strict:
+                msg = "alpha_ff: %d fF is too large for n = %d at this channel"
+                raise ValueError(msg % (self.alpha_ff, n))
+            shift -= 1  # cannot happen with sane channel constants; eq. (9) then errs towards "moving"
+            self.limited = True
         alpha_q = alpha_cnt / (1 << shift)
-        self.var_limit = int(alpha_q * alpha_q * n * (n - 1))  # eq. (8)-(9): n*S2 - S1^2 < this
+        self.var_limit = min(_SMALL - 1, int(alpha_q * alpha_q * n * (n - 1)))  # eq. (8)-(9)
         self.dmax = dmax
         if shift != self.shift:
             self.shift = shift
-            self._rebuild(self.anchor)
+            if self.count_in:  # re-anchor at the newest sample: keeps the dmax argument of DESIGN.md
+                self._rebuild(self.ring[(self.pos - 1) % n])
 
     # ---- the window (eqs. 7-8) ---------------------------------------------------------------
     def _reset_window(self, anchor):
@@ -257,7 +264,8 @@ class Channel:
         base = self.base
         if self.still():
             m = self.window_mean()
-            if base and self.freeze and (self._contact or base - m > self.k_freeze):
+            k = self.k_freeze
+            if base and self.freeze and (self._contact or base - m > k or base - raw > k):
                 self._held = True  # (a): a still hand/body is not taken as the reference
             else:
                 self._held = False
@@ -269,6 +277,8 @@ class Channel:
             self.flags = flags
             return flags
         flags |= BASE_VALID
+        if self.limited:
+            flags |= DEGRADED
         dc = base - raw  # > 0: capacitance above the reference
         k_max = self.k_max
         if dc <= 0:

@@ -1,0 +1,195 @@
+"""standstill.py against a float64 numpy oracle of paper eqs. (3), (4), (7)-(9), and its features.
+
+Tolerances (derived in firmware/DESIGN.md, checked here sample by sample):
+- eq. (9) decision: agrees wherever |s - alpha| > tol_s, tol_s = quantisation (0.5 * 2**shift counts)
+  + linearisation of alpha at the reference (1.5 * |dC| / C_total * alpha) + the window's own
+  non-linearity (1.5 * range / C_total * alpha);
+- reference (eq. 7): within 1 count + 0.9 * s^2 / C_total pF of the window mean in pF (the mean of
+  counts is not the mean of pF: second order in s);
+- prox (eq. 4): within PROX_TOL of the exact value computed from the device's own reference;
+- contact (eq. 3): agrees wherever |c - touch| > 3 fF.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from capskin.paths import import_firmware_module
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+standstill = import_firmware_module("standstill")
+keys = import_firmware_module("keys")
+
+PROX_TOL = 6  # of 1000, measured max 4 (see DESIGN.md)
+
+
+def counts_for(ch, c_pf: np.ndarray) -> np.ndarray:
+    return np.array([int(round(ch.count(float(c)))) for c in c_pf], dtype=np.int64)
+
+
+def exact_pf(ch, raw: np.ndarray) -> np.ndarray:
+    return (ch._k / raw.astype(np.float64)) ** 2 - ch.c_tank_ff / 1000.0
+
+
+segment = st.tuples(
+    st.integers(20, 400),  # length in samples
+    st.sampled_from(["flat", "ramp", "step"]),
+    st.floats(-3.0, 3.0),  # level change, pF
+    st.sampled_from([0.002, 0.05, 0.3, 0.45, 0.55, 0.8]),  # noise std, pF (around alpha too)
+)
+
+
+def build(segments, seed: int, start_pf: float) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    out, level = [], start_pf
+    for length, kind, delta, noise in segments:
+        if kind == "ramp":
+            base = level + np.linspace(0, delta, length)
+        elif kind == "step":
+            base = np.full(length, level + delta)
+        else:
+            base = np.full(length, level)
+        level = float(base[-1])
+        out.append(base + rng.normal(0, noise, length))
+    return np.clip(np.concatenate(out), 1.0, 400.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    segments=st.lists(segment, min_size=4, max_size=12).filter(lambda s: sum(x[0] for x in s) >= 300),
+    seed=st.integers(0, 2**32 - 1),
+    start_pf=st.floats(20.0, 150.0),
+    n=st.sampled_from([20, 100, 250]),
+    alpha_ff=st.sampled_from([200, 500, 1000]),
+)
+def test_matches_float64_oracle(segments, seed, start_pf, n, alpha_ff):
+    ch = standstill.Channel(n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0)
+    c_in = build(segments, seed, start_pf)
+    raw = counts_for(ch, c_in)
+    c = exact_pf(ch, raw)  # what the counts really mean
+    alpha = alpha_ff / 1000.0
+    ct_tank = ch.c_tank_ff / 1000.0
+    win = np.lib.stride_tricks.sliding_window_view(c, n)
+    s_all, m_all = win.std(axis=1, ddof=1), win.mean(axis=1)
+    r_all = win.max(axis=1) - win.min(axis=1)
+    checked = 0
+    for i, r in enumerate(raw):
+        before = ch.updates
+        lin_pf = ch.c_pf(ch._lin) if ch._lin else float(c[i])
+        base, prox, flags = ch.update(int(r))
+        updated = ch.updates > before
+        if i >= n - 1:
+            j = i - n + 1
+            s, m = s_all[j], m_all[j]
+            ct = m + ct_tank
+            slope = ch._lin / (2 * (lin_pf + ct_tank))
+            tol_s = 0.5 * 2**ch.shift * np.sqrt(n / (n - 1)) / slope
+            tol_s += alpha * 1.5 * (abs(m - lin_pf) + r_all[j]) / ct + 1e-4
+            if s < alpha - tol_s:
+                assert updated, (i, s, alpha, tol_s)
+                tol_m = 1.0 / (ch.count(m) / (2 * ct)) + 0.9 * s * s / ct + 1e-6
+                assert abs(ch.c_pf(base) - m) <= tol_m, (i, ch.c_pf(base), m, tol_m)
+                checked += 1
+            elif s > alpha + tol_s:
+                assert not updated, (i, s, alpha, tol_s)
+        if base:
+            assert flags & keys.BASE_VALID
+            base_pf = ch.c_pf(base)
+            want = int(np.clip((c[i] - base_pf) / 0.5, 0.0, 1.0) * 1000 + 0.5)
+            assert abs(prox - want) <= PROX_TOL, (i, prox, want)
+            assert bool(flags & keys.PROXIMITY) == (prox > 0)
+            touch = base_pf + 1.0
+            if abs(c[i] - touch) > 0.003:
+                assert bool(flags & keys.CONTACT) == (c[i] > touch), (i, c[i], touch)
+        else:
+            assert prox == 0 and not flags & (keys.BASE_VALID | keys.CONTACT)
+    assert checked or not (s_all < alpha - 0.1).any()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    raws=st.lists(st.integers(1, (1 << 28) - 2), min_size=1, max_size=300),
+    n=st.integers(2, 120),
+    alpha_ff=st.integers(1, 3000),
+)
+def test_sums_stay_small_ints_for_any_counts(raws, n, alpha_ff):
+    """Invariant: every per-sample quantity fits a MicroPython small int (|v| < 2**30)."""
+    ch = standstill.Channel(n=n, alpha_ff=alpha_ff, l_nh=18000, c_tank_ff=33000)
+    for r in raws:
+        ch.step(r)
+        for v in (ch.s1, ch.s2, ch.s1f, n * ch.s2, ch.s1 * ch.s1, ch.var_limit, (ch.k_max >> ch._ps) * 1000):
+            assert abs(v) < 2**30
+        assert 0 <= ch.prox <= 1000
+        assert 0 <= ch.count_in <= n and 0 <= ch.n_far <= ch.count_in
+
+
+def test_flag_masks_equal_keys():
+    for name in ("CONTACT", "PROXIMITY", "BASE_VALID", "DEGRADED", "FROZEN", "ERR_WD", "ERR_AW", "STALE"):
+        assert getattr(standstill, name) == getattr(keys, name)
+    assert standstill.SATURATED == keys.SATURATED and standstill.PROX_SCALE == keys.PROX_SCALE
+    for name in keys.PARAM_NAMES:
+        assert name == "period_us" or name in standstill.PARAMS
+
+
+def test_table_one_defaults_and_param_errors():
+    ch = standstill.Channel()
+    p = ch.params()
+    assert (p["n"], p["alpha_ff"], p["max_offset_ff"], p["touch_offset_ff"]) == (100, 500, 500, 1000)
+    with pytest.raises(ValueError, match="alpha_ff"):
+        ch.set_params(alpha_ff=0)
+    with pytest.raises(ValueError, match="unknown parameter"):
+        ch.set_params(bogus=1)
+    with pytest.raises(ValueError, match="hysteresis_ff"):
+        ch.set_params(hysteresis_ff=2000)
+    with pytest.raises(ValueError, match="n:"):
+        ch.set_params(n=1.5)
+    assert ch.params() == p  # nothing applied
+
+
+def run(ch, c_pf):
+    out = []
+    for c in c_pf:
+        out.append(ch.update(int(round(ch.count(float(c))))))
+    return out
+
+
+def steady(k, level=68.0, noise=0.005, seed=0):
+    return level + np.random.default_rng(seed).normal(0, noise, k)
+
+
+def test_freeze_keeps_a_still_hand_out_of_the_reference():
+    hand = np.concatenate([steady(300), steady(600, level=68.8, seed=1)])
+    off = standstill.Channel(freeze=0)
+    on = standstill.Channel(freeze=1, stuck_timeout=400)
+    r_off, r_on = run(off, hand), run(on, hand)
+    base_off_pf = off.c_pf(r_off[-1][0])
+    assert abs(base_off_pf - 68.8) < 0.02 and r_off[-1][1] == 0  # paper: the hand became the reference
+    assert abs(on.c_pf(r_on[-1][0]) - 68.0) < 0.05 and r_on[-1][1] > 900  # held: still near
+    assert r_on[-1][2] & keys.FROZEN and r_on[-1][2] & keys.DEGRADED  # (c) stuck -> degraded
+    assert not r_on[300 + 350][2] & keys.DEGRADED  # not before stuck_timeout
+    # the hand leaves: the reference is accepted again, FROZEN and DEGRADED clear
+    r_back = run(on, steady(200, seed=3))
+    assert not r_back[-1][2] & (keys.FROZEN | keys.DEGRADED)
+    on.recalibrate()
+    assert abs(on.c_pf(on.base) - 68.0) < 0.01
+
+
+def test_debounce_and_hysteresis():
+    ch = standstill.Channel(debounce=3, hysteresis_ff=200, freeze=1)
+    run(ch, steady(150))
+    base_pf = ch.c_pf(ch.base)
+    seq = [base_pf + d for d in (1.1, 1.1, 0.2, 1.1, 1.1, 1.1, 0.9, 0.85, 0.79, 0.5)]
+    contact = [bool(f & keys.CONTACT) for _, _, f in run(ch, seq)]
+    assert contact == [False, False, False, False, False, True, True, True, False, False]
+
+
+def test_stale_and_saturated_do_not_enter_the_window():
+    ch = standstill.Channel()
+    run(ch, steady(150))
+    base, count_in = ch.base, ch.count_in
+    _, _, f = ch.update(0)
+    assert f & keys.SATURATED and f & keys.BASE_VALID
+    _, _, f = ch.update(12_000_000, keys.STALE)
+    assert f & keys.STALE
+    assert (ch.base, ch.count_in) == (base, count_in)
