@@ -56,6 +56,7 @@ class FusionConfig:
     max_offset_pf: float = 0.5  # eq. (23): c_max = base + this
     touch_offset_pf: float = 1.0  # eq. (24): c_touch = base + this
     disagree_proximity: float = 0.5  # device and host proximity further apart than this: disagreement
+    recal_max_proximity: float = 0.2  # after a stop, ask the device to recalibrate if the model sees less
 
     def __post_init__(self) -> None:
         _positive("motion_threshold_rad_s", self.motion_threshold_rad_s)
@@ -64,6 +65,7 @@ class FusionConfig:
         _positive("max_offset_pf", self.max_offset_pf)
         _positive("touch_offset_pf", self.touch_offset_pf)
         _positive("disagree_proximity", self.disagree_proximity)
+        _non_negative("recal_max_proximity", self.recal_max_proximity)
 
 
 def configs_from_mapping(values: Mapping[str, float]) -> tuple[ModelConfig, FusionConfig]:

@@ -6,7 +6,9 @@ Which reference is in charge (`mode`):
   standstill reference (paper eqs. 7-9): that reference is used. A trusted pose model is a second
   opinion: the safe answer (proximity max, contact or) wins and `disagree` shows any difference.
 * "moving": the arm moves, or stopped less than `settle_s` ago (the device's window still holds
-  motion), or the device has no valid reference: the pose model (eq. 10) is used where it is
+  motion), or the device's reference is not fresh (it has not accepted a new reference since the
+  window refilled after the stop: its freeze may hold a reference from another pose), or the
+  device has no valid reference: the pose model (eq. 10) is used where it is
   trusted (enough samples, pose seen). While the arm moves the device's reference belongs to another
   pose, so its proximity/contact are not used (the device is told the arm moves; its faults still
   count).
@@ -14,6 +16,10 @@ Which reference is in charge (`mode`):
   the first seconds of motion, so that the pose model can learn it; that is exactly the time it is in
   "learning". A learning sensor is never "all clear": proximity and contact are still computed
   against the best value available (so a large change still alarms), and `base_valid` is False.
+
+After a stop, where the device is not fresh and the trusted pose model sees nothing
+(proximity <= recal_max_proximity), `recalibrate` asks for the device's `recalibrate` command
+(OfflinePipeline applies it in process; the daemon sends it).
 
 `degraded` marks values that must not be trusted: device faults, a sample that is not finite or
 out of range, or joint angles that are missing. Eqs. (1)-(4) with (23)-(24) give proximity and
@@ -40,11 +46,13 @@ class DeviceResult:
     base_pf: np.ndarray  # NaN where the device has no reference
     proximity: np.ndarray  # 0..1
     contact: np.ndarray
-    degraded: np.ndarray  # DEGRADED, STALE, SATURATED, ERR_WD or ERR_AW: not to be trusted
+    degraded: np.ndarray  # STALE, SATURATED, ERR_WD or ERR_AW: the sample itself is not to be trusted
+    ref_degraded: np.ndarray | None = None  # DEGRADED (stuck timeout): only the device's reference is
 
     @property
     def trusted(self) -> np.ndarray:
-        return np.isfinite(self.base_pf) & ~self.degraded
+        stuck = self.ref_degraded if self.ref_degraded is not None else False
+        return np.isfinite(self.base_pf) & ~self.degraded & ~stuck
 
 
 @dataclass(frozen=True)
@@ -60,6 +68,7 @@ class Decisions:
     mode: tuple[str, ...]
     degraded: np.ndarray
     disagree: np.ndarray  # device and pose model both trusted and they differ
+    recalibrate: np.ndarray  # ask the device to take its window mean as reference now
     model: ModelStep  # pose model state: arbitrating, candidate, scores, ...
 
     @property
@@ -125,6 +134,9 @@ class Fusion:
         self.motion = MotionDetector(self.config)
         self.n_sensors = n_sensors
         self._last_base = np.zeros(n_sensors)
+        self._fresh = np.ones(n_sensors, dtype=bool)  # device reference accepted since the last stop
+        self._base_at_settle = np.full(n_sensors, np.nan)
+        self._was_settled = True
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
         cfg, k = self.config, self.n_sensors
@@ -140,9 +152,15 @@ class Fusion:
                 learn = learn & ~(device.contact | (device.proximity > 0))
         ms = self.bank.update(c, q, t_s, learn=learn)
         model_ok = ms.ok
-        use_dev = dev_ok & settled
-        use_model = ~use_dev & model_ok
         dev_base = device.base_pf if device is not None else np.full(k, np.nan)
+        if settled and not self._was_settled:  # the window has refilled since the stop
+            self._base_at_settle = dev_base.copy()
+            self._fresh[:] = False
+        self._was_settled = settled
+        with np.errstate(invalid="ignore"):
+            self._fresh |= np.isfinite(dev_base) & (dev_base != self._base_at_settle)
+        use_dev = dev_ok & settled & self._fresh
+        use_model = ~use_dev & model_ok
         # best finite value for a learning sensor: the model's fit, the device's, the sample, the last
         fallback = np.where(ms.valid & (ms.n_fit > 0), ms.ref_pf, dev_base)
         fallback = np.where(np.isfinite(fallback), fallback, np.where(ms.valid, c, self._last_base))
@@ -152,8 +170,12 @@ class Fusion:
         c_eval = np.where(ms.valid, c, base)
         contact, prox = proximity_contact(c_eval, base, cfg)
         disagree = np.zeros(k, dtype=bool)
+        m_contact, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
+        recal = np.zeros(k, dtype=bool)
         if device is not None:
-            m_contact, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
+            recal = (
+                settled & ~self._fresh & dev_ok & model_ok & ~m_contact & (m_prox <= cfg.recal_max_proximity)
+            )
             both = use_dev & model_ok
             disagree = both & (
                 (m_contact != device.contact) | (np.abs(m_prox - device.proximity) > cfg.disagree_proximity)
@@ -168,7 +190,10 @@ class Fusion:
             MODE_STILL if d else (MODE_MOVING if m else MODE_LEARNING)
             for d, m in zip(use_dev, use_model, strict=True)
         )
-        degraded = ~ms.valid | (device.degraded if device is not None else False)
+        degraded = ~ms.valid  # includes frames without finite joint angles
+        if device is not None:  # a stuck device reference matters only where it would be in charge
+            stuck = device.ref_degraded if device.ref_degraded is not None else np.zeros(k, dtype=bool)
+            degraded = degraded | device.degraded | (stuck & ~use_model)
         return Decisions(
             t_s=float(t_s),
             moving=moving,
@@ -179,5 +204,6 @@ class Fusion:
             mode=mode,
             degraded=np.asarray(degraded, dtype=bool),
             disagree=disagree,
+            recalibrate=recal,
             model=ms,
         )

@@ -62,9 +62,7 @@ class OfflinePipeline:
             fusion = FusionConfig(settle_s=window * period_s + 0.5)
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
         self._raw = np.zeros(k, dtype=np.int64)
-        self._bad_mask = (
-            self.ss.DEGRADED | self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW
-        )
+        self._bad_mask = self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW
 
     def step(self, t_s: float, c_pf, angles_rad) -> Decisions:
         """One sample period: every channel's tracker, then the host fusion."""
@@ -77,6 +75,7 @@ class OfflinePipeline:
         prox = np.zeros(k)
         contact = np.zeros(k, dtype=bool)
         degraded = np.zeros(k, dtype=bool)
+        stuck = np.zeros(k, dtype=bool)
         ss = self.ss
         for j, (tracker, channel) in enumerate(zip(self.trackers, self.channels, strict=True)):
             in_flags = 0
@@ -94,5 +93,9 @@ class OfflinePipeline:
             prox[j] = tracker.prox / ss.PROX_SCALE
             contact[j] = bool(flags & ss.CONTACT)
             degraded[j] = bool(flags & self._bad_mask)
-        device = DeviceResult(base_pf=base_pf, proximity=prox, contact=contact, degraded=degraded)
-        return self.fusion.step(t_s, seen_pf, angles_rad, device)
+            stuck[j] = bool(flags & ss.DEGRADED)
+        device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck)
+        d = self.fusion.step(t_s, seen_pf, angles_rad, device)
+        for j in np.flatnonzero(d.recalibrate):  # what the daemon's `recalibrate` command does on a board
+            self.trackers[j].recalibrate()
+        return d

@@ -1,0 +1,109 @@
+"""Fusion: still/moving, no false alarms at start and stop, learning, the safe answer wins."""
+
+from __future__ import annotations
+
+import numpy as np
+from capskin.model import FusionConfig, ModelConfig
+from capskin.model.fusion import MODE_LEARNING, MODE_MOVING, MODE_STILL, DeviceResult, Fusion, MotionDetector
+from capskin.model.offline import OfflinePipeline
+from hypothesis import Phase, given, settings
+from hypothesis import strategies as st
+
+PERIOD_S = 0.01
+
+
+def env_pf(q: np.ndarray) -> np.ndarray:
+    """Two electrodes: link 1 depends on joint 1, link 2 on both."""
+    return np.array([68 + 0.6 * np.sin(q[0]), 70 + 0.4 * np.cos(q[0]) + 0.5 * np.sin(q[1])])
+
+
+def trajectory(t: np.ndarray, moves: list[tuple[float, float]], rate: float, phase: float) -> np.ndarray:
+    q = np.zeros((t.size, 2))
+    for a, b in moves:
+        on = (t >= a) & (t < b)
+        s = t[on] - a
+        q[on, 0] = 2.2 * np.sin(rate * s + phase) - 2.2 * np.sin(phase)
+        q[on, 1] = 1.5 * np.sin(0.7 * rate * s)
+    # hold the last pose after each move
+    for i in range(1, t.size):
+        if not any(a <= t[i] < b for a, b in moves):
+            q[i] = q[i - 1]
+    return q
+
+
+@settings(max_examples=3, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate])
+@given(rate=st.floats(0.8, 2.0), phase=st.floats(0.0, 1.0), seed=st.integers(0, 1000))
+def test_no_false_alarms_at_start_stop_and_while_moving(rate, phase, seed):
+    t = np.arange(0, 40, PERIOD_S)
+    moves = [(3.0, 20.0), (25.0, 35.0)]
+    q = trajectory(t, moves, rate, phase)
+    noise = np.random.default_rng(seed).normal(0, 0.005, (t.size, 2))
+    pipe = OfflinePipeline(["l1", "l2"], ["j1", "j2"], PERIOD_S, sensor_links=[1, 2])
+    modes = []
+    for i in range(t.size):
+        d = pipe.step(t[i], env_pf(q[i]) + noise[i], q[i])
+        assert not d.contact.any(), f"false contact at t={t[i]:.2f} mode {d.mode}"
+        assert d.proximity.max() < 0.5, f"false proximity {d.proximity} at t={t[i]:.2f} mode {d.mode}"
+        assert np.all(np.isfinite(d.base_pf)) and not d.degraded.any()
+        modes.append(d.mode)
+    second = [m for i, m in enumerate(modes) if 26 <= t[i] < 34]
+    assert all(m == (MODE_MOVING, MODE_MOVING) for m in second), "learnt poses must not be 'learning'"
+    assert modes[-1] == (MODE_STILL, MODE_STILL)
+    assert modes[int(3.1 / PERIOD_S)] != (MODE_STILL, MODE_STILL)  # just after the start
+
+
+def test_learning_until_poses_are_seen_and_never_all_clear():
+    fusion = Fusion(1, 1, ModelConfig())
+    learning = []
+    for i in range(600):
+        q = np.array([0.004 * i])  # first time out: every pose is new
+        d = fusion.step(i * PERIOD_S, [68 + 0.6 * np.sin(q[0])], q)
+        if d.mode[0] == MODE_LEARNING:
+            assert not d.all_clear[0] and not d.base_valid[0]
+            learning.append(i)
+    assert learning and learning[0] == 0
+    assert d.moving
+
+
+def test_hand_while_moving_shows_proximity_then_contact():
+    fusion = Fusion(1, 1)
+    t = np.arange(0, 30, PERIOD_S)
+    q = 2.0 * np.sin(1.3 * t)
+    seen = []
+    for i in range(t.size):
+        hand = 0.0 if t[i] < 20 else min(1.6, 4.0 * (t[i] - 20))  # touch within (gamma + eps) samples
+        d = fusion.step(t[i], [68 + 0.6 * np.sin(q[i]) + hand], [q[i]])
+        if 20 <= t[i] < 20.5:
+            seen.append((hand, d.proximity[0], bool(d.contact[0]), d.mode[0]))
+    assert any(0.2 < p < 1 and not c for h, p, c, m in seen if h < 0.5)
+    assert all(c for h, p, c, m in seen if h > 1.1), "a hand above touch must be contact"
+
+
+def test_safe_answer_wins_and_disagreement_is_visible():
+    fusion = Fusion(2, 1, config=FusionConfig(settle_s=0.0))
+    q = np.array([0.2])
+    base = np.array([68.0, 70.0])
+    quiet = DeviceResult(base, np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
+    for i in range(300):
+        fusion.step(i * PERIOD_S, base, q, quiet)
+    # the device's reference has crept up under a slow hand; the pose model still knows 68/70 here
+    dev = DeviceResult(base + [1.4, 0.0], np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
+    d = fusion.step(3.0, base + [1.5, 0.0], q, dev)
+    assert d.mode == (MODE_STILL, MODE_STILL)
+    assert d.contact[0] and d.disagree[0] and not d.all_clear[0]
+    assert not d.contact[1] and not d.disagree[1] and d.all_clear[1]
+    broken = DeviceResult(base, np.zeros(2), np.zeros(2, bool), np.array([False, True]))
+    d = fusion.step(3.01, base, q, broken)
+    assert d.degraded[1] and not d.all_clear[1] and d.all_clear[0]
+
+
+def test_motion_detector_threshold_and_hold():
+    det = MotionDetector(FusionConfig(motion_threshold_rad_s=0.1, still_hold_s=0.2))
+    states = []
+    for i in range(100):
+        t = i * PERIOD_S
+        q = np.array([0.0 if t < 0.3 else (0.005 * (i - 30) if t < 0.6 else 0.15)])  # 0.5 rad/s
+        states.append(det.update(t, q))
+    assert not any(states[:30]) and all(states[32:60])
+    assert all(states[60:79]) and not any(states[81:])  # still 0.2 s after the last fast sample
+    assert det.t_stop_s > 0.75
