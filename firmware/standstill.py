@@ -40,7 +40,8 @@ PROX_SCALE = 1000
 FULL_SCALE = 0x0FFFFFFF
 REFRESH_FF = 100  # re-linearise when the reference has moved this far (error: DESIGN.md)
 _MARGIN = 1.25  # dmax covers 1.25x the widest window that can still pass eq. (9)
-_SMALL = 1 << 30
+_SMALL = 1 << 30  # not itself a small int: never use it on the per-sample path
+_SMALL_MAX = 0x3FFFFFFF
 
 # name: (default, low, high); defaults of the beyond-the-paper features from DESIGN.md
 PARAMS = {
@@ -52,7 +53,7 @@ PARAMS = {
     "freeze_ff": (100, 1, 100000),
     "debounce": (3, 1, 1000),
     "hysteresis_ff": (150, 0, 1000000),
-    "stuck_timeout": (1000, 0, _SMALL - 1),
+    "stuck_timeout": (1000, 0, _SMALL_MAX),
 }
 
 
@@ -304,7 +305,7 @@ class Channel:
             flags |= CONTACT
         if self._held:
             flags |= FROZEN
-            if self._stuck < _SMALL - 1:
+            if self._stuck < _SMALL_MAX:
                 self._stuck += 1
             if self.stuck_timeout and self._stuck >= self.stuck_timeout:
                 flags |= DEGRADED  # (c): report, do not silently clear
