@@ -142,11 +142,11 @@ class FDC2214Sim:
         fin_sel = (clk >> 12) & 3
         divider = clk & 0x3FF
         c_f = (self.c_tank_ff / 1000.0 + c_pf) * 1e-12
-        f_sensor = 1.0 / (2.0 * math.pi * math.sqrt(self.l_nh * 1e-9 * c_f))  # section 4.3
-        if divider == 0 or fin_sel not in (1, 2):
+        if divider == 0 or fin_sel not in (1, 2) or c_f <= 0:
             self._wd[ch] = True  # FREF_DIVIDER = 0 reserved, FIN_SEL 0/3 reserved (assumed)
             self._count[ch] = 0
             return
+        f_sensor = 1.0 / (2.0 * math.pi * math.sqrt(self.l_nh * 1e-9 * c_f))  # section 4.3
         f_ref = self.f_clk_hz / divider
         f_in = f_sensor / fin_sel
         self._wd[ch] = f_in >= f_ref / 4  # section 4.1: fIN < fREF/4
