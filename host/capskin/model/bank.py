@@ -153,7 +153,7 @@ class PoseModelBank:
         pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
         split, fits = self.split, self.fits
         seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen)
-        seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen)
+        seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen) if split.any() else split
         ready_g = fits.n >= self.n_min
         # eq. (11): the fit in charge misses the new sample by more than beta
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)

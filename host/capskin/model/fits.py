@@ -62,6 +62,7 @@ class GrowingFits:
         self._ring_pos = 0
         self.refresh = refresh if refresh > 0 else max(1, math.ceil(k / 256))
         self._cursor = 0
+        self._tick = 0
 
     def predict(self, phik: np.ndarray) -> np.ndarray:
         """phi_k . theta_k per sensor (centred: add c0 for pF)."""
@@ -81,7 +82,7 @@ class GrowingFits:
             err = cc - np.einsum("kp,kp->k", phik, self.theta)  # a priori error (recursive LS)
             self.theta += u * (scale * err)[:, None]
             us = u * scale[:, None]
-            np.multiply(us[:, :, None], u[:, None, :], out=self._buf)
+            np.einsum("kp,kq->kpq", us, u, out=self._buf)  # faster than a broadcast multiply here
             self.pinv -= self._buf
             self.n += w
             self.hist[:, self._cols, bins] += w[:, None]
@@ -140,10 +141,17 @@ class GrowingFits:
         self._ring_w[:, idx] = 0.0
 
     def _refresh_some(self) -> None:
-        """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion)."""
+        """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).
+
+        Every 16th frame, 16 x `refresh` sensors: one batched inverse amortises numpy's call overhead.
+        """
+        self._tick = (self._tick + 1) % 16
+        if self._tick:
+            return
         lo = self._cursor
-        idx = np.arange(lo, min(lo + self.refresh, self.k))
-        self._cursor = 0 if lo + self.refresh >= self.k else lo + self.refresh
+        step = 16 * self.refresh
+        idx = np.arange(lo, min(lo + step, self.k))
+        self._cursor = 0 if lo + step >= self.k else lo + step
         theta, inv = self.solve(idx, self.window(idx))
         self.theta[idx] = theta
         self.pinv[idx] = inv

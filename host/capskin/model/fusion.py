@@ -173,9 +173,8 @@ class Fusion:
         m_contact, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
         recal = np.zeros(k, dtype=bool)
         if device is not None:
-            recal = (
-                settled & ~self._fresh & dev_ok & model_ok & ~m_contact & (m_prox <= cfg.recal_max_proximity)
-            )
+            clear = model_ok & ~m_contact & (m_prox <= cfg.recal_max_proximity)
+            recal = settled & ~self._fresh & ~device.degraded & clear  # also frees a stuck reference
             both = use_dev & model_ok
             disagree = both & (
                 (m_contact != device.contact) | (np.abs(m_prox - device.proximity) > cfg.disagree_proximity)

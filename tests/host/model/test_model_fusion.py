@@ -38,7 +38,8 @@ def test_no_false_alarms_at_start_stop_and_while_moving(rate, phase, seed):
     moves = [(3.0, 20.0), (25.0, 35.0)]
     q = trajectory(t, moves, rate, phase)
     noise = np.random.default_rng(seed).normal(0, 0.005, (t.size, 2))
-    pipe = OfflinePipeline(["l1", "l2"], ["j1", "j2"], PERIOD_S, sensor_links=[1, 2])
+    ranges = [[-4.5, 4.5], [-2.0, 2.0]]  # the test path leaves +-pi on joint 1
+    pipe = OfflinePipeline(["l1", "l2"], ["j1", "j2"], PERIOD_S, sensor_links=[1, 2], joint_range_rad=ranges)
     modes = []
     for i in range(t.size):
         d = pipe.step(t[i], env_pf(q[i]) + noise[i], q[i])

@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""Cost per frame of the pose model bank vs history length and vs sensors, against refitting.
+
+Usage: .venv/bin/python tools/bench_model.py [--max-history 1e6] [--quick]
+
+The baseline is `capskin.model.paper_direct.DirectPaperModel`: the paper read literally, refitting
+from the whole raw history every sample. Its history is pre-filled (building it sample by sample
+costs O(n^2)) and it is only timed up to 1e4 samples (it grows linearly; beyond that one frame
+takes seconds). Targets (issue 5): bank flat in history within 20 % from 1e3 to 1e6; >= 100x faster
+than refitting at 1e4; 1024 sensors, 2 joints, degree 4 at >= 1000 frames/s on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from capskin.model import ModelConfig, PoseModelBank
+from capskin.model.paper_direct import DirectPaperModel
+
+N_JOINTS = 2
+CFG = ModelConfig(degree=4)
+
+
+def pose(i: int) -> np.ndarray:
+    return np.array([2.5 * np.sin(0.0021 * i), 2.0 * np.cos(0.0013 * i)])
+
+
+def time_bank(bank: PoseModelBank, start: int, frames: int, rng: np.random.Generator) -> float:
+    c = 68 + rng.normal(0, 0.01, (frames, bank.n_sensors))
+    t0 = time.perf_counter()
+    for j in range(frames):
+        bank.update(c[j], pose(start + j))
+    return (time.perf_counter() - t0) / frames
+
+
+def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, float]:
+    """One bank (1 sensor) run continuously; cost measured over 300 frames at each history mark."""
+    bank = PoseModelBank(1, N_JOINTS, CFG)
+    marks = [h for h in (1_000, 10_000, 100_000, 1_000_000) if h <= max_history]
+    out, done = {}, 0
+    c = 68 + rng.normal(0, 0.01, 4096)
+    for h in marks:
+        while done < h:
+            bank.update(c[done % 4096 : done % 4096 + 1], pose(done))
+            done += 1
+        out[h] = time_bank(bank, done, 300, rng)
+        done += 300
+    return out
+
+
+def direct_cost(history: int, rng: np.random.Generator, frames: int = 5) -> float:
+    """Refit-every-sample baseline with `history` samples already in its window."""
+    m = DirectPaperModel(1, N_JOINTS, CFG)
+    for i in range(history):
+        u, _ = m.basis.scale(pose(i))
+        m.phi.append(m.basis.features(u))
+        m.bins.append(m.basis.bin_of(u))
+        m.cc.append(rng.normal(0, 0.01, 1))
+    m.win[0] = list(range(history))
+    m.c0[:], m.has_c0[:], m.i = 68.0, True, history
+    t0 = time.perf_counter()
+    for j in range(frames):
+        m.update(68 + rng.normal(0, 0.01, 1), pose(history + j))
+    return (time.perf_counter() - t0) / frames
+
+
+def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, float]:
+    out = {}
+    for k in (1, 16, 64, 256, 1024):
+        bank = PoseModelBank(k, N_JOINTS, CFG)
+        time_bank(bank, 0, 100, rng)  # warm up past the first fits
+        out[k] = time_bank(bank, 100, frames, rng)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--max-history", type=float, default=1e6)
+    ap.add_argument("--quick", action="store_true", help="fewer frames per sensor count")
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    t_start = time.perf_counter()
+    hist = history_sweep(int(args.max_history), rng)
+    direct = {h: direct_cost(h, rng) for h in (1_000, 10_000)}
+    print("cost per frame vs history (1 sensor, 2 joints, degree 4)")
+    print(f"{'history':>10} {'bank us':>10} {'refit us':>12} {'speed-up':>10}")
+    for h, cost in hist.items():
+        d = direct.get(h)
+        ref = f"{d * 1e6:12.0f} {d / cost:9.0f}x" if d else f"{'not run':>12} {'-':>10}"
+        print(f"{h:>10} {cost * 1e6:10.1f} {ref}")
+    lo, hi = min(hist), max(hist)
+    drift = hist[hi] / hist[lo] - 1
+    print(f"bank {lo:.0e} -> {hi:.0e}: {drift * 100:+.1f} % (target within 20 %): {_met(abs(drift) <= 0.2)}")
+    if 10_000 in hist:
+        ratio = direct[10_000] / hist[10_000]
+        print(f"speed-up at 1e4 history: {ratio:.0f}x (target >= 100x): {_met(ratio >= 100)}")
+    sens = sensor_sweep(rng, 60 if args.quick else 200)
+    print("\ncost per frame vs sensors (2 joints, degree 4, 15 terms)")
+    print(f"{'sensors':>10} {'us/frame':>10} {'frames/s':>10} {'us/sensor':>10}")
+    for k, cost in sens.items():
+        print(f"{k:>10} {cost * 1e6:10.1f} {1 / cost:10.0f} {cost * 1e6 / k:10.2f}")
+    fps = 1 / sens[1024]
+    print(f"1024 sensors: {fps:.0f} frames/s (target >= 1000): {_met(fps >= 1000)}")
+    print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+if __name__ == "__main__":
+    main()
