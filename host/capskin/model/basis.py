@@ -88,7 +88,8 @@ class PoseBasis:
 
     def scale(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u in [-1, 1] per joint (clipped) and whether each joint was inside its range."""
-        u = 2.0 * (angles_rad - self.lo_rad) / self.span_rad - 1.0
+        with np.errstate(over="ignore", invalid="ignore"):  # absurd angles: clipped, marked outside
+            u = 2.0 * (angles_rad - self.lo_rad) / self.span_rad - 1.0
         inside = np.abs(u) <= 1.0
         return np.clip(u, -1.0, 1.0), inside
 
