@@ -3,6 +3,9 @@
 
 Usage: .venv/bin/python tools/bench_model.py [--max-history 1e6] [--quick]
 
+Default history goes to 1e5 (about 16 s in all); --max-history 1e6 runs the bank through a million
+samples (about 2.5 more minutes on this machine).
+
 The baseline is `capskin.model.paper_direct.DirectPaperModel`: the paper read literally, refitting
 from the whole raw history every sample. Its history is pre-filled (building it sample by sample
 costs O(n^2)) and it is only timed up to 1e4 samples (it grows linearly; beyond that one frame
@@ -77,7 +80,7 @@ def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--max-history", type=float, default=1e6)
+    ap.add_argument("--max-history", type=float, default=1e5)
     ap.add_argument("--quick", action="store_true", help="fewer frames per sensor count")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
