@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
+
+DEVICE_DEBOUNCE = 3  # CONTRACTS.md run-time parameters: `debounce` default (samples)
+DEVICE_HYSTERESIS_FF = 150  # `hysteresis_ff` default
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,10 @@ class FusionConfig:
     touch_offset_pf: float = 1.0  # eq. (24): c_touch = base + this
     disagree_proximity: float = 0.5  # device and host proximity further apart than this: disagreement
     recal_max_proximity: float = 0.2  # after a stop, ask the device to recalibrate if the model sees less
+    # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce` and
+    # `hysteresis_ff` (hello / standstill parameters, see `with_device_params`), else 3 and 0.15 pF
+    debounce: int | None = None  # samples above touch before contact
+    hysteresis_pf: float | None = None  # contact clears below touch - this
 
     def __post_init__(self) -> None:
         _positive("motion_threshold_rad_s", self.motion_threshold_rad_s)
@@ -66,6 +73,32 @@ class FusionConfig:
         _positive("touch_offset_pf", self.touch_offset_pf)
         _positive("disagree_proximity", self.disagree_proximity)
         _non_negative("recal_max_proximity", self.recal_max_proximity)
+        if self.debounce is not None:
+            _int_at_least("debounce", self.debounce, 1)
+        if self.hysteresis_pf is not None:
+            _non_negative("hysteresis_pf", self.hysteresis_pf)
+            if self.hysteresis_pf >= self.touch_offset_pf:
+                raise ValueError(
+                    f"hysteresis_pf: must be below touch_offset_pf ({self.touch_offset_pf}), "
+                    f"got {self.hysteresis_pf!r}"
+                )
+
+    @property
+    def debounce_samples(self) -> int:
+        return DEVICE_DEBOUNCE if self.debounce is None else self.debounce
+
+    @property
+    def hysteresis_pf_used(self) -> float:
+        return DEVICE_HYSTERESIS_FF * 1e-3 if self.hysteresis_pf is None else self.hysteresis_pf
+
+    def with_device_params(self, params: Mapping[str, int]) -> FusionConfig:
+        """Fill the fields left None from the device's parameters (hello `params`, CONTRACTS.md)."""
+        kw: dict[str, object] = {}
+        if self.debounce is None and params.get("debounce") is not None:
+            kw["debounce"] = int(params["debounce"])
+        if self.hysteresis_pf is None and params.get("hysteresis_ff") is not None:
+            kw["hysteresis_pf"] = int(params["hysteresis_ff"]) * 1e-3
+        return replace(self, **kw) if kw else self
 
 
 def configs_from_mapping(values: Mapping[str, float]) -> tuple[ModelConfig, FusionConfig]:

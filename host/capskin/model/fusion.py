@@ -21,6 +21,11 @@ After a stop, where the device is not fresh and the trusted pose model sees noth
 (proximity <= recal_max_proximity), `recalibrate` asks for the device's `recalibrate` command
 (OfflinePipeline applies it in process; the daemon sends it).
 
+Contact the host decides itself (moving, learning, the pose model's second opinion) is debounced
+like the device's (`debounce` samples above touch, cleared below touch - `hysteresis_pf`;
+`capskin.model.contact`); where the device is in charge its debounced contact wins when it says
+contact.
+
 `degraded` marks values that must not be trusted: device faults, a sample that is not finite or
 out of range, or joint angles that are missing. Eqs. (1)-(4) with (23)-(24) give proximity and
 contact on the host.
@@ -35,6 +40,9 @@ import numpy as np
 
 from capskin.model.bank import ModelStep, PoseModelBank
 from capskin.model.config import FusionConfig, ModelConfig
+from capskin.model.contact import ContactDebouncer, proximity_contact
+
+__all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
 
 MODE_STILL, MODE_MOVING, MODE_LEARNING = "still", "moving", "learning"
 
@@ -76,17 +84,6 @@ class Decisions:
         """Nothing near, and the sensor is sure of it."""
         learning = np.array([m == MODE_LEARNING for m in self.mode], dtype=bool)
         return self.base_valid & ~learning & ~self.degraded & ~self.contact & (self.proximity == 0)
-
-
-def proximity_contact(
-    c_pf: np.ndarray, base_pf: np.ndarray, cfg: FusionConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Eqs. (1)-(4) with (23)-(24): contact if c > base + touch, else proximity clipped to 0..1."""
-    with np.errstate(invalid="ignore"):
-        contact = c_pf > base_pf + cfg.touch_offset_pf
-        prox = np.clip((c_pf - base_pf) / cfg.max_offset_pf, 0.0, 1.0)
-    prox = np.where(np.isfinite(prox), prox, 0.0)
-    return contact, np.where(contact, 1.0, prox)
 
 
 class MotionDetector:
@@ -137,6 +134,8 @@ class Fusion:
         self._fresh = np.ones(n_sensors, dtype=bool)  # device reference accepted since the last stop
         self._base_at_settle = np.full(n_sensors, np.nan)
         self._was_settled = True
+        self._contact = ContactDebouncer(n_sensors, self.config)  # on the reference in use
+        self._m_contact = ContactDebouncer(n_sensors, self.config)  # on the pose model (second opinion)
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
         cfg, k = self.config, self.n_sensors
@@ -168,9 +167,13 @@ class Fusion:
         base = np.where(np.isfinite(base), base, self._last_base)
         self._last_base = base
         c_eval = np.where(ms.valid, c, base)
-        contact, prox = proximity_contact(c_eval, base, cfg)
+        _, prox = proximity_contact(c_eval, base, cfg)
+        contact = self._contact.update(c_eval, base, ms.valid)  # eq. (3), debounced as on the device
+        prox = np.where(contact, 1.0, prox)
         disagree = np.zeros(k, dtype=bool)
-        m_contact, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
+        _, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
+        m_contact = self._m_contact.update(c_eval, ms.ref_pf, ms.valid & model_ok)
+        m_prox = np.where(m_contact, 1.0, m_prox)
         recal = np.zeros(k, dtype=bool)
         if device is not None:
             clear = model_ok & ~m_contact & (m_prox <= cfg.recal_max_proximity)
@@ -179,7 +182,7 @@ class Fusion:
             disagree = both & (
                 (m_contact != device.contact) | (np.abs(m_prox - device.proximity) > cfg.disagree_proximity)
             )
-            dev_contact = device.contact | contact  # the device's debounced answer, or ours on its base
+            dev_contact = device.contact | contact  # the device's debounced answer wins, or ours on its base
             contact = np.where(use_dev, dev_contact | (both & m_contact), contact)
             prox = np.where(
                 use_dev, np.maximum(np.maximum(device.proximity, prox), np.where(both, m_prox, 0)), prox

@@ -89,12 +89,14 @@ def test_safe_answer_wins_and_disagreement_is_visible():
         fusion.step(i * PERIOD_S, base, q, quiet)
     # the device's reference has crept up under a slow hand; the pose model still knows 68/70 here
     dev = DeviceResult(base + [1.4, 0.0], np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
-    d = fusion.step(3.0, base + [1.5, 0.0], q, dev)
-    assert d.mode == (MODE_STILL, MODE_STILL)
+    for j in range(3):  # the model's contact is debounced like the device's (3 samples)
+        d = fusion.step(3.0 + 0.01 * j, base + [1.5, 0.0], q, dev)
+        assert d.mode == (MODE_STILL, MODE_STILL)
+        assert d.contact[0] == (j == 2) and d.proximity[0] == 1.0 and not d.all_clear[0]
     assert d.contact[0] and d.disagree[0] and not d.all_clear[0]
     assert not d.contact[1] and not d.disagree[1] and d.all_clear[1]
     broken = DeviceResult(base, np.zeros(2), np.zeros(2, bool), np.array([False, True]))
-    d = fusion.step(3.01, base, q, broken)
+    d = fusion.step(3.03, base, q, broken)
     assert d.degraded[1] and not d.all_clear[1] and d.all_clear[0]
 
 

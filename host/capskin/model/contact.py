@@ -1,0 +1,47 @@
+"""Host-side eqs. (1)-(4) with (23)-(24), and the firmware's contact debounce/hysteresis, for K sensors.
+
+Where the host decides contact itself (moving, or its pose model in charge) it must not be more
+trigger-happy than the device: a one-conversion interference spike would otherwise become a
+contact. `ContactDebouncer` is the vectorised twin of `firmware/standstill.py` (DESIGN.md (b)):
+contact needs `debounce` consecutive samples above touch, and clears only at or below
+touch - hysteresis; a sample that is not usable holds the state (as the firmware does on STALE).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from capskin.model.config import FusionConfig
+
+
+def proximity_contact(
+    c_pf: np.ndarray, base_pf: np.ndarray, cfg: FusionConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eqs. (1)-(4) with (23)-(24), one sample: contact if c > base + touch, else proximity in 0..1."""
+    with np.errstate(invalid="ignore"):
+        contact = c_pf > base_pf + cfg.touch_offset_pf
+        prox = np.clip((c_pf - base_pf) / cfg.max_offset_pf, 0.0, 1.0)
+    prox = np.where(np.isfinite(prox), prox, 0.0)
+    return contact, np.where(contact, 1.0, prox)
+
+
+class ContactDebouncer:
+    """Contact state per sensor with the device's debounce (samples) and hysteresis (pF)."""
+
+    def __init__(self, n_sensors: int, cfg: FusionConfig) -> None:
+        self.debounce = cfg.debounce_samples
+        self.touch_pf = cfg.touch_offset_pf
+        self.clear_pf = cfg.touch_offset_pf - cfg.hysteresis_pf_used
+        self.run = np.zeros(n_sensors, dtype=np.int64)  # consecutive samples above touch (capped)
+        self.state = np.zeros(n_sensors, dtype=bool)
+
+    def update(self, c_pf: np.ndarray, base_pf: np.ndarray, usable: np.ndarray) -> np.ndarray:
+        """Contact after this sample; `usable` False holds run and state (the sample says nothing)."""
+        with np.errstate(invalid="ignore"):
+            dc = c_pf - base_pf
+            above = usable & (dc > self.touch_pf)
+            clear = usable & ~(dc > self.touch_pf) & ~(dc > self.clear_pf)
+        below = usable & ~above
+        self.run = np.where(above, np.minimum(self.run + 1, self.debounce), np.where(below, 0, self.run))
+        self.state = (self.state | (above & (self.run >= self.debounce))) & ~clear
+        return self.state.copy()

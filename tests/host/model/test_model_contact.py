@@ -1,0 +1,106 @@
+"""Host contact is debounced and has hysteresis like the device's (firmware/DESIGN.md (b))."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from capskin.model import FusionConfig, ModelConfig
+from capskin.model.contact import ContactDebouncer
+from capskin.model.fusion import DeviceResult, Fusion
+from capskin.model.offline import OfflinePipeline
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+PERIOD_S = 0.01
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    debounce=st.integers(1, 6),
+    hysteresis_pf=st.floats(0.0, 0.9),
+    dc=st.lists(st.floats(-1.0, 3.0), min_size=1, max_size=80),
+    usable=st.lists(st.booleans(), min_size=80, max_size=80),
+)
+def test_debouncer_rules(debounce, hysteresis_pf, dc, usable):
+    """Contact starts only after `debounce` consecutive usable samples above touch (unusable ones
+    neither count nor break the run) and ends only at a usable sample at or below touch - hysteresis."""
+    cfg = FusionConfig(debounce=debounce, hysteresis_pf=hysteresis_pf)
+    deb = ContactDebouncer(1, cfg)
+    prev = False
+    usable_dc: list[float] = []
+    for x, ok in zip(dc, usable, strict=False):
+        now = bool(deb.update(np.array([68.0 + x]), np.array([68.0]), np.array([ok]))[0])
+        if ok:
+            usable_dc.append(x)
+        if not ok:
+            assert now == prev, "an unusable sample must hold the state"
+        elif now and not prev:
+            run = usable_dc[-debounce:]
+            assert len(run) == debounce and all(v > cfg.touch_offset_pf for v in run)
+        elif prev and not now:
+            assert x <= cfg.touch_offset_pf - hysteresis_pf
+        elif prev and now:
+            assert x > cfg.touch_offset_pf - hysteresis_pf
+        prev = now
+
+
+@settings(max_examples=10, deadline=None)
+@given(
+    spikes=st.lists(st.integers(60, 189), min_size=1, max_size=12),  # x 10 samples: apart
+    width=st.integers(1, 2),
+    height_pf=st.floats(1.2, 5.0),
+)
+def test_short_spikes_while_moving_are_not_contact(spikes, width, height_pf):
+    """While moving the host decides; spikes shorter than `debounce` are proximity only."""
+    fusion = Fusion(1, 1, ModelConfig(), FusionConfig(debounce=3))
+    t = np.arange(2000) * PERIOD_S
+    q = 2.0 * np.sin(1.3 * t)
+    c = 68 + 0.6 * np.sin(q)
+    starts = sorted({10 * s for s in spikes})
+    for s in starts:
+        c[s : s + width] += height_pf
+    ends = [s + width for s in starts]
+    for i in range(t.size):
+        d = fusion.step(t[i], [c[i]], [q[i]])
+        if i >= 600:
+            assert d.moving  # the host decides (pose model, or learning after a local candidate won)
+            spike_now = any(s <= i < e for s, e in zip(starts, ends, strict=True))
+            assert not d.contact[0], f"spike at {i} became a contact"
+            if spike_now:
+                assert d.proximity[0] > 0.5 and not d.all_clear[0]
+
+
+def test_held_touch_while_moving_is_contact_after_debounce():
+    fusion = Fusion(1, 1, ModelConfig(), FusionConfig(debounce=4))
+    t = np.arange(1000) * PERIOD_S
+    q = 2.0 * np.sin(1.3 * t)
+    c = 68 + 0.6 * np.sin(q)
+    c[800:] += 1.5
+    contact = [bool(fusion.step(t[i], [c[i]], [q[i]]).contact[0]) for i in range(t.size)]
+    assert not any(contact[:803]) and all(contact[803 : 803 + 20])
+
+
+def test_device_contact_wins_when_it_says_contact():
+    fusion = Fusion(1, 1, config=FusionConfig(settle_s=0.0, debounce=5))
+    base = np.array([68.0])
+    quiet = DeviceResult(base, np.zeros(1), np.zeros(1, bool), np.zeros(1, bool))
+    for i in range(300):
+        fusion.step(i * PERIOD_S, base, [0.2], quiet)
+    touch = DeviceResult(base, np.ones(1), np.ones(1, bool), np.zeros(1, bool))
+    d = fusion.step(3.0, base + 1.5, [0.2], touch)  # first sample above touch on the host
+    assert d.contact[0] and d.proximity[0] == 1.0
+
+
+def test_pipeline_takes_the_device_debounce_and_bad_values_are_named():
+    pipe = OfflinePipeline(["a"], ["j"], PERIOD_S, standstill_params={"debounce": 7, "hysteresis_ff": 200})
+    assert pipe.fusion._contact.debounce == 7
+    assert pipe.fusion._contact.clear_pf == pytest.approx(1.0 - 0.2)
+    own = OfflinePipeline(
+        ["a"], ["j"], PERIOD_S, fusion=FusionConfig(debounce=2), standstill_params={"debounce": 7}
+    )
+    assert own.fusion._contact.debounce == 2  # an explicit host setting is kept
+    assert Fusion(1, 1)._contact.debounce == 3  # no device: the contract's default
+    with pytest.raises(ValueError, match="debounce"):
+        FusionConfig(debounce=0)
+    with pytest.raises(ValueError, match="hysteresis_pf"):
+        FusionConfig(hysteresis_pf=1.0)
