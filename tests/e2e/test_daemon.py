@@ -95,12 +95,16 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     assert r.returncode == 0 and "recording ends early" in r.stderr
 
 
-def test_bad_config_and_no_port(tmp_path):
+def test_bad_config_and_sim_joints_without_scenario(tmp_path):
+    from capskin.config import EXAMPLE_TOML
+
     bad = tmp_path / "bad.toml"
     bad.write_text("[[boards]]\nname = 'b'\n")
     r = subprocess.run(CLI + ["run", "--config", str(bad)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and f"{bad}: boards[0].sensors: a board needs at least one" in r.stderr
-    r = subprocess.run(CLI + ["run", "--seconds", "1"], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "no simulated board is available" in r.stderr
+    sim = tmp_path / "sim.toml"
+    sim.write_text(EXAMPLE_TOML.replace('source = "none"', 'source = "sim"'))
+    r = subprocess.run(CLI + ["run", "--config", str(sim)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and 'joints.source: "sim" needs --scenario' in r.stderr
     r = subprocess.run(CLI + ["replay", str(tmp_path / "x.txt")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "expected .mcap or .csv" in r.stderr

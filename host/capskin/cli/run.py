@@ -1,4 +1,7 @@
-"""`capskin run`: the live daemon (boards -> decisions -> recording and streams)."""
+"""`capskin run`: the live daemon (boards -> decisions -> recording and streams).
+
+With no port the board is simulated: the real firmware on a VirtualBoard (`--scenario` drives it).
+"""
 
 from __future__ import annotations
 
@@ -7,28 +10,36 @@ import dataclasses
 import logging
 import sys
 
-from capskin.config import ConfigError, default_config, load_config
+from capskin.config import Config, ConfigError, default_config, load_config
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="run the daemon against one or more boards")
+    p = subparsers.add_parser("run", help="run the daemon against one or more boards (default: simulated)")
     p.add_argument("--config", metavar="FILE", help="TOML configuration (default: built-in, one board)")
     p.add_argument(
         "--port",
         action="append",
         default=[],
         metavar="URL",
-        help="board port or pyserial URL (/dev/ttyACM0, socket://host:port); repeat for boards in order",
+        help="board port or pyserial URL (/dev/ttyACM0, socket://host:port); repeat for boards in order; "
+        "without it the board is simulated",
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
     p.add_argument("--jsonl", action="store_true", help="one JSON object per frame on stdout")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
+    sim = p.add_argument_group("simulated board (no --port)")
+    sim.add_argument(
+        "--scenario", help="skin scenario driving it (see `capskin score --list`); ends the run when over"
+    )
+    sim.add_argument("--seed", type=int, default=0, help="scenario random seed")
+    sim.add_argument("--fast", action="store_true", help="simulated time as fast as it goes, not wall time")
+    sim.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second (paced)")
     p.set_defaults(func=run)
 
 
-def resolve(args: argparse.Namespace):
+def resolve(args: argparse.Namespace) -> Config:
     """Config with --port overrides applied (pure; raises ConfigError)."""
     cfg = load_config(args.config) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
@@ -42,28 +53,58 @@ def resolve(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    from capskin.link.simboard import plan_sim
+
     try:
-        cfg = resolve(args)
+        cfg, plan = plan_sim(resolve(args), args.scenario, args.seed, own_config=bool(args.config))
+        if args.speed <= 0:
+            raise ConfigError("--speed", "", f"{args.speed} is not positive")
     except ConfigError as exc:
         print(f"capskin run: {exc}", file=sys.stderr)
+        return 2
+    except KeyError as exc:
+        print(f"capskin run: {exc.args[0]}", file=sys.stderr)
         return 2
     logging.basicConfig(
         level=(args.log_level or cfg.log_level).upper(),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
-    simulated = [b.name for b in cfg.boards if b.port in ("", "sim")]
-    if simulated:
-        print(
-            f"capskin run: board {simulated[0]} has no port and no simulated board is available yet; "
-            "give --port URL (e.g. /dev/ttyACM0 or socket://127.0.0.1:PORT)",
-            file=sys.stderr,
-        )
-        return 2
+    if plan is None:
+        return _daemon(cfg, args)
+    from capskin.link.simboard import SimBoard, with_port
+    from capskin.sim.virtual_board import VirtualBoardError
+
+    sim = SimBoard(plan, fast=args.fast, speed=args.speed)
+    try:
+        sim.__enter__()
+    except (VirtualBoardError, OSError) as exc:
+        sim.__exit__()
+        print(f"capskin run: simulated board: {exc}", file=sys.stderr)
+        return 1
+    try:
+        print(f"capskin run: simulated board {sim.describe()}", file=sys.stderr)
+        cfg = with_port(cfg, plan.index, sim.port)
+        arm = {cfg.boards[plan.index].name: sim.joint_angles_rad} if cfg.joints.source == "sim" else {}
+        rc = _daemon(cfg, args, device_joints=arm, until=sim.done)
+    finally:
+        sim.__exit__()
+    if sim.board.error is not None:
+        print(f"capskin run: {sim.board.error}", file=sys.stderr)
+        return 1
+    return rc
+
+
+def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
     from capskin.link.daemon import Daemon
 
     d = Daemon(
-        cfg, record_path=args.record, jsonl=args.jsonl, status=not args.no_status, stop_after_s=args.seconds
+        cfg,
+        record_path=args.record,
+        jsonl=args.jsonl,
+        status=not args.no_status,
+        stop_after_s=args.seconds,
+        **sim,
     )
     try:
         d.build()

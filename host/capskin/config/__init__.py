@@ -1,5 +1,6 @@
 """Daemon configuration: one TOML file, validated field by field (see `schema`)."""
 
+from capskin.config.dump import dumps_config
 from capskin.config.example import EXAMPLE_TOML
 from capskin.config.schema import (
     BoardConfig,
@@ -27,6 +28,7 @@ __all__ = [
     "RecordConfig",
     "SensorConfig",
     "default_config",
+    "dumps_config",
     "load_config",
     "loads_config",
     "parse_config",

@@ -1,4 +1,6 @@
-"""Joint sources: board frames, UDP (JSON or CBOR `joints` messages), a CSV file, a simulated arm.
+"""Joint sources: board frames, UDP (JSON or CBOR `joints` messages), a CSV file.
+
+The simulated arm's angles are looked up by device time per frame (`Pipeline(device_joints=...)`).
 
 Every source ends in `JointInput.push(t_host_s, values)`: values named by the source's fields are
 mapped (config `[joints.map]`: model joint = scale * field + offset_rad) onto the model's joint
@@ -144,15 +146,3 @@ class FileJointSource:
 
     def poll(self) -> int:
         return 0
-
-
-class CallbackJointSource:
-    """The simulated-arm hook: `fn(t_host_s)` returns angles (names map or joint-order list)."""
-
-    def __init__(
-        self, joints: JointInput, fn: Callable[[float], Mapping[str, float] | Sequence[float]]
-    ) -> None:
-        self.joints, self.fn = joints, fn
-
-    def sample(self, t_host_s: float) -> None:
-        self.joints.push(t_host_s, self.fn(t_host_s))

@@ -10,16 +10,16 @@ import logging
 import signal
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import Config
-from capskin.joints.sources import CallbackJointSource, FileJointSource, JointInput, UdpJointSource
+from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
-from capskin.outputs.status import StatusLine
+from capskin.outputs.status import StatusLine, render
 from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.mcap_writer import Recorder
 
@@ -33,8 +33,9 @@ class Daemon:
     record_path: str = ""
     jsonl: bool = False
     status: bool = True
-    sim_joints: Callable[[float], Any] | None = None  # simulated-arm hook (virtual board)
+    device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
     stop_after_s: float = 0.0  # 0 = run until signalled
+    until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
 
     def build(self) -> None:
@@ -62,7 +63,11 @@ class Daemon:
         j = cfg.joints
         if j.source != "none" and j.names:
             self.joints = JointInput(j.names, j.max_age_s, j.mapping)
-        self.pipeline = Pipeline(cfg, self.out, self.joints)
+        if j.source == "sim" and not self.device_joints:
+            raise ValueError('joints.source = "sim" needs a simulated board (a board with port "" or "sim")')
+        self.pipeline = Pipeline(
+            cfg, self.out, self.joints, device_joints=self.device_joints, command=self._command
+        )
         if self.joints is not None:
             if j.source == "udp":
                 src = UdpJointSource(self.joints, j.udp_host, j.udp_port)
@@ -70,12 +75,9 @@ class Daemon:
                 self.sources.append(src)
             elif j.source == "file":
                 self.sources.append(FileJointSource(self.joints, j.file, time.time()))
-            elif j.source == "sim":
-                if self.sim_joints is None:
-                    raise ValueError('joints.source = "sim" needs the simulated board')
-                self.sim = CallbackJointSource(self.joints, self.sim_joints)
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
+        self._by_name = {s.cfg.name: s for s in self.sessions}
         self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
 
     def run(self) -> int:
@@ -91,8 +93,6 @@ class Daemon:
                 n = 0
                 for src in self.sources:
                     n += src.poll()
-                if getattr(self, "sim", None) is not None:
-                    self.sim.sample(time.time())
                 for s in self.sessions:
                     n += s.poll()
                 if self.status_line is not None:
@@ -100,6 +100,8 @@ class Daemon:
                         [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
                     )
                 if self.stop_after_s and time.monotonic() - start >= self.stop_after_s:
+                    break
+                if self.until is not None and self.until():
                     break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)
@@ -110,32 +112,33 @@ class Daemon:
         failed = [s.cfg.name for s in self.sessions if s.state == "failed"]
         return 3 if failed else 0
 
+    def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:
+        """The pipeline's requests (recalibrate, set_motion_mode) go out on that board's link."""
+        return self._by_name[board].send(cls, name, **fields)
+
     def close(self) -> None:
+        if self.status_line is not None:  # the final state, also where the line is not redrawn (journald)
+            self.status_line.write(
+                render([s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale)
+            )
+            self.status_line.close()
         for s in self.sessions:
             s.close()
         for src in self.sources:
             if hasattr(src, "close"):
                 src.close()
-        if self.status_line is not None:
-            self.status_line.close()
         self.out.close()
         if self.recorder is not None:
             log.info("recording closed: %s", ", ".join(str(p) for p in self.recorder.parts))
 
 
 def run_metadata(cfg: Config) -> dict[str, str]:
-    """Run information for the recording, with the configuration text so replay needs no other file."""
-    import os
-
+    """Run information for the recording, with the configuration as run so replay needs no other file."""
     from capskin import __version__
-    from capskin.config import EXAMPLE_TOML
+    from capskin.config import dumps_config
 
-    text = EXAMPLE_TOML
-    if os.path.isfile(cfg.source):
-        with open(cfg.source, encoding="utf-8") as fh:
-            text = fh.read()
     return {
-        "config_toml": text,
+        "config_toml": dumps_config(cfg),
         "capskin_version": __version__,
         "config": cfg.source,
         "started_unix_s": f"{time.time():.6f}",

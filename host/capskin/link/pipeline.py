@@ -6,13 +6,24 @@ this class gives the live decisions exactly. Per board: the hello's channel cons
 into pF (`counts_to_pf`), a DeviceClock maps device time onto host time, and joints are
 interpolated to the frame's time. Stale or missing joints mark every output degraded; a sensor
 whose flags are not "valid and healthy" is degraded too. Never "all clear" by default.
+
+The model's outputs act on the device through `command(board, cls, name, **fields)` (the
+daemon's `BoardSession.send`; None in replay): `recalibrate` for a channel where Fusion asks
+(at most once per RECAL_MIN_INTERVAL_S per channel), and `set_motion_mode` whenever the host's
+motion state changes (unknown while joints are stale), so the device holds standstill updates
+while the arm moves. Commands change only what the device sends next, which is recorded, so
+replay still gives the live decisions.
+
+A simulated board's arm (`device_joints[board](t_us)`) gives the angles at the frame's own device
+time; they are pushed (and recorded) before the frame, so replay sees them in the same order.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,12 +36,16 @@ from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.model import configs_from_mapping
 from capskin.model.fusion import DeviceResult, Fusion
 from capskin.outputs.base import Fanout
-from capskin.protocol import Flag, Hello, Sample, counts_to_pf
+from capskin.protocol import Flag, Hello, MotionMode, Recalibrate, Sample, SetMotionMode, counts_to_pf
 from capskin.protocol.keys import PROX_SCALE
 from capskin.record import schemas
 
 log = logging.getLogger(__name__)
 UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)
+HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  # the sample itself is bad
+RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
+Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
+DeviceJoints = Callable[[int], Sequence[float]]  # device t_us -> angles in joints.names order
 
 
 @dataclass
@@ -40,6 +55,8 @@ class _Board:
     clock: DeviceClock = field(default_factory=DeviceClock)
     hello: Hello | None = None
     fusion: Fusion | None = None
+    motion_sent: MotionMode | None = None
+    recal_sent_s: dict[int, float] = field(default_factory=dict)  # channel -> when last sent
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:
@@ -63,9 +80,20 @@ def _finite(x: float) -> float | None:
 class Pipeline:
     """Turns device messages into decisions and sends everything (raw, joints, decisions) to the outputs."""
 
-    def __init__(self, cfg: Config, out: Fanout, joints: JointInput | None = None, record_raw: bool = True):
+    def __init__(
+        self,
+        cfg: Config,
+        out: Fanout,
+        joints: JointInput | None = None,
+        record_raw: bool = True,
+        device_joints: dict[str, DeviceJoints] | None = None,
+        command: Command | None = None,
+    ):
         self.cfg, self.out, self.joints = cfg, out, joints
         self.record_raw = record_raw
+        self.device_joints = dict(device_joints or {})
+        self.command = command
+        self.commands_sent: dict[str, int] = {}  # command name -> count
         self.boards = {b.name: _Board(b.name, b.sensors) for b in cfg.boards}
         self.latest: dict[str, dict[str, Any]] = {}  # sensor name -> last decision (status line)
         self.joints_stale: bool | None = None
@@ -89,28 +117,39 @@ class Pipeline:
         board = self.boards.get(dm.board)
         if board is None:
             raise ValueError(f"message from unknown board {dm.board!r}")
+        msg = dm.msg
+        t_s = math.nan
+        if isinstance(msg, Sample) and board.hello is not None:
+            t_s = board.clock.update(msg.t_us, dm.arrival_ns * 1e-9)
+            arm = self.device_joints.get(dm.board)
+            if arm is not None and self.joints is not None:
+                self._push_joints(t_s, arm(msg.t_us))
         if self.record_raw:
             self.out.send(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
-        msg = dm.msg
         if isinstance(msg, Hello):
             board.hello = msg
             board.clock.reset()  # a (re)connected board: its clock may have restarted
+            board.motion_sent = None  # it may have restarted: tell it again
+            board.recal_sent_s.clear()
             if self.joints is not None and board.fusion is None:
                 board.fusion = self._fusion(len(board.sensors), msg)
             self.out.metadata(f"board:{dm.board}", hello_metadata(msg))
             return None
         if isinstance(msg, Sample) and board.hello is not None:
-            return self._on_sample(board, msg, dm.arrival_ns)
+            return self._on_sample(board, msg, t_s)
         return None
 
-    def _on_sample(self, board: _Board, sample: Sample, arrival_ns: int) -> dict[str, Any]:
-        t_s = board.clock.update(sample.t_us, arrival_ns * 1e-9)
+    def _push_joints(self, t_s: float, angles: Sequence[float]) -> None:
+        assert self.joints is not None
+        try:
+            self.joints.push(t_s, angles)
+        except ValueError as exc:  # JointMessageError too: counted, the frame goes on with stale joints
+            self.joints.n_bad += 1
+            log.debug("device joints skipped: %s", exc)
+
+    def _on_sample(self, board: _Board, sample: Sample, t_s: float) -> dict[str, Any]:
         if self.joints is not None and self.cfg.joints.source == "board" and sample.joints_urad is not None:
-            try:
-                self.joints.push_urad(t_s, sample.joints_urad)
-            except ValueError as exc:
-                self.joints.n_bad += 1
-                log.debug("board joints skipped: %s", exc)
+            self._push_joints(t_s, [a * 1e-6 for a in sample.joints_urad])
         assert board.hello is not None
         view = device_view(board.hello, sample, board.sensors)
         joints_stale = False
@@ -123,6 +162,8 @@ class Pipeline:
             sensors = self._fuse(board, view, t_s, angles)
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
             sensors = self._decide(view, board.sensors, joints_stale)
+            if board.fusion is not None:
+                self._tell_motion(board, MotionMode.UNKNOWN)
         self.latest.update(sensors)
         msg = {"timestamp": t_s, "t": t_s, "board": board.name, "seq": sample.seq, "sensors": sensors}
         if self.joints is not None:
@@ -148,10 +189,12 @@ class Pipeline:
             base_pf=np.where((flags & int(Flag.BASE_VALID)) != 0, v["base_pf"], np.nan),
             proximity=v["prox"],
             contact=(flags & int(Flag.CONTACT)) != 0,
-            degraded=(flags & (UNTRUSTED | int(Flag.ERR_AW))) != 0,
+            degraded=(flags & HARDWARE_FAULTS) != 0,
+            ref_degraded=(flags & int(Flag.DEGRADED)) != 0,  # stuck reference: matters only where in charge
         )
         c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
         d = board.fusion.step(t_s, c, angles, device)
+        self._act(board, d, t_s)
         out: dict[str, dict[str, Any]] = {}
         for i, s in enumerate(board.sensors):
             out[s.name] = {
@@ -165,6 +208,34 @@ class Pipeline:
                 "disagree": bool(d.disagree[i]),
             }
         return out
+
+    def _act(self, board: _Board, d: Any, t_s: float) -> None:
+        """The model's requests to the device: motion state on change, recalibrate (rate-limited)."""
+        self._tell_motion(board, MotionMode.MOVING if d.moving else MotionMode.STILL)
+        if self.command is None:
+            return
+        for i in np.flatnonzero(d.recalibrate):
+            ch = board.sensors[i].channel
+            if t_s - board.recal_sent_s.get(ch, -math.inf) < RECAL_MIN_INTERVAL_S:
+                continue
+            board.recal_sent_s[ch] = t_s
+            if self._send(board, Recalibrate, "recalibrate", ch=ch) is not None:
+                log.info("%s: recalibrate channel %d (%s)", board.name, ch, board.sensors[i].name)
+
+    def _tell_motion(self, board: _Board, mode: MotionMode) -> None:
+        if self.command is None or mode == board.motion_sent:
+            return
+        if board.motion_sent is None and mode == MotionMode.UNKNOWN:
+            return  # the device starts in "unknown": nothing to tell
+        if self._send(board, SetMotionMode, "set_motion_mode", mode=int(mode)) is not None:
+            board.motion_sent = mode
+
+    def _send(self, board: _Board, cls: type, name: str, **fields: Any) -> int | None:
+        assert self.command is not None
+        seq = self.command(board.name, cls, name, **fields)
+        if seq is not None:
+            self.commands_sent[name] = self.commands_sent.get(name, 0) + 1
+        return seq
 
     def _decide(self, v: dict[str, np.ndarray], sensors: Sequence[SensorConfig], joints_stale: bool):
         """Device decisions with the safe reading winning: untrusted flags or stale joints -> degraded.

@@ -1,4 +1,4 @@
-"""Joint sources: UDP JSON and CBOR datagrams, bad datagrams counted, mapping, CSV file, sim hook."""
+"""Joint sources: UDP JSON and CBOR datagrams, bad datagrams counted, mapping, CSV file."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ import cbor2
 import pytest
 from capskin.config import JointMap
 from capskin.joints.sources import (
-    CallbackJointSource,
     FileJointSource,
     JointInput,
     JointMessageError,
@@ -92,17 +91,12 @@ def test_example_sender_reaches_the_listener(udp):
         src2.close()
 
 
-def test_file_source_and_sim_hook(tmp_path):
+def test_file_source(tmp_path):
     f = tmp_path / "j.csv"
     f.write_text("t,joint_j1,joint_j2\n0.0,0.0,1.0\n1.0,1.0,3.0\n")
     ji = JointInput(["j1", "j2"], max_age_s=2.0)
     FileJointSource(ji, str(f), t0_host_s=100.0)
     assert ji.buffer.at(100.5).angles_rad == pytest.approx([0.5, 2.0])
-    ji2 = JointInput(["j1"], max_age_s=1.0)
-    sim = CallbackJointSource(ji2, lambda t: [t * 2])
-    sim.sample(1.0)
-    sim.sample(2.0)
-    assert ji2.buffer.at(1.5).angles_rad == pytest.approx([3.0])
 
 
 def test_board_joints_in_urad():
