@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 STATE_CODES = {"none": 0, "proximity": 1, "contact": 2}
+UNSURE_MODES = ("learning", "paused")  # capskin modes without a trusted reference (docs/daemon.md)
 
 
 @dataclass
@@ -41,6 +42,16 @@ class DecisionStream:
     state: np.ndarray | None = None  # truth, from the simulator only
     title: str = ""
     has_decisions: bool = True
+    degraded: np.ndarray | None = None  # T x K bool: the method says the value is not to be trusted
+
+    def unsure(self) -> np.ndarray:
+        """T x K: the method is unsure (no trusted reference, degraded, or learning/paused)."""
+        u = ~np.isfinite(self.base_pf)
+        if self.degraded is not None:
+            u = u | self.degraded
+        if self.mode:
+            u = u | np.array([[m in UNSURE_MODES for m in row] for row in self.mode], dtype=bool)
+        return u
 
     def angles_at_decisions(self) -> np.ndarray | None:
         """Joint angles interpolated at the decision times (T x L), or None without joints."""
@@ -98,6 +109,7 @@ def from_objects(objs: Iterable[dict[str, Any]], title: str = "") -> DecisionStr
         ref_pf=ref,
         state=state,
         title=title,
+        degraded=col("degraded", bool),
     )
 
 
@@ -115,7 +127,7 @@ def to_objects(stream: DecisionStream) -> Iterable[dict[str, Any]]:
                 "proximity": float(stream.proximity[i, k]),
                 "contact": bool(stream.contact[i, k]),
                 "mode": stream.mode[i][k] if stream.mode else "",
-                "degraded": False,
+                "degraded": bool(stream.degraded[i, k]) if stream.degraded is not None else False,
             }
         obj: dict[str, Any] = {"t": float(t), "sensors": sensors}
         if angles is not None:

@@ -1,5 +1,5 @@
 """Scoring one method's decisions against a scenario's truth. Definitions (per electrode, then
-summed or pooled over the electrodes of the scenario):
+summed or pooled over the electrodes of the scenario; docs/scores.md repeats them):
 
 - **contact event** (truth): a maximal run of samples whose truth state is CONTACT.
 - **detected**: the method reports contact at least once in [onset, end + CONTACT_GRACE_S].
@@ -13,13 +13,31 @@ summed or pooled over the electrodes of the scenario):
   fraction where the method reports proximity (level >= DETECT_LEVEL) or contact.
 - **proximity false rate**: over samples whose truth state is NONE, the fraction where the method
   reports proximity (level >= DETECT_LEVEL) or contact.
+- **unsure**: over all samples, the fraction where the method says it is unsure: no trusted
+  reference (capskin "learning"/"paused", a baseline before its first reference) or degraded.
+  Unsure is neither a detection nor a false alarm: it is not credited in recall (a robot must
+  treat it as "not clear", which costs availability, not safety) and it is not counted in the
+  proximity false rate unless the method also reports proximity or contact. Its own column
+  shows how much of the time each method was unsure.
 - **reference error**: RMS of (method's reference - true reference) in pF over the samples where
-  the method has a reference (samples before its first reference are not counted).
+  the method has a trusted reference (unsure samples are not counted: see "unsure").
+- **update delay** (scenarios with scripted environment changes, `SkinSource.env_settled_s`): for
+  each change, on each electrode whose reference is off by more than UPDATE_TOL_PF when the
+  change has settled, the time from settling to the first sample from which the error stays
+  within UPDATE_TOL_PF for UPDATE_HOLD_S (or up to the next change / the end); infinite if that
+  never happens. The table gives the maximum. UPDATE_TOL_PF = DETECT_LEVEL * c_max offset: the
+  error no longer reads as proximity. The paper's own delays (Fig. 12b 14.3 s, 12d 14.4 s) are
+  printed beside it.
+- **settled reference error**: RMS of the reference error over the samples from settling +
+  SETTLED_ALLOW_S to the next change or the end (trusted-reference samples only). SETTLED_ALLOW_S
+  is the paper's ~14 s update plus a margin: a method that updates as the paper's does is
+  measured on its updated reference.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +48,9 @@ CONTACT_GRACE_S = 0.5
 RELEASE_GRACE_S = 1.0
 DETECT_LEVEL = 0.2
 PROX_TRUTH_MIN_PF = 0.2
+UPDATE_TOL_PF = DETECT_LEVEL * 0.5  # level 0.2 of the 0.5 pF c_max offset (eq. 23)
+UPDATE_HOLD_S = 3.0
+SETTLED_ALLOW_S = 20.0
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -51,6 +72,9 @@ class Score:
     prox_false_rate: float
     ref_rms_pf: float
     duration_s: float
+    unsure_frac: float = 0.0
+    update_delays_s: tuple[float, ...] = ()  # one per (change, electrode) that needed an update
+    settled_rms_pf: float = math.nan  # NaN without environment changes (or no trusted samples)
 
     @property
     def contact_recall(self) -> float:
@@ -64,6 +88,49 @@ class Score:
     def latency_max_s(self) -> float:
         return max(self.latencies_s) if self.latencies_s else math.nan
 
+    @property
+    def update_delay_max_s(self) -> float:
+        return max(self.update_delays_s) if self.update_delays_s else math.nan
+
+
+def update_delays(
+    t_s: np.ndarray, err_pf: np.ndarray, settled_s: Sequence[float], tol_pf: float = UPDATE_TOL_PF
+) -> tuple[float, ...]:
+    """Update delay per (change, electrode) that needed one; err_pf is |base - ref| (T x K, NaN =
+    no trusted reference, which never counts as within tolerance)."""
+    out: list[float] = []
+    ends = [*settled_s[1:], math.inf]
+    for t_set, t_next in zip(settled_s, ends, strict=True):
+        span = (t_s >= t_set) & (t_s < t_next)
+        idx = np.flatnonzero(span)
+        if not idx.size:
+            continue
+        ok = np.nan_to_num(err_pf[idx], nan=math.inf) <= tol_pf
+        ts = t_s[idx]
+        for k in range(err_pf.shape[1]):
+            if ok[0, k]:
+                continue  # nothing to update on this electrode
+            delay = math.inf
+            bad_after = np.flatnonzero(~ok[:, k])  # a start i is good if no bad sample in [i, i + hold]
+            for i in np.flatnonzero(ok[:, k]):
+                later_bad = bad_after[bad_after > i]
+                if not later_bad.size or ts[later_bad[0]] > ts[i] + UPDATE_HOLD_S:
+                    delay = float(ts[i] - t_set)
+                    break
+            out.append(delay)
+    return tuple(out)
+
+
+def settled_rms(t_s: np.ndarray, err_pf: np.ndarray, settled_s: Sequence[float]) -> float:
+    """RMS of the signed reference error from each settling + SETTLED_ALLOW_S to the next change."""
+    mask = np.zeros(len(t_s), dtype=bool)
+    ends = [*settled_s[1:], math.inf]
+    for t_set, t_next in zip(settled_s, ends, strict=True):
+        mask |= (t_s >= t_set + SETTLED_ALLOW_S) & (t_s < t_next)
+    e = err_pf[mask]
+    e = e[np.isfinite(e)]
+    return float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+
 
 def score(
     t_s: np.ndarray,
@@ -73,10 +140,17 @@ def score(
     base_pf: np.ndarray,
     proximity: np.ndarray,
     contact: np.ndarray,
+    *,
+    unsure: np.ndarray | None = None,
+    settled_s: Sequence[float] = (),
 ) -> Score:
-    """Score decisions (T x K arrays) against the truth (T x K); see the module docstring."""
+    """Score decisions (T x K arrays) against the truth (T x K); see the module docstring.
+
+    `unsure` (T x K bool) marks samples the method is unsure of besides those without a reference
+    (NaN base_pf); `settled_s` are the times scripted environment changes are complete."""
     t_s = np.asarray(t_s, dtype=float)
     contact = np.asarray(contact, dtype=bool)
+    base_pf = np.asarray(base_pf, dtype=float)
     reported = contact | (np.asarray(proximity) >= DETECT_LEVEL)
     events = detected = false = 0
     latencies: list[float] = []
@@ -96,8 +170,12 @@ def score(
                 false += 1
     prox_mask = (state == PROXIMITY) & (human_pf >= PROX_TRUTH_MIN_PF)
     none_mask = state == NONE
-    valid = np.isfinite(base_pf)
-    err = (base_pf - ref_pf)[valid]
+    unsure_all = ~np.isfinite(base_pf)
+    if unsure is not None:
+        unsure_all = unsure_all | np.asarray(unsure, dtype=bool)
+    signed = np.where(unsure_all, np.nan, base_pf - ref_pf)
+    err = signed[np.isfinite(signed)]
+    settled = tuple(sorted(settled_s))
     return Score(
         contact_events=events,
         contact_detected=detected,
@@ -107,12 +185,16 @@ def score(
         prox_false_rate=float(reported[none_mask].mean()) if none_mask.any() else math.nan,
         ref_rms_pf=float(np.sqrt(np.mean(err**2))) if err.size else math.nan,
         duration_s=float(t_s[-1] - t_s[0]) if t_s.size else 0.0,
+        unsure_frac=float(unsure_all.mean()) if unsure_all.size else 0.0,
+        update_delays_s=update_delays(t_s, np.abs(signed), settled) if settled else (),
+        settled_rms_pf=settled_rms(t_s, signed, settled) if settled else math.nan,
     )
 
 
 @dataclass(frozen=True)
 class Bounds:
-    """What capskin must achieve on a scenario (the tests and `capskin score --check` use it)."""
+    """What capskin must achieve on a scenario (the tests and `capskin score --check` use it).
+    The update bounds apply only where the scenario has environment changes."""
 
     contact_recall_min: float = 1.0
     latency_max_s: float = 0.5
@@ -120,6 +202,8 @@ class Bounds:
     prox_recall_min: float = 0.8
     prox_false_rate_max: float = 0.02
     ref_rms_max_pf: float = 0.2
+    update_delay_max_s: float = SETTLED_ALLOW_S
+    settled_rms_max_pf: float = UPDATE_TOL_PF
 
     def failures(self, s: Score) -> list[str]:
         """Which bounds the score misses, as short texts (empty: all met)."""
@@ -136,4 +220,9 @@ class Bounds:
             out.append(f"prox false {s.prox_false_rate:.3f} > {self.prox_false_rate_max:.3f}")
         if math.isnan(s.ref_rms_pf) or s.ref_rms_pf > self.ref_rms_max_pf:
             out.append(f"ref RMS {s.ref_rms_pf:.3f} pF > {self.ref_rms_max_pf:.2f}")
+        if s.update_delays_s and s.update_delay_max_s > self.update_delay_max_s:
+            d = s.update_delay_max_s
+            out.append("reference never updated" if math.isinf(d) else f"update delay {d:.1f} s")
+        if not math.isnan(s.settled_rms_pf) and s.settled_rms_pf > self.settled_rms_max_pf:
+            out.append(f"settled ref RMS {s.settled_rms_pf:.3f} pF > {self.settled_rms_max_pf:.2f}")
         return out

@@ -21,18 +21,15 @@ from capskin.sim.physics import SkinSource, Trace, record
 DEFAULT_METHODS = ("capskin", "fixed", "lta")
 
 
-# Environment-change scenarios: the paper's method reports proximity while the block comes in and
-# until its window (n samples) or its arbitration (gamma samples) has taken the change in.
-ENV_CHANGE = {"fig12b", "fig12d", "fig13be"}
-
-
 def bounds_for(source: SkinSource) -> Bounds:
     """What capskin must meet on a scenario (the tests assert these on the paper scenarios; the
     harder ones use the same bounds and the table shows where capskin misses them). Latency:
-    0.5 s or 4 sample periods (a debounce of a few samples), whichever is longer. Environment
-    changes: proximity false rate up to 0.2 (the transient described above)."""
+    0.5 s or 4 sample periods (a debounce of a few samples), whichever is longer. Scenarios with
+    a scripted environment change (`env_settled_s`, a block placed): proximity false rate up to
+    0.2, because the paper's method itself reports proximity while the block comes in and until
+    its window (n samples, 15 s at 0.15 s) or its arbitration (gamma samples) has taken it in."""
     lat = max(0.5, 4 * source.period_s)
-    if source.name in ENV_CHANGE:
+    if source.env_settled_s:
         return Bounds(latency_max_s=lat, prox_false_rate_max=0.2)
     return Bounds(latency_max_s=lat)
 
@@ -47,17 +44,20 @@ class Row:
     score: Score | None
     error: str = ""
     failures: tuple[str, ...] = field(default=())
+    paper_delay_s: float = math.nan  # the paper's reported reference update delay, if any
 
 
 def run_method(method: Method, source: SkinSource, trace: Trace) -> DecisionStream:
     """Feed the trace's samples to the method in order; collect its decisions."""
-    base, prox, contact, mode = [], [], [], []
+    base, prox, contact, mode, degraded = [], [], [], [], []
+    k = len(trace.electrode_names)
     for i, t in enumerate(trace.t_s):
         step = method.step(float(t), trace.c_pf[i], trace.angles_rad[i])
         base.append(step.base_pf)
         prox.append(step.proximity)
         contact.append(step.contact)
-        mode.append(step.mode or ("",) * len(trace.electrode_names))
+        mode.append(step.mode or ("",) * k)
+        degraded.append(step.degraded if step.degraded is not None else np.zeros(k, dtype=bool))
     return DecisionStream(
         sensors=trace.electrode_names,
         t_s=trace.t_s,
@@ -72,13 +72,22 @@ def run_method(method: Method, source: SkinSource, trace: Trace) -> DecisionStre
         ref_pf=trace.ref_pf,
         state=trace.state,
         title=f"{source.name} ({method.name})",
+        degraded=np.array(degraded, dtype=bool),
     )
 
 
-def score_stream(stream: DecisionStream, human_pf: np.ndarray) -> Score:
+def score_stream(stream: DecisionStream, human_pf: np.ndarray, settled_s: Sequence[float] = ()) -> Score:
     assert stream.state is not None and stream.ref_pf is not None
     return score(
-        stream.t_s, stream.state, human_pf, stream.ref_pf, stream.base_pf, stream.proximity, stream.contact
+        stream.t_s,
+        stream.state,
+        human_pf,
+        stream.ref_pf,
+        stream.base_pf,
+        stream.proximity,
+        stream.contact,
+        unsure=stream.unsure(),
+        settled_s=settled_s,
     )
 
 
@@ -97,9 +106,10 @@ def run_scenario(
             rows.append(Row(name, m, seed, None, error=f"not run: {type(exc).__name__}: {exc}"))
             continue
         stream = run_method(method, source, trace)
-        s = score_stream(stream, trace.human_pf)
+        s = score_stream(stream, trace.human_pf, source.env_settled_s)
         fails = tuple(bounds_for(source).failures(s)) if m == "capskin" else ()
-        rows.append(Row(name, m, seed, s, failures=fails))
+        paper = scenarios.SCENARIOS[name].paper_update_delay_s
+        rows.append(Row(name, m, seed, s, failures=fails, paper_delay_s=paper))
         streams[m] = stream
     return rows, streams
 
@@ -108,16 +118,27 @@ def _f(x: float, fmt: str) -> str:
     return "-" if math.isnan(x) else format(x, fmt)
 
 
+def _delay(s: Score, paper_s: float) -> str:
+    if not s.update_delays_s:
+        return "-"
+    d = s.update_delay_max_s
+    text = "never" if math.isinf(d) else f"{d:.1f}"
+    return text + (f" [{paper_s:.1f}]" if not math.isnan(paper_s) else "")
+
+
+HEADER = (
+    "| scenario | method | contact recall | latency median / max (s) | false contacts | prox recall "
+    "| prox false rate | unsure | ref RMS (pF) | update delay (s) [paper] | settled ref RMS (pF) | bounds |"
+)
+
+
 def table(rows: Sequence[Row]) -> str:
-    """The score table as markdown, failures included (capskin rows are checked against BOUNDS)."""
-    head = (
-        "| scenario | method | contact recall | latency median / max (s) | false contacts "
-        "| prox recall | prox false rate | ref RMS (pF) | bounds |"
-    )
-    lines = [head, "|" + "---|" * 9]
+    """The score table as markdown, failures included (capskin rows are checked against bounds)."""
+    n_cols = HEADER.count("|") - 1
+    lines = [HEADER, "|" + "---|" * n_cols]
     for r in rows:
         if r.score is None:
-            lines.append(f"| {r.scenario} | {r.method} | {r.error} | | | | | | FAIL |")
+            lines.append(f"| {r.scenario} | {r.method} | {r.error} |" + " |" * (n_cols - 4) + " FAIL |")
             continue
         s = r.score
         recall = f"{s.contact_detected}/{s.contact_events}" if s.contact_events else "-"
@@ -125,7 +146,8 @@ def table(rows: Sequence[Row]) -> str:
         check = ("FAIL: " + "; ".join(r.failures) if r.failures else "ok") if r.method == "capskin" else ""
         lines.append(
             f"| {r.scenario} | {r.method} | {recall} | {lat} | {s.false_contacts} | "
-            f"{_f(s.prox_recall, '.2f')} | {_f(s.prox_false_rate, '.3f')} | "
-            f"{_f(s.ref_rms_pf, '.3f')} | {check} |"
+            f"{_f(s.prox_recall, '.2f')} | {_f(s.prox_false_rate, '.3f')} | {s.unsure_frac:.3f} | "
+            f"{_f(s.ref_rms_pf, '.3f')} | {_delay(s, r.paper_delay_s)} | {_f(s.settled_rms_pf, '.3f')} | "
+            f"{check} |"
         )
     return "\n".join(lines)

@@ -108,6 +108,16 @@ class SkinSource:
     def electrode_links(self) -> tuple[str, ...]:
         return tuple(self.arm.links[e.link].name for e in self.arm.electrodes)
 
+    @property
+    def env_settled_s(self) -> tuple[float, ...]:
+        """When each scripted environment change (a block set down or taken away) is complete:
+        the scorer measures the reference update delay and the settled reference error from here."""
+        out = []
+        for obj in self.world:
+            if isinstance(obj, Block):
+                out += [t + obj.ramp_s for t in (obj.t_on_s, obj.t_off_s) if 0.0 < t < math.inf]
+        return tuple(sorted(set(out)))
+
     def angles_rad(self, t_s: float) -> np.ndarray:
         return np.array([j.at(t_s) for j in self.joints], dtype=float)
 

@@ -192,7 +192,8 @@ def two_link_one_joint(base_mm: Sequence[float] = (0.0, 120.0), link_mm: float =
     """The paper's arm (Sec. IV-A): Link1 fixed, one joint, Link2 on it, 150 mm each."""
     return Arm(
         links=(Link("link1", link_mm, None), Link("link2", link_mm, 0)),
-        electrodes=(Electrode("link1", 0), Electrode("link2", 1)),
+        # c_self of Link2 set so that the references at rest are the paper's 68.21 / 68.22 pF (IV-B 1)
+        electrodes=(Electrode("link1", 0), Electrode("link2", 1, c_self_pf=65.684)),
         joint_names=("joint1",),
         base_mm=(float(base_mm[0]), float(base_mm[1])),
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,6 +32,7 @@ class Scenario:
     description: str
     build: Callable[[int], SkinSource]
     paper: str = ""  # the figure it reproduces, if any
+    paper_update_delay_s: float = math.nan  # reference update after the change settled, as reported
 
 
 def paper_world() -> list[Plane | Block]:

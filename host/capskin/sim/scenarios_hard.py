@@ -7,6 +7,7 @@ from capskin.sim.physics import SkinSource
 from capskin.sim.physics_paths import JointPath, approach_touch, hold_near, joint_path, sweep
 from capskin.sim.physics_world import Drift, Spikes, two_link_one_joint, two_link_two_joint
 from capskin.sim.scenarios_base import PAPER_PERIOD_S, Scenario, aluminium_block, paper_world
+from capskin.sim.scenarios_paper import working
 
 
 def drift_large(seed: int) -> SkinSource:
@@ -113,6 +114,18 @@ def spikes(seed: int) -> SkinSource:
     )
 
 
+def block_below_beta(seed: int) -> SkinSource:
+    """Physically plausible, harder than the paper's Fig. 13b/e: one block beyond Link2's reach and
+    out of the arm's plane, so Link1 sees only ~0.23 pF (pose independent) while Link2 sees
+    0.39-0.91 pF. Link1's change is under beta = 0.5 pF, so eq. (11) cannot trigger a split there:
+    the change sits between "nothing" and a refit, and reads as proximity (level ~0.46) until
+    something else absorbs it. Kept to measure that limit (it was the first version of fig13be)."""
+    block = aluminium_block(300.0, 60.0, 4.0, y_mm=60.0, gain_pf=8.0)
+    return working(
+        "block_below_beta", seed, 150.0, blocks=[block], desc="arm sweeping, block changes Link1 by < beta"
+    )
+
+
 def demo(seed: int) -> SkinSource:
     """45 s at the firmware's 10 ms period: still contact, sweep, moving contact, a block, spikes."""
     j = joint_path([(0.0, 0.0), *sweep(10.0, 43.0, -0.8, 0.8, 6.0, 0.0)])
@@ -138,5 +151,8 @@ HARD_SCENARIOS = [
     Scenario("two_joints", "two moving joints, contacts on both links", two_joints),
     Scenario("start_stop", "arm starts and stops repeatedly, contacts in both phases", start_stop),
     Scenario("spikes", "interference spikes, standstill and moving", spikes),
+    Scenario(
+        "block_below_beta", "moving: a block changes Link1 by less than beta (no split)", block_below_beta
+    ),
     Scenario("demo", "45 s of everything, for ./tools/demo", demo),
 ]

@@ -5,7 +5,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from capskin.score.metrics import CONTACT_GRACE_S, DETECT_LEVEL, Bounds, runs, score
+import pytest
+from capskin.score.metrics import (
+    CONTACT_GRACE_S,
+    DETECT_LEVEL,
+    SETTLED_ALLOW_S,
+    UPDATE_HOLD_S,
+    Bounds,
+    runs,
+    score,
+)
 from capskin.sim.physics import CONTACT, NONE, PROXIMITY
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -110,3 +119,56 @@ def test_bounds_name_what_failed() -> None:
     assert any("ref RMS" in f for f in fails)
     ok = score(t, state, human, ref, ref.copy(), np.zeros_like(ref), state == CONTACT)
     assert Bounds().failures(ok) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 250), st.floats(0.2, 1.5))
+def test_update_delay_is_time_from_settling_to_a_lasting_update(delay: int, step_pf: float) -> None:
+    """A standstill reference that jumps to the new truth `delay` samples after the change settled."""
+    t, state, human, ref = _case(400)
+    settle = 100
+    ref[settle:] += step_pf
+    base = np.full_like(ref, 68.0)
+    base[settle + delay :] = ref[settle + delay :]
+    s = score(
+        t, state, human, ref, base, np.zeros_like(ref), np.zeros((400, 1), dtype=bool), settled_s=[t[settle]]
+    )
+    assert s.update_delays_s == (pytest.approx(delay * DT),)
+    if t[settle + delay] <= t[settle] + SETTLED_ALLOW_S + 1e-9:  # updated before the settled span
+        assert math.isclose(s.settled_rms_pf, 0.0, abs_tol=1e-9)
+    else:
+        assert s.settled_rms_pf > 0.0
+
+
+def test_update_delay_needs_the_update_to_last_and_never_is_infinite() -> None:
+    t, state, human, ref = _case(400)
+    ref[100:] += 0.8
+    base = np.full_like(ref, 68.0)
+    base[150:160] = ref[150:160]  # right for 1 s only: not an update (UPDATE_HOLD_S)
+    base[250:] = ref[250:]
+    args = (np.zeros_like(ref), np.zeros((400, 1), dtype=bool))
+    s = score(t, state, human, ref, base, *args, settled_s=[t[100]])
+    assert s.update_delays_s == (pytest.approx(15.0),)
+    assert UPDATE_HOLD_S > 1.0
+    never = score(t, state, human, ref, np.full_like(ref, 68.0), *args, settled_s=[t[100]])
+    assert never.update_delays_s == (math.inf,) and math.isclose(never.settled_rms_pf, 0.8)
+    assert "reference never updated" in Bounds().failures(never)
+    no_need = score(t, state, human, ref, ref.copy(), *args, settled_s=[t[100]])
+    assert no_need.update_delays_s == ()  # already right at settling: nothing to update
+    assert math.isnan(score(t, state, human, ref, ref.copy(), *args).settled_rms_pf)  # no change
+
+
+def test_unsure_samples_are_counted_apart_and_not_scored_as_reference_or_alarm() -> None:
+    t, state, human, ref = _case(100)
+    base = ref.copy()
+    base[:10] = np.nan  # no reference yet
+    unsure = np.zeros((100, 1), dtype=bool)
+    unsure[40:60] = True  # "learning": a reference exists but is not trusted
+    base[40:60] += 3.0  # whatever it is, it is not scored
+    prox = np.zeros((100, 1))
+    s = score(t, state, human, ref, base, prox, np.zeros((100, 1), dtype=bool), unsure=unsure)
+    assert s.unsure_frac == 0.3
+    assert s.ref_rms_pf == 0.0 and s.prox_false_rate == 0.0
+    prox[40:60] = 1.0  # unsure AND reporting proximity: that is an alarm
+    s2 = score(t, state, human, ref, base, prox, np.zeros((100, 1), dtype=bool), unsure=unsure)
+    assert s2.prox_false_rate == 0.2 and s2.unsure_frac == 0.3

@@ -1,23 +1,24 @@
-"""Each paper scenario meets its stated bounds (runner.bounds_for) with the capskin method.
+"""Each paper scenario meets its stated bounds (runner.bounds_for) with the capskin method, and
+`capskin score --check` turns a missed bound into exit status 1.
 
-Skips with a reason until the pose-model room's `capskin.model.offline.OfflinePipeline` exists.
+The pipeline is imported plainly: a missing `capskin.model.offline` must fail here, not skip.
+Known failures are strict xfails: when another room's fix makes one pass, this test flags it.
 """
 
 from __future__ import annotations
 
+import capskin.model.offline  # noqa: F401  (a missing pipeline fails the module)
 import pytest
+from capskin.cli import main
+from capskin.score import runner
+from capskin.score.metrics import Bounds
 from capskin.score.runner import run_scenario
 from capskin.sim import scenarios
 
-pytest.importorskip("capskin.model.offline", reason="OfflinePipeline (pose-model room) not landed yet")
-
-
 KNOWN_FAILURES = {
-    # Link1 sees a 0.23 pF step from the block, under beta = 0.5 pF: eq. (11) never triggers a
-    # split, the pose model absorbs it only slowly and proximity stays reported (README table).
-    "fig13be": "sub-beta environment change on Link1 is not refit",
     # The block raises the link by ~0.8 pF (proximity level 1): with the firmware's freeze=1 the
-    # standstill reference is held while proximity is reported, so the Fig. 12b/d update never comes.
+    # standstill reference is held while proximity is reported, so the paper's update (~14 s after
+    # the block is fixed) never comes; the firmware room is redesigning that rule (issue 7 notes).
     "fig12b": "freeze=1 holds the reference under a block that reads as proximity",
     "fig12d": "freeze=1 holds the reference under a block that reads as proximity",
 }
@@ -37,3 +38,13 @@ def test_capskin_meets_the_bounds_on_paper_scenario(name: str) -> None:
     (row,) = rows
     assert row.score is not None, row.error
     assert row.failures == (), f"{name}: " + "; ".join(row.failures)
+
+
+def test_score_check_exits_1_on_a_missed_bound(monkeypatch, capsys) -> None:
+    args = ["score", "--scenario", "fig12c", "--method", "capskin", "--check"]
+    assert main(args) == 0
+    capsys.readouterr()
+    monkeypatch.setattr(runner, "bounds_for", lambda source: Bounds(ref_rms_max_pf=0.0))
+    assert main(args) == 1
+    captured = capsys.readouterr()
+    assert "FAIL: ref RMS" in captured.out and "misses its bounds on 1 scenario" in captured.err

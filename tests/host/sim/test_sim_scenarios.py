@@ -53,6 +53,48 @@ def test_block_scenarios_raise_the_reference_of_their_link() -> None:
         assert not (tr.state == CONTACT).any()
 
 
+def _block_step_pf(name: str) -> np.ndarray:
+    """The scripted environment change alone, per pose of the run: reference with the blocks minus
+    the same source's reference without them (T x K)."""
+    from dataclasses import replace
+
+    from capskin.sim.physics_world import Block
+
+    src = scenarios.get(name, 0)
+    bare = replace(src, world=[o for o in src.world if not isinstance(o, Block)])
+    t = np.arange(max(src.env_settled_s), src.duration_s, 1.0)
+    return np.array(
+        [src.reference_pf(x, src.angles_rad(x)) - bare.reference_pf(x, src.angles_rad(x)) for x in t]
+    )
+
+
+def test_fig13be_changes_both_links_by_more_than_beta_as_the_paper_reports() -> None:
+    beta = scenarios.PAPER_PARAMS["beta_pf"]
+    step = _block_step_pf("fig13be")
+    assert (step.max(axis=0) > beta).all()  # eq. (11) can trigger on Link1 and on Link2
+    assert step.max() < scenarios.PAPER_PARAMS["touch_offset_pf"]  # no contact from a block
+    assert scenarios.get("fig13be", 0).env_settled_s == (64.0,)
+
+
+def test_block_below_beta_keeps_link1_under_beta() -> None:
+    beta = scenarios.PAPER_PARAMS["beta_pf"]
+    step = _block_step_pf("block_below_beta")
+    assert step[:, 0].max() < beta < step[:, 1].max()
+
+
+def test_paper_block_scenarios_settle_when_the_paper_says() -> None:
+    assert scenarios.get("fig12b", 0).env_settled_s == pytest.approx((98.2,))
+    assert scenarios.get("fig12d", 0).env_settled_s == pytest.approx((68.9,))
+    assert scenarios.SCENARIOS["fig12b"].paper_update_delay_s == pytest.approx(112.5 - 98.2)
+    assert scenarios.SCENARIOS["fig12d"].paper_update_delay_s == pytest.approx(83.3 - 68.9)
+    assert scenarios.get("fig12a", 0).env_settled_s == ()
+
+
+def test_references_at_rest_are_the_papers() -> None:
+    tr = record(scenarios.get("fig12a", 0), np.arange(0.0, 40.0, 0.15))
+    np.testing.assert_allclose(tr.ref_pf.mean(axis=0), [68.21, 68.22], atol=0.02)  # IV-B 1
+
+
 def test_drift_large_exceeds_the_touch_offset() -> None:
     tr = record(scenarios.get("drift_large", 0))
     assert np.all(tr.ref_pf[-1] - tr.ref_pf[0] > 1.0)
