@@ -69,12 +69,19 @@ def direct_cost(history: int, rng: np.random.Generator, frames: int = 5) -> floa
     return (time.perf_counter() - t0) / frames
 
 
-def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, float]:
+def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, tuple[float, float]]:
+    """Per sensor count: cost with shared groups (sensors of one mask, none arbitrating: 1 group)
+    and with one group per sensor (the worst case: every sensor's window differs)."""
     out = {}
     for k in (1, 16, 64, 256, 1024):
-        bank = PoseModelBank(k, N_JOINTS, CFG)
-        time_bank(bank, 0, 100, rng)  # warm up past the first fits
-        out[k] = time_bank(bank, 100, frames, rng)
+        costs = []
+        for singletons in (False, True):
+            bank = PoseModelBank(k, N_JOINTS, CFG)
+            if singletons:  # fresh bank: every group id holds the same empty state, so this is exact
+                bank.fits._regroup(np.arange(k), by_mask=False)
+            time_bank(bank, 0, 100, rng)  # warm up past the first fits
+            costs.append(time_bank(bank, 100, frames, rng))
+        out[k] = (costs[0], costs[1])
     return out
 
 
@@ -100,12 +107,22 @@ def main() -> None:
         ratio = direct[10_000] / hist[10_000]
         print(f"speed-up at 1e4 history: {ratio:.0f}x (target >= 100x): {_met(ratio >= 100)}")
     sens = sensor_sweep(rng, 60 if args.quick else 200)
-    print("\ncost per frame vs sensors (2 joints, degree 4, 15 terms)")
-    print(f"{'sensors':>10} {'us/frame':>10} {'frames/s':>10} {'us/sensor':>10}")
-    for k, cost in sens.items():
-        print(f"{k:>10} {cost * 1e6:10.1f} {1 / cost:10.0f} {cost * 1e6 / k:10.2f}")
-    fps = 1 / sens[1024]
-    print(f"1024 sensors: {fps:.0f} frames/s (target >= 1000): {_met(fps >= 1000)}")
+    print("\ncost per frame vs sensors (2 joints, degree 4, 15 terms); shared: one group (same window),")
+    print("per-sensor: one group per sensor (every window differs, e.g. all arbitrating at once)")
+    print(
+        f"{'sensors':>10} {'us/frame':>10} {'frames/s':>10} {'us/sensor':>10}"
+        f" {'per-sensor us':>14} {'frames/s':>10}"
+    )
+    for k, (cost, single) in sens.items():
+        print(
+            f"{k:>10} {cost * 1e6:10.1f} {1 / cost:10.0f} {cost * 1e6 / k:10.2f}"
+            f" {single * 1e6:14.1f} {1 / single:10.0f}"
+        )
+    fps, fps_single = 1 / sens[1024][0], 1 / sens[1024][1]
+    print(
+        f"1024 sensors: {fps:.0f} frames/s shared, {fps_single:.0f} per-sensor"
+        f" (target >= 1000): {_met(fps >= 1000)}"
+    )
     print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
 
 

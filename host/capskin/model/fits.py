@@ -4,12 +4,12 @@ Each sensor has one fit that grows with new samples (the active fit f_{k;i_s,i} 
 the candidate f_{k;i_e^+,i} of eq. (15) while arbitrating). Two forms are kept:
 
 * sufficient statistics (the truth): G = sum phi phi^T and r = sum phi (c - c0) over the window.
-  phi is shared by all sensors (same pose), so G is one cumulative P x P sum `Gc` minus a
-  per-sensor offset `S`; r is a per-sensor cumulative sum minus an offset. Memory does not grow
-  with history, and any window is "cumulative now minus offset".
-* the recursive (Sherman-Morrison) inverse Pinv = (G + ridge I)^-1 and coefficients theta, so that
-  a frame costs O(K P^2) with no solve. A few sensors per frame are re-solved exactly from the
-  statistics (round robin) so rounding in the recursion cannot drift.
+  phi is shared by all sensors (same pose), so G is one cumulative P x P sum `Gc` minus an
+  offset `S` per group of sensors with the same window; r is a per-sensor cumulative sum minus an
+  offset. Memory does not grow with history, and any window is "cumulative now minus offset".
+* the recursive (Sherman-Morrison) inverse Pinv = (G + ridge I)^-1 (one per group) and coefficients
+  theta (one per sensor), so that a frame costs O(groups P^2 + K P) with no solve. A few sensors
+  per frame are re-solved exactly from the statistics (round robin) so rounding cannot drift.
 
 A ring of the last epsilon-1 samples' contributions lets `split_off` return the statistics of the
 window ending at i_e^- = i - epsilon (eq. 12) without any raw history.
@@ -34,7 +34,15 @@ class FitStats:
 
 
 class GrowingFits:
-    """The growing fit of every sensor; all methods act on all K sensors or on an index subset."""
+    """The growing fit of every sensor; all methods act on all K sensors or on an index subset.
+
+    Sensors whose windows hold the same samples (same start, same term mask, learnt the same
+    frames: e.g. every sensor of a link while none arbitrates) have the same G and so the same
+    (G + ridge I)^-1: they form a group that shares one offset S and one recursive inverse, so a
+    frame costs O(groups P^2 + K P) instead of O(K P^2). A sensor leaves its group when its weight
+    differs from its group's (invalid sample, not learning) or its window restarts; sensors
+    restarting at the same frame with the same mask start one new group.
+    """
 
     def __init__(
         self, term_mask: np.ndarray, n_joints: int, bins: int, ridge: float, ring_len: int, refresh: int
@@ -46,12 +54,20 @@ class GrowingFits:
         self.eye = np.eye(p)
         self.gc = np.zeros((p, p))  # cumulative sum phi phi^T since start (shared)
         self.rc = np.zeros((k, p))  # cumulative sum phi_k (c - c0) since start
-        self.s = np.zeros((k, p, p))  # window G = gc - s
         self.rs = np.zeros((k, p))  # window r = rc - rs
-        self.pinv = np.broadcast_to(self.eye / ridge, (k, p, p)).copy()
         self.theta = np.zeros((k, p))
         self.n = np.zeros(k)
         self.hist = np.zeros((k, n_joints, bins))
+        # groups: sensor k uses offset gs[g[k]] (window G = gc - gs) and inverse gpinv[g[k]]
+        masks, first = np.unique(self.tmask, axis=0, return_inverse=True)
+        self.g = first.reshape(k).astype(np.int64)
+        self.gs = np.zeros((k, p, p))
+        self.gpinv = np.broadcast_to(self.eye / ridge, (k, p, p)).copy()
+        self.gmask = np.zeros((k, p))
+        self.gmask[: masks.shape[0]] = masks
+        self._dirty = True
+        self._ng = 0
+        self._identity = False
         self._buf = np.empty((k, p, p))
         self._cols = np.arange(n_joints)
         self.ring_len = ring_len
@@ -64,6 +80,41 @@ class GrowingFits:
         self._cursor = 0
         self._tick = 0
 
+    @property
+    def n_groups(self) -> int:
+        return int(np.unique(self.g).size)
+
+    def _index(self) -> int:
+        """Renumber groups 0..n-1 after membership changes (so the per-frame work is on views)."""
+        if self._dirty:
+            act, pos = np.unique(self.g, return_inverse=True)
+            n = act.size
+            if act[-1] != n - 1:  # not compact: move the groups' state down
+                self.gs[:n], self.gpinv[:n], self.gmask[:n] = self.gs[act], self.gpinv[act], self.gmask[act]
+            self.g = pos.reshape(self.k).astype(np.int64)
+            self._ng = n
+            self._identity = n == self.k and bool(np.all(self.g == np.arange(self.k)))
+            self._dirty = False
+        return self._ng
+
+    def _regroup(self, idx: np.ndarray, by_mask: bool) -> np.ndarray:
+        """Move sensors idx to new groups (one per distinct mask, or one each); returns their group ids."""
+        idx = np.asarray(idx, dtype=np.int64)
+        keep = np.ones(self.k, dtype=bool)
+        keep[idx] = False
+        free = np.setdiff1d(np.arange(self.k), self.g[keep], assume_unique=False)
+        if by_mask:
+            masks, which = np.unique(self.tmask[idx], axis=0, return_inverse=True)
+            ids = free[: masks.shape[0]]
+            new = ids[which.reshape(idx.size)]
+            self.gmask[ids] = masks
+        else:
+            new = free[: idx.size]
+            self.gmask[new] = self.tmask[idx]
+        self.g[idx] = new
+        self._dirty = True
+        return new
+
     def predict(self, phik: np.ndarray) -> np.ndarray:
         """phi_k . theta_k per sensor (centred: add c0 for pF)."""
         return np.einsum("kp,kp->k", phik, self.theta)
@@ -71,19 +122,28 @@ class GrowingFits:
     def add(self, phi: np.ndarray, phik: np.ndarray, bins: np.ndarray, cc: np.ndarray, w: np.ndarray) -> None:
         """Add one frame's sample (centred c `cc`) to the fits with weight w (1 learn, 0 skip)."""
         if np.any(w):
+            self._split_mixed(w)
+            ng, pos = self._index(), self.g
             outer = np.outer(phi, phi)
             self.gc += outer
-            skip = np.flatnonzero(w == 0)
+            wg = np.zeros(ng)
+            wg[pos] = w  # uniform within a group
+            skip = np.flatnonzero(wg == 0)
             if skip.size:
-                self.s[skip] += outer  # excluded samples: keep them out of G = gc - s
+                self.gs[skip] += outer  # excluded samples: keep them out of G = gc - gs
             self.rc += phik * (w * cc)[:, None]
-            u = np.matmul(self.pinv, phik[:, :, None])[:, :, 0]
-            scale = w / (1.0 + np.einsum("kp,kp->k", phik, u))
+            phig = phi * self.gmask[:ng]
+            pinv = self.gpinv[:ng]
+            u = np.matmul(pinv, phig[:, :, None])[:, :, 0]  # (groups, P)
+            scale = wg / (1.0 + np.einsum("gp,gp->g", phig, u))
             err = cc - np.einsum("kp,kp->k", phik, self.theta)  # a priori error (recursive LS)
-            self.theta += u * (scale * err)[:, None]
-            us = u * scale[:, None]
-            np.einsum("kp,kq->kpq", us, u, out=self._buf)  # faster than a broadcast multiply here
-            self.pinv -= self._buf
+            if self._identity:  # sensor k is group k: no gather needed
+                self.theta += u * (scale * err)[:, None]
+            else:
+                self.theta += u[pos] * (scale[pos] * err)[:, None]
+            buf = self._buf[:ng]
+            np.einsum("gp,gq->gpq", u * scale[:, None], u, out=buf)  # faster than a broadcast multiply
+            pinv -= buf
             self.n += w
             self.hist[:, self._cols, bins] += w[:, None]
         if self.ring_len:
@@ -95,9 +155,28 @@ class GrowingFits:
             self._ring_pos = (j + 1) % self.ring_len
         self._refresh_some()
 
+    def _split_mixed(self, w: np.ndarray) -> None:
+        """Sensors not learning this frame leave groups whose other members learn (same G no more)."""
+        size = np.bincount(self.g, minlength=self.k)
+        wsum = np.bincount(self.g, weights=w, minlength=self.k)
+        mixed = (wsum > 0) & (wsum < size)
+        if not mixed.any():
+            return
+        out = np.flatnonzero(mixed[self.g] & (w == 0))
+        old = self.g[out].copy()
+        new = self._regroup(out, by_mask=False)
+        self.gs[new] = self.gs[old]
+        self.gpinv[new] = self.gpinv[old]
+        # members of one old group stay together: merge each old group's leavers into one new group
+        _, first = np.unique(old, return_index=True)
+        _, which = np.unique(old, return_inverse=True)
+        self.g[out] = new[first][which.reshape(out.size)]
+        self._dirty = True
+
     def window(self, idx: np.ndarray) -> FitStats:
         """Sufficient statistics of the current growing window of sensors idx."""
-        return FitStats(self.gc[None] - self.s[idx], self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx])
+        gd = self.gc[None] - self.gs[self.g[idx]]
+        return FitStats(gd, self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx])
 
     def split_off(self, idx: np.ndarray) -> FitStats:
         """Statistics of the window without its last ring_len samples (eq. 12: up to i_e^- = i - eps)."""
@@ -122,9 +201,12 @@ class GrowingFits:
 
     def reset(self, idx: np.ndarray) -> None:
         """Start empty fits for sensors idx at this frame (the next `add` is their first sample)."""
-        self.s[idx] = self.gc
+        if not idx.size:
+            return
+        new = np.unique(self._regroup(idx, by_mask=True))  # same start, same mask: one group
+        self.gs[new] = self.gc
+        self.gpinv[new] = self.eye / self.ridge
         self.rs[idx] = self.rc[idx]
-        self.pinv[idx] = self.eye / self.ridge
         self.theta[idx] = 0.0
         self.n[idx] = 0.0
         self.hist[idx] = 0.0
@@ -132,9 +214,12 @@ class GrowingFits:
 
     def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
         """Make the given statistics the growing fits of sensors idx (the kept fit resumes)."""
-        self.s[idx] = self.gc[None] - st.gd
+        if not idx.size:
+            return
+        new = self._regroup(idx, by_mask=False)
+        self.gs[new] = self.gc[None] - st.gd
+        self.gpinv[new] = inv
         self.rs[idx] = self.rc[idx] - st.r
-        self.pinv[idx] = inv
         self.theta[idx] = theta
         self.n[idx] = st.n
         self.hist[idx] = st.hist
@@ -143,7 +228,8 @@ class GrowingFits:
     def _refresh_some(self) -> None:
         """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).
 
-        Every 16th frame, 16 x `refresh` sensors: one batched inverse amortises numpy's call overhead.
+        Every 16th frame, 16 x `refresh` sensors: one batched inverse per group among them amortises
+        numpy's call overhead; the group's shared inverse is replaced by the exact one.
         """
         self._tick = (self._tick + 1) % 16
         if self._tick:
@@ -152,9 +238,11 @@ class GrowingFits:
         step = 16 * self.refresh
         idx = np.arange(lo, min(lo + step, self.k))
         self._cursor = 0 if lo + step >= self.k else lo + step
-        theta, inv = self.solve(idx, self.window(idx))
-        self.theta[idx] = theta
-        self.pinv[idx] = inv
+        groups, rep, pos = np.unique(self.g[idx], return_index=True, return_inverse=True)
+        _, inv = self.solve(idx[rep], self.window(idx[rep]))
+        self.gpinv[groups] = inv
+        r = self.rc[idx] - self.rs[idx]
+        self.theta[idx] = np.einsum("mpq,mq->mp", inv[pos.reshape(idx.size)], r)
 
 
 def seen(hist: np.ndarray, bins: np.ndarray, joint_masks: np.ndarray, inside: np.ndarray, min_seen: int):

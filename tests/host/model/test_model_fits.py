@@ -134,3 +134,29 @@ def test_sensor_on_link_k_ignores_later_joints():
     uses_joint2 = bank.basis.exps[:, 1] > 0
     assert np.all(theta[0, uses_joint2] == 0.0)
     assert np.any(np.abs(theta[1, uses_joint2]) > 1e-3)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(5, 200), hole_rate=st.sampled_from([0.0, 0.02, 0.2]))
+def test_sensors_with_one_window_share_one_inverse_and_still_match_the_oracle(seed, n, hole_rate):
+    """Sensors of one link that learnt the same frames form one group; a sensor that skipped a frame
+    leaves it. Either way every sensor's coefficients equal its own batch oracle."""
+    rng = np.random.default_rng(seed)
+    links = [1, 2, 1, 2, 2, 1]
+    bank = PoseModelBank(len(links), 2, ModelConfig(degree=3, **NO_TRIGGER), sensor_links=links)
+    assert bank.fits.n_groups == 2
+    angles = rng.uniform(-3, 3, (n, 2))
+    c = 60 + np.sin(angles @ rng.normal(0, 1, (2, len(links)))) + rng.normal(0, 0.01, (n, len(links)))
+    c[rng.random(c.shape) < hole_rate] = np.nan
+    for q, ci in zip(angles, c, strict=True):
+        bank.update(ci, q)
+    valid = np.isfinite(c)
+    # sensors with the same mask and the same learnt frames are in one group, others are not
+    for a in range(len(links)):
+        for b in range(len(links)):
+            same = links[a] == links[b] and np.array_equal(valid[:, a], valid[:, b])
+            if same:
+                assert bank.fits.g[a] == bank.fits.g[b]
+            elif links[a] != links[b]:
+                assert bank.fits.g[a] != bank.fits.g[b]
+    assert_matches_oracle(bank, angles, c, valid)
