@@ -52,17 +52,14 @@ def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progres
 
 
 def replay_csv(path: str, cfg: Config, jsonl: bool, stop: bool, progress: bool) -> int:
-    try:
-        from capskin.model.offline import OfflinePipeline  # noqa: F401
-    except ImportError:
-        print(
-            "capskin replay: CSV replay needs capskin.model.offline, which is not available yet",
-            file=sys.stderr,
-        )
-        return 2
     from capskin.link.replay import replay_csv_file
 
-    n_errors = replay_csv_file(path, cfg, _emit if jsonl else None, stop, progress)
+    def skipped(err: Exception) -> None:
+        print(f"capskin replay: {err} (row skipped)", file=sys.stderr)
+
+    n_errors = replay_csv_file(path, cfg, _emit if jsonl else None, stop, progress, on_bad_row=skipped)
+    if n_errors:
+        print(f"capskin replay: {path}: {n_errors} malformed row(s) skipped", file=sys.stderr)
     return 1 if n_errors and stop else 0
 
 

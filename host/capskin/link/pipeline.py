@@ -124,7 +124,9 @@ class Pipeline:
             arm = self.device_joints.get(dm.board)
             if arm is not None and self.joints is not None:
                 self._push_joints(t_s, arm(msg.t_us))
-        if self.record_raw:
+        if self.record_raw and isinstance(msg, Hello):
+            self.out.send_kept(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
+        elif self.record_raw:
             self.out.send(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
         if isinstance(msg, Hello):
             board.hello = msg

@@ -97,8 +97,19 @@ def replay_recording(
     return pipe.n_decisions, problem
 
 
-def replay_csv_file(path: str, cfg: Config, emit: Emit | None, stop_on_error: bool, progress: bool) -> int:
-    """CSV capacitances (+ joints) through OfflinePipeline; returns the number of malformed rows."""
+def replay_csv_file(
+    path: str,
+    cfg: Config,
+    emit: Emit | None,
+    stop_on_error: bool,
+    progress: bool,
+    on_bad_row: Callable[[CsvError], None] | None = None,
+) -> int:
+    """CSV capacitances (+ joints) through OfflinePipeline; returns the number of malformed rows.
+
+    With `stop_on_error` the first malformed row raises CsvError (naming file and line); otherwise
+    each goes to `on_bad_row` (default: a warning in the log) and the replay goes on.
+    """
     from capskin.model.offline import OfflinePipeline
 
     sensors = [s for b in cfg.boards for s in b.sensors]
@@ -106,7 +117,10 @@ def replay_csv_file(path: str, cfg: Config, emit: Emit | None, stop_on_error: bo
 
     def report(err: CsvError) -> None:
         errors.append(err)
-        log.warning("skipped row: %s", err)
+        if on_bad_row is not None:
+            on_bad_row(err)
+        else:
+            log.warning("skipped row: %s", err)
 
     from capskin.model import configs_from_mapping
     from capskin.protocol import ChannelConfig

@@ -38,6 +38,9 @@ class RecorderSink:
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.recorder.metadata(name, data)
 
+    def keep(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        self.recorder.keep(topic, data, log_time_ns)
+
     def close(self) -> None:
         self.recorder.close()
 
@@ -64,6 +67,17 @@ class Fanout:
                 self.errors[name] = self.errors.get(name, 0) + 1
                 if self.errors[name] == 1 or self.errors[name] % 1000 == 0:
                     log.warning("output %s failed (%d times): %s", name, self.errors[name], exc)
+
+    def send_kept(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Like send; a recorder also repeats it in each rotated part (the hello a part needs)."""
+        for sink in self.sinks:
+            try:
+                if hasattr(sink, "keep"):
+                    sink.keep(topic, data, log_time_ns)
+                else:
+                    sink.send(topic, data, log_time_ns, log_time_ns)
+            except Exception as exc:
+                log.warning("output %s failed: %s", type(sink).__name__, exc)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         for sink in self.sinks:

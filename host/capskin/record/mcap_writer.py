@@ -47,6 +47,7 @@ class Recorder:
         self.parts: list[Path] = []
         self.n_messages = 0
         self._metadata: dict[str, dict[str, str]] = {}
+        self._kept: dict[str, tuple[bytes, int]] = {}  # topic -> message repeated in every new part
         self._fh: IO[bytes] | None = None
         self._writer: Writer | None = None
         self._open_part()
@@ -62,6 +63,8 @@ class Recorder:
         self._opened_at = self._last_flush = self.clock()
         for name, data in self._metadata.items():
             self._writer.add_metadata(name, data)
+        for topic, (data, t_ns) in self._kept.items():
+            self.write_bytes(topic, data, t_ns, _keep=False)
         self._writer.flush()
         log.info("recording to %s", p)
 
@@ -83,17 +86,28 @@ class Recorder:
         return cid
 
     def write_bytes(
-        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
+        self,
+        topic: str,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        _keep: bool = False,
     ) -> None:
         """One message; log_time is the host arrival time, publish_time the mapped device time."""
         if self._writer is None:
             raise ValueError(f"recorder for {self.path} is closed")
+        if _keep:
+            self._kept[topic] = (data, log_time_ns)
         cid = self._channel(topic)
         self._seq[cid] += 1
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         self._writer.add_message(cid, log_time_ns, data, pub, sequence=self._seq[cid])
         self.n_messages += 1
         self._after_write()
+
+    def keep(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Write and repeat at the start of every later part (a board's hello: each part replays alone)."""
+        self.write_bytes(topic, data, log_time_ns, _keep=True)
 
     def write_json(self, topic: str, obj: dict[str, Any], log_time_ns: int) -> None:
         data = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()

@@ -97,9 +97,11 @@ def test_unplug_replug_marks_the_gap():
         n = len(_decisions(cap))
         _pump(s, lambda: len(_decisions(cap)) > n + 10)
         assert _events(cap, "disconnected") and len(_events(cap, "connected")) == 2
-        gap = _events(cap, "gap")[0]
-        assert gap["detail"] == "reconnect" and gap["lost"] >= 20
-        assert s.status.reconnects == 1 and s.status.dropped == gap["lost"]
+        # under CPU load the fake board may also skip a frame now and then: those are "sequence" gaps
+        gaps = _events(cap, "gap")
+        gap = [g for g in gaps if g["detail"] == "reconnect"][0]
+        assert gap["lost"] >= 20 and all(g["detail"] in ("reconnect", "sequence") for g in gaps)
+        assert s.status.reconnects == 1 and s.status.dropped == sum(g["lost"] for g in gaps)
         s.close()
 
 

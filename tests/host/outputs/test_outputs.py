@@ -97,25 +97,68 @@ def _ws_frames(sock: socket.socket, want: int, timeout_s: float = 5.0) -> list[t
     return out
 
 
+def _ws_connect(port: int) -> socket.socket:
+    c = socket.create_connection(("127.0.0.1", port), timeout=5)
+    key = base64.b64encode(os.urandom(16)).decode()
+    c.sendall(
+        (
+            f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+            "Upgrade: websocket\r\nConnection: Upgrade\r\n"
+            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+            "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
+        ).encode()
+    )
+    head = b""
+    while b"\r\n\r\n" not in head:
+        head += c.recv(1)
+    assert head.startswith(b"HTTP/1.1 101")
+    return c
+
+
+def _ws_send_text(sock: socket.socket, text: str) -> None:
+    """One masked client text frame (RFC 6455 requires clients to mask)."""
+    data, mask = text.encode(), os.urandom(4)
+    n = len(data)
+    head = bytes([0x81]) + (bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + n.to_bytes(2, "big"))
+    sock.sendall(head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data)))
+
+
+def test_foxglove_subscriber_receives_the_decision_messages():
+    sink = FoxgloveSink("127.0.0.1", 0)
+    try:
+        sink.send(DECISIONS_TOPIC, DECISION, 10, 10)  # creates and advertises the channel
+        c = _ws_connect(sink.port)
+        texts = [json.loads(p) for op, p in _ws_frames(c, 2) if op == 1]
+        chans = {ch["topic"]: ch for m in texts if m["op"] == "advertise" for ch in m["channels"]}
+        cid = chans[DECISIONS_TOPIC]["id"]
+        _ws_send_text(c, json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": cid}]}))
+        time.sleep(0.3)  # the server registers the subscription asynchronously
+        later = dict(DECISION, t=1765730001.0, timestamp=1765730001.0)
+        got = []
+        for _ in range(20):  # a log may race the subscription: resend until one arrives
+            sink.send(DECISIONS_TOPIC, later, 123_456_789, 123_456_789)
+            try:
+                got = [p for op, p in _ws_frames(c, 1, timeout_s=0.5) if op == 2 and p[0] == 1]
+            except TimeoutError:
+                continue
+            if got:
+                break
+        c.close()
+        assert got, "no message data frame for the subscription"
+        p = got[0]  # opcode 1 message data: subscription id u32, log time u64 (LE), payload
+        assert int.from_bytes(p[1:5], "little") == 7
+        assert int.from_bytes(p[5:13], "little") == 123_456_789
+        assert json.loads(p[13:]) == later
+    finally:
+        sink.close()
+
+
 def test_foxglove_server_on_loopback_advertises_schemad_channels():
     sink = FoxgloveSink("127.0.0.1", 0)
     try:
         sink.send(DECISIONS_TOPIC, DECISION, 10, 10)
         sink.send("/capskin/b0/device", b"\xa2\x00\x01\x01\x02", 10, 10)
-        c = socket.create_connection(("127.0.0.1", sink.port), timeout=5)
-        key = base64.b64encode(os.urandom(16)).decode()
-        c.sendall(
-            (
-                f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{sink.port}\r\n"
-                "Upgrade: websocket\r\nConnection: Upgrade\r\n"
-                f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-                "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n"
-            ).encode()
-        )
-        head = b""
-        while b"\r\n\r\n" not in head:
-            head += c.recv(1)
-        assert head.startswith(b"HTTP/1.1 101")
+        c = _ws_connect(sink.port)
         texts = [json.loads(p) for op, p in _ws_frames(c, 2) if op == 1]
         c.close()
         ops = {m["op"] for m in texts}

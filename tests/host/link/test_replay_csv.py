@@ -1,0 +1,64 @@
+"""CSV replay through OfflinePipeline (the firmware's standstill code in process): a contact is
+detected, a malformed row is reported with its line number, --on-error stop vs continue."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from capskin.cli import main
+
+PERIOD_S = 0.01
+
+
+def _csv(path, bad_line: int | None = None, bad_text: str = "abc") -> None:
+    """4 s at 10 ms; s0 touched (+2 pF) from 2.5 s to 3.0 s; joints still. `bad_line` is 1-based."""
+    lines = ["# capskin replay test", "t,cap_s0,cap_s1,cap_s2,cap_s3,joint_j1,joint_j2"]
+    for k in range(400):
+        t = k * PERIOD_S
+        c0 = 22.0 if 2.5 <= t < 3.0 else 20.0
+        lines.append(f"{t:.2f},{c0},20.5,21.0,19.5,0.1,-0.2")
+    if bad_line is not None:
+        lines[bad_line - 1] = lines[bad_line - 1].replace(",20.5,", f",{bad_text},")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _replay(capsys, path, *extra):
+    rc = main(["replay", str(path), "--jsonl", "--no-progress", *extra])
+    cap = capsys.readouterr()
+    return rc, [json.loads(x) for x in cap.out.splitlines()], cap.err
+
+
+def test_csv_replay_detects_the_contact(tmp_path, capsys):
+    f = tmp_path / "touch.csv"
+    _csv(f)
+    rc, out, err = _replay(capsys, f)
+    assert rc == 0, err
+    assert len(out) == 400 and out[0]["t"] == 0.0 and set(out[0]["sensors"]) == {"s0", "s1", "s2", "s3"}
+    touched = [m["t"] for m in out if m["sensors"]["s0"]["contact"]]
+    assert touched and 2.5 <= touched[0] < 2.6 and touched[-1] < 3.1  # debounce: a few samples late
+    assert not any(m["sensors"]["s1"]["contact"] for m in out)
+    before = [m for m in out if 1.5 < m["t"] < 2.4]
+    assert all(m["sensors"]["s0"]["base"] == pytest.approx(20.0, abs=0.01) for m in before)
+    assert all(m["sensors"]["s1"]["c"] == pytest.approx(20.5) for m in out)
+    assert all(m["sensors"]["s0"]["degraded"] is False for m in before)
+
+
+@pytest.mark.parametrize("bad_text", ["abc", "", "nan(", "1e999x"])
+def test_malformed_row_stops_with_its_line_number(tmp_path, capsys, bad_text):
+    f = tmp_path / "bad.csv"
+    _csv(f, bad_line=53, bad_text=bad_text)
+    rc, out, err = _replay(capsys, f)
+    assert rc == 1
+    assert f"{f}:53: column cap_s1:" in err and "is not a number" in err
+    assert len(out) == 50  # lines 3..52: everything before the bad row, nothing after
+
+
+def test_malformed_row_is_reported_and_skipped_with_continue(tmp_path, capsys):
+    f = tmp_path / "bad.csv"
+    _csv(f, bad_line=53)
+    rc, out, err = _replay(capsys, f, "--on-error", "continue")
+    assert rc == 0
+    assert f"{f}:53: column cap_s1: 'abc' is not a number" in err
+    assert len(out) == 399  # all rows but the bad one
+    assert any(m["sensors"]["s0"]["contact"] for m in out)
