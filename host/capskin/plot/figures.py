@@ -32,12 +32,14 @@ def _spans(ax, t_s: np.ndarray, mask: np.ndarray, color: str, label: str, alpha:
         ax.axvspan(t_s[a], t_end, color=color, alpha=alpha, lw=0, label=label if n == 0 else None)
 
 
-def timeline(stream: DecisionStream, k: int, path: Path) -> Path:
-    """Fig. 12-style: c, reference, c_max and c_touch over time, detected states shaded."""
+def timeline_figure(stream: DecisionStream, k: int):
+    """Fig. 12-style: c, reference, c_max and c_touch over time, detected states shaded; the lower
+    panel has the levels and the time the method was unsure (grey). Time runs from the first
+    sample (a recording's clock is host time since 1970)."""
     fig, (ax, ax2) = plt.subplots(
         2, 1, figsize=(9, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]}, constrained_layout=True
     )
-    t = stream.t_s
+    t = stream.t_s - stream.t_s[0] if stream.t_s.size else stream.t_s
     ax.plot(t, stream.c_pf[:, k], color="tab:blue", lw=1.0, label="capacitance")
     if stream.has_decisions:
         base = stream.base_pf[:, k]
@@ -46,6 +48,7 @@ def timeline(stream: DecisionStream, k: int, path: Path) -> Path:
         ax.plot(t, base + TOUCH_OFFSET_PF, "-.", color="tab:red", lw=1.0, label="c_touch = base + 1.0 pF")
         _spans(ax, t, stream.contact[:, k], "tab:red", "contact (detected)")
         _spans(ax, t, (stream.proximity[:, k] >= DETECT_LEVEL) & ~stream.contact[:, k], "gold", "proximity")
+        _spans(ax2, t, stream.unsure()[:, k], "0.6", "unsure", alpha=0.35)
         ax2.plot(t, stream.proximity[:, k], color="tab:green", lw=1.0, label="proximity level")
         ax2.step(
             t, stream.contact[:, k].astype(float), where="post", color="tab:red", lw=1.0, label="contact"
@@ -60,11 +63,19 @@ def timeline(stream: DecisionStream, k: int, path: Path) -> Path:
     ax.set_ylabel("capacitance (pF)")
     ax.set_title(f"{stream.title}: {stream.sensors[k]}")
     ax.legend(loc="upper left", fontsize=7, ncol=2)
+    if t.size:
+        ax2.set_xlim(t[0], t[-1])
     ax2.set_ylim(-0.1, 1.1)
-    ax2.set_xlabel("time (s)")
+    ax2.set_xlabel("time since the first sample (s)")
     ax2.set_ylabel("level")
     if ax2.get_legend_handles_labels()[0]:
-        ax2.legend(loc="upper left", fontsize=7, ncol=3)
+        ax2.legend(loc="upper left", fontsize=7, ncol=4)
+    return fig
+
+
+def timeline(stream: DecisionStream, k: int, path: Path) -> Path:
+    """`timeline_figure` saved as a PNG."""
+    fig = timeline_figure(stream, k)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

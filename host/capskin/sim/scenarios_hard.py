@@ -126,6 +126,18 @@ def block_below_beta(seed: int) -> SkinSource:
     )
 
 
+def touch_while_learning(seed: int) -> SkinSource:
+    """Physically plausible, against the paper's assumption (III-B: "the environment will be kept in
+    its initial state for a few seconds after the robot arm has started moving"): a hand rests on
+    Link2 from 2 s after the arm starts sweeping, while the pose model is still learning, for 4 s;
+    then two ordinary touches. Measures whether a hand is learnt into the pose reference."""
+    hands = [
+        approach_touch("link2", 6.0, 1.0, 4.0, retreat_s=1.0, from_mm=60.0),
+        *(approach_touch("link2", t, 3.0, 3.0, from_mm=80.0) for t in (60.0, 90.0)),
+    ]
+    return working("touch_while_learning", seed, 110.0, hands, desc="a hand on Link2 while the model learns")
+
+
 def demo(seed: int) -> SkinSource:
     """45 s at the firmware's 10 ms period: still contact, sweep, moving contact, a block, spikes."""
     j = joint_path([(0.0, 0.0), *sweep(10.0, 43.0, -0.8, 0.8, 6.0, 0.0)])
@@ -153,6 +165,9 @@ HARD_SCENARIOS = [
     Scenario("spikes", "interference spikes, standstill and moving", spikes),
     Scenario(
         "block_below_beta", "moving: a block changes Link1 by less than beta (no split)", block_below_beta
+    ),
+    Scenario(
+        "touch_while_learning", "moving: a hand on Link2 while the pose model learns", touch_while_learning
     ),
     Scenario("demo", "45 s of everything, for ./tools/demo", demo),
 ]

@@ -103,3 +103,11 @@ def test_drift_large_exceeds_the_touch_offset() -> None:
 def test_demo_runs_at_the_firmware_period_for_under_a_minute() -> None:
     src = scenarios.get("demo", 0)
     assert src.period_s == 0.01 and 30.0 <= src.duration_s <= 60.0
+
+
+def test_touch_while_learning_touches_in_the_first_seconds_of_motion() -> None:
+    tr = record(scenarios.get("touch_while_learning", 0))
+    first_move = float(tr.t_s[np.flatnonzero(tr.moving)[0]])
+    onsets = _contact_onsets("touch_while_learning", 1)
+    assert len(onsets) == 3 and 0.0 < onsets[0] - first_move < 3.0  # the paper assumes nothing then
+    assert tr.moving[tr.state[:, 1] == CONTACT].all()
