@@ -59,6 +59,8 @@ K_FIN_SEL = 29
 K_MODE = 30
 K_CMD = 31
 K_N_JOINTS = 32
+K_CHIP_MFRS = 33
+K_CHIP_DEVS = 34
 
 # [flag]
 CONTACT = 1
@@ -70,6 +72,7 @@ ERR_WD = 32
 ERR_AW = 64
 STALE = 128
 SATURATED = 256
+MOVING = 512
 
 # [param]
 P_N = 0
@@ -81,6 +84,11 @@ P_FREEZE = 5
 P_DEBOUNCE = 6
 P_HYSTERESIS_FF = 7
 P_STUCK_TIMEOUT = 8
+P_FREEZE_FF = 9
+P_ABSORB = 10
+P_ABSORB_PCT = 11
+P_DRIFT_FF = 12
+P_REPORT_FF = 13
 
 # [error]
 E_UNKNOWN_TYPE = 1
@@ -132,4 +140,9 @@ PARAM_NAMES = (
     "debounce",
     "hysteresis_ff",
     "stuck_timeout",
+    "freeze_ff",
+    "absorb",
+    "absorb_pct",
+    "drift_ff",
+    "report_ff",
 )

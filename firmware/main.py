@@ -22,6 +22,7 @@ _MASK30 = 0x3FFFFFFF
 _HALF30 = 0x20000000
 _RETRY_US = 1_000_000  # an offline chip is re-initialised this often
 _ERRORS_OFFLINE = 3  # consecutive failed reads before a chip is declared offline
+_OVERRUN_FAULT_US = 10_000_000  # at most one overrun fault per this long (it carries the count)
 
 
 def _diff(a, b):
@@ -83,6 +84,9 @@ class App:
         self.faults_sent = 0
         self.i2c_errors = 0
         self.overruns = 0
+        self._overruns_told = 0
+        self._overrun_next = 0
+        self.ref_updates = 0
         self._rx = bytearray(64)
         self._deframer = wire.Deframer(K.MAX_FRAME)
         self._bus_list = self._buses(bus)
@@ -210,13 +214,18 @@ class App:
                     K.K_FIN_SEL: t.fin_sel,
                 }
             )
-        drv = self.chips[0].drv if self.chips else None
+        mfr, dev = [], []  # every chip, in config order (0 = not answering)
+        for chip in self.chips:
+            mfr.append(chip.drv.manufacturer_id if chip.drv else 0)
+            dev.append(chip.drv.device_id if chip.drv else 0)
         body = {
             K.K_MINOR: K.PROTOCOL_MINOR,
             K.K_FW_VERSION: FIRMWARE_VERSION,
             K.K_BOARD: self.config["board"],
-            K.K_CHIP_MFR: drv.manufacturer_id if drv else 0,
-            K.K_CHIP_DEV: drv.device_id if drv else 0,
+            K.K_CHIP_MFR: mfr[0] if mfr else 0,
+            K.K_CHIP_DEV: dev[0] if dev else 0,
+            K.K_CHIP_MFRS: mfr,
+            K.K_CHIP_DEVS: dev,
             K.K_CHANNELS: chans,
             K.K_PERIOD_US: self.period_us,
             K.K_PARAMS: self.params(),
@@ -278,6 +287,8 @@ class App:
             if body[K.K_MODE] not in (K.MOTION_UNKNOWN, K.MOTION_STILL, K.MOTION_MOVING):
                 raise ValueError("mode %d unknown" % body[K.K_MODE])
             self.motion = body[K.K_MODE]
+            for t in self.trackers:  # moving: the window waits; still/unknown: it restarts
+                t.set_moving(self.motion == K.MOTION_MOVING)
         elif msg_type == K.MSG_STOP:
             self.running = False
         elif msg_type in (K.MSG_PING, K.MSG_REQUEST_HELLO):
@@ -343,7 +354,18 @@ class App:
             self.contact_out.value(1 if contact == self.config["contact_active_high"] else 0)
         self.serial.write(self.packer.pack(self.seq, now, raw, self.base, self.prox, flags))
         self.seq = (self.seq + 1) & 0xFFFF
+        for i in range(self.n):
+            if trackers[i].event:
+                self._reference_update(i, now)
         self._report_changes()
+
+    def _reference_update(self, i, now):
+        """A `reference_update` frame for a tracker's pending event (allocates; rare, see DESIGN.md)."""
+        t = self.trackers[i]
+        t.event = 0
+        self.ref_updates += 1
+        body = {K.K_CH: i, K.K_OLD: t.ev_old, K.K_NEW: t.ev_new, K.K_WINDOW: t.n, K.K_T_US: now}
+        self._send(K.MSG_REFERENCE_UPDATE, body)
 
     def _report_changes(self):
         """A fault frame when a channel turns DEGRADED, ERR_WD or ERR_AW (edges only)."""
@@ -369,6 +391,8 @@ class App:
             if late >= self.period_us:
                 self.overruns += 1
                 self._next_us = (now + self.period_us) & _MASK30
+                if _diff(now, self._overrun_next) >= 0:
+                    self._overrun_fault(now)
             else:
                 self._next_us = (self._next_us + self.period_us) & _MASK30
             self.sample(now)
@@ -376,6 +400,15 @@ class App:
             self.wdt.feed()
         self.poll_commands()
         return due
+
+    def _overrun_fault(self, now):
+        """Rate-limited: one fault per _OVERRUN_FAULT_US with the overruns since the last one."""
+        new = self.overruns - self._overruns_told
+        self._overruns_told = self.overruns
+        self._overrun_next = (now + _OVERRUN_FAULT_US) & _MASK30
+        self.fault(
+            K.SRC_FIRMWARE, K.FAULT_OVERRUN, "%d sample periods overran (%d total)" % (new, self.overruns)
+        )
 
     def run_forever(self):
         """Loop step() at the sample period until a host `stop`; exceptions become faults."""

@@ -36,12 +36,17 @@ ERR_WD = 32
 ERR_AW = 64
 STALE = 128
 SATURATED = 256
+MOVING = 512
 PROX_SCALE = 1000
 FULL_SCALE = 0x0FFFFFFF
 REFRESH_FF = 100  # re-linearise when the reference has moved this far (error: DESIGN.md)
 _MARGIN = 1.25  # dmax covers 1.25x the widest window that can still pass eq. (9)
 _SMALL = 1 << 30  # not itself a small int: never use it on the per-sample path
 _SMALL_MAX = 0x3FFFFFFF
+FINE_FF = 300  # the fine (detrended) window sums cover this far around their anchor
+RAMP_PCT = 200  # a window extrapolates its trend only if its detrended std is within this % of the floor
+# reference_update reasons (Channel.event; main.py sends the frame)
+EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = 1, 2, 3, 4
 
 # name: (default, low, high); defaults of the beyond-the-paper features from DESIGN.md
 PARAMS = {
@@ -54,6 +59,10 @@ PARAMS = {
     "debounce": (3, 1, 1000),
     "hysteresis_ff": (150, 0, 1000000),
     "stuck_timeout": (1000, 0, _SMALL_MAX),
+    "absorb": (50, 0, 100000),
+    "absorb_pct": (115, 100, 300),
+    "drift_ff": (400, 0, 100000),
+    "report_ff": (100, 1, 100000),
 }
 
 
@@ -90,6 +99,21 @@ class Channel:
         self.shift = 0
         self.anchor = 0
         self.limited = False
+        self.moving = False
+        self.fshift = 0
+        self.fdmax = 1
+        self.floor = 0  # learned quiet noise floor: detrended n*SS of clear windows (fine quanta^2)
+        self.qlim = 0  # quiet limit derived from floor and absorb_pct
+        self.rlim = 0  # ramp limit derived from floor and RAMP_PCT
+        self.resid = 0  # detrended n*SS of the current window (fine quanta^2), set when still
+        self.trend = 0  # fitted line's end minus the window mean (counts), set when still
+        self._quiet = 0  # consecutive held samples with a quiet, level window
+        self._unsure = False  # DEGRADED latched from the first quiet held sample until the hold ends
+        self.event = 0  # pending reference_update reason (EV_*); main.py sends and clears it
+        self.ev_old = 0
+        self.ev_new = 0
+        self._rep_base = 0
+        self._rep_age = 0
         self.set_params(**params)
 
     # ---- parameters (floats, allocation allowed) ---------------------------------------------
@@ -144,6 +168,8 @@ class Channel:
         self.k_clear = self._offset(c0, self.touch_offset_ff - self.hysteresis_ff)
         self.k_freeze = max(1, self._offset(c0, self.freeze_ff))
         self.k_band = max(1, self._offset(c0, REFRESH_FF))
+        self.k_drift = self._offset(c0, self.drift_ff) >> 1  # a window's trend end offset is half its rise
+        self.k_report = max(1, self._offset(c0, self.report_ff))
         ps = 0
         while (self.k_max >> ps) * PROX_SCALE >= _SMALL:
             ps += 1
@@ -165,6 +191,17 @@ class Channel:
         alpha_q = alpha_cnt / (1 << shift)
         self.var_limit = min(_SMALL - 1, int(alpha_q * alpha_q * n * (n - 1)))  # eq. (8)-(9)
         self.dmax = dmax
+        self._limits()
+        fdmax = 16383 // n  # fine sums: n*S2, S1^2 and 3*(U/n)^2 all < 2**28
+        fine_cnt = FINE_FF / 1000.0 * slope
+        fshift = 0
+        while (fdmax - 1) << fshift < fine_cnt:
+            fshift += 1
+        if fshift != self.fshift or fdmax != self.fdmax:
+            self.fshift, self.fdmax = fshift, fdmax
+            self.floor = self.qlim = self.rlim = 0  # a new quantum: learn the floor again
+            if self.count_in:
+                self._rebuild_fine(self.ring[(self.pos - 1) % n])
         if shift != self.shift:
             self.shift = shift
             if self.count_in:  # re-anchor at the newest sample: keeps the dmax argument of DESIGN.md
@@ -179,6 +216,66 @@ class Channel:
         self.s2 = 0
         self.s1f = 0
         self.n_far = 0
+        self._reset_fine(anchor)
+
+    def _reset_fine(self, anchor):
+        self.fanchor = anchor
+        self.fs1 = self.fs2 = self.fu = self.f_far = 0
+        self.f_age = 0
+
+    def _limits(self):
+        """Quiet and ramp limits on the detrended n*SS from the floor (percent of the floor's std)."""
+        f, pct = self.floor, self.absorb_pct
+        self.qlim = (f // 100) * pct // 100 * pct
+        self.rlim = (f // 100) * RAMP_PCT // 100 * RAMP_PCT
+
+    def _fdev(self, raw):
+        """Fine deviation of a sample from the fine anchor, clamped at fdmax (far ones counted)."""
+        d = (raw - self.fanchor) >> self.fshift
+        fd = self.fdmax
+        if d > fd:
+            return fd + 1
+        if d < -fd:
+            return -fd - 1
+        return d
+
+    def _rebuild_fine(self, anchor):
+        """Re-anchor the fine sums and recompute them oldest to newest: O(n), rate-limited."""
+        ring, n, count_in = self.ring, self.n, self.count_in
+        self._reset_fine(anchor)
+        start = self.pos - count_in
+        for j in range(count_in):
+            self._fine_add(self._fdev(ring[(start + j) % n]), j)
+
+    def _fine_add(self, d, i):
+        """Add the fine deviation d at window index i (0 = oldest) to S1, S2, U = sum (2i-(n-1)) d."""
+        fd = self.fdmax
+        if d > fd or d < -fd:
+            self.f_far += 1
+        self.fs1 += d
+        self.fs2 += d * d
+        self.fu += (2 * i - self.n + 1) * d
+
+    def _fine_slide(self, d0, d):
+        """Full window: drop the oldest (d0), shift every index down by one, add the newest (d)."""
+        n1 = self.n - 1
+        fd = self.fdmax
+        if d0 > fd or d0 < -fd:
+            self.f_far -= 1
+        if d > fd or d < -fd:
+            self.f_far += 1
+        s1 = self.fs1 - d0
+        self.fu += n1 * d0 - 2 * s1 + n1 * d
+        self.fs1 = s1 + d
+        self.fs2 += d * d - d0 * d0
+
+    def _fine_stats(self):
+        """Detrended n*SS (resid, fine quanta^2) and the fitted line's end offset (trend, counts)."""
+        n, s1, u = self.n, self.fs1, self.fu
+        a = u // n  # u / sqrt(n^2 - 1) to within 1/n^2
+        r = n * self.fs2 - s1 * s1 - 3 * a * a
+        self.resid = r if r > 0 else 0
+        self.trend = ((3 * u) // (n * (n + 1))) << self.fshift
 
     def _rebuild(self, anchor):
         """Re-anchor and recompute the sums from the ring: O(n), only on a far jump or a new shift."""
@@ -204,11 +301,21 @@ class Channel:
 
     def _push(self, raw):
         d = (raw >> self.shift) - (self.anchor >> self.shift)
-        if self.count_in == 0 or d > self.dmax or d < -self.dmax:
+        count_in = self.count_in
+        if count_in == 0:
+            self.fanchor = raw
+        fdn = self._fdev(raw)
+        if count_in == self.n:
+            self._fine_slide(self._fdev(self.ring[self.pos]), fdn)
+        else:
+            self._fine_add(fdn, count_in)
+        if self.f_age < _SMALL_MAX:
+            self.f_age += 1
+        if count_in == 0 or d > self.dmax or d < -self.dmax:
             self._store(raw)
             self._rebuild(raw)  # newest sample far from the anchor: it becomes the anchor
             return
-        if self.count_in == self.n:
+        if count_in == self.n:
             self._add(self.ring[self.pos], -1)
         self._store(raw)
         self._add(raw, 1)
@@ -236,13 +343,44 @@ class Channel:
     def recalibrate(self):
         """Accept the current window as the reference (host command); no window -> no reference."""
         m = self.window_mean()
+        old = self.base
         self.base = m
         self._held = False
         self._stuck = 0
+        self._quiet = 0
+        self._unsure = False
         if m:
-            self._accept(m)
+            self._accept(m, EV_RECAL, old)
 
-    def _accept(self, m):
+    def set_moving(self, moving):
+        """Host motion mode: while moving the window is not a standstill window (the pose changes
+        the reference), so updates are held; back at still the window restarts from still data."""
+        moving = bool(moving)
+        if self.moving and not moving:
+            self._reset_window(0)
+            self._held = False
+            self._stuck = 0
+            self._quiet = 0
+            self._unsure = False
+        self.moving = moving
+
+    def _event(self, reason, old, new):
+        self.event = reason
+        self.ev_old = old
+        self.ev_new = new
+        self._rep_base = new
+        self._rep_age = 0
+
+    def _accept(self, m, reason=0, old=0):
+        """Take m as the reference; note a reference_update when it is one worth reporting."""
+        if reason:
+            self._event(reason, old, m)
+        elif not old:
+            self._event(EV_FIRST, 0, m)
+        elif self._rep_age >= self.n and (
+            m - self._rep_base > self.k_report or self._rep_base - m > self.k_report
+        ):
+            self._event(EV_MOVED, self._rep_base, m)  # rate-limited: one per window at most
         self.base = m
         self.updates += 1
         lin = self._lin
@@ -261,18 +399,17 @@ class Channel:
         if not self._lin:
             self.anchor = raw
             self._refresh(raw)
-        self._push(raw)
+        if self._rep_age < _SMALL_MAX:
+            self._rep_age += 1
         base = self.base
-        if self.still():
-            m = self.window_mean()
-            k = self.k_freeze
-            if base and self.freeze and (self._contact or base - m > k or base - raw > k):
-                self._held = True  # (a): a still hand/body is not taken as the reference
-            else:
-                self._held = False
-                self._stuck = 0
-                self._accept(m)
-                base = m
+        if self.moving:
+            flags |= MOVING  # host: the arm moves; its pose model is in charge, the window waits
+        else:
+            self._push(raw)
+            if self.f_far and self.f_age >= self.n:
+                self._rebuild_fine(raw)  # fine sums re-anchored at most once per window
+            if self.still():
+                base = self._standstill(raw, base)
         if not base:
             self.prox = 0
             self.flags = flags
@@ -307,10 +444,48 @@ class Channel:
             flags |= FROZEN
             if self._stuck < _SMALL_MAX:
                 self._stuck += 1
-            if self.stuck_timeout and self._stuck >= self.stuck_timeout:
-                flags |= DEGRADED  # (c): report, do not silently clear
+            if self._unsure or (self.stuck_timeout and self._stuck >= self.stuck_timeout):
+                flags |= DEGRADED  # (c): report, do not silently clear; unsure while absorbing
         self.flags = flags
         return flags
+
+    def _standstill(self, raw, base):
+        """Eq. (9) holds: update the reference, hold it (freeze), or absorb a held level (DESIGN.md)."""
+        m = self.window_mean()
+        self._fine_stats()
+        resid, trend = self.resid, self.trend
+        clean = not self.f_far and self.floor
+        if clean and resid <= self.rlim and -self.k_drift <= trend <= self.k_drift:
+            m += trend  # a clean ramp (drift): the reference is the line's end, not the lagging mean
+        k = self.k_freeze
+        if base and self.freeze and (self._contact or base - m > k or base - raw > k):
+            self._held = True  # (a): a still hand/body is not taken as the reference
+            kd = self.k_drift if self.k_drift > k else k
+            level = -kd <= trend <= kd  # level, or a ramp no steeper than drift
+            if clean and not self._contact and level and resid <= self.qlim:
+                self._quiet += 1  # far stiller than a living hand: a block or the environment
+                if self.absorb and self._quiet >= self.absorb >> 1:
+                    self._unsure = True  # DEGRADED for the second half of the run, before absorbing
+            else:
+                self._quiet = 0
+            if self.absorb and self._quiet >= self.absorb:
+                self._held = False
+                self._stuck = 0
+                self._quiet = 0
+                self._unsure = False
+                self._accept(m, EV_ABSORB, base)
+                return m
+            return base
+        if not self._held and self.prox == 0 and not self.f_far:
+            f = self.floor  # clear and accepted: learn the channel's quiet floor
+            self.floor = resid if not f else f + ((resid - f) >> 4)
+            self._limits()
+        self._held = False
+        self._stuck = 0
+        self._quiet = 0
+        self._unsure = False
+        self._accept(m, 0, base)
+        return m
 
     def update(self, raw, in_flags=0):
         """Host convenience: step() and return (base, prox, flags)."""

@@ -334,6 +334,8 @@ _SCHEMA = {
         (K.K_PARAMS, _D, 1, None),
         (K.K_MAX_FRAME, _U, 1, None),
         (K.K_N_JOINTS, _U, 0, None),
+        (K.K_CHIP_MFRS, _LU, 0, 0xFFFF),
+        (K.K_CHIP_DEVS, _LU, 0, 0xFFFF),
     ),
     K.MSG_SAMPLE: (
         _SEQ,

@@ -64,13 +64,21 @@ def decoded():
 
 
 def test_sample_path_runs_1000_samples_under_heap_lock(micropython):
+    move = wire.encode_frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 1, keys.K_MODE: keys.MOTION_MOVING})
+    still = wire.encode_frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 2, keys.K_MODE: keys.MOTION_STILL})
     code = (
         SETUP
+        + f"MOVE = {move!r}\nSTILL = {still!r}\n"
         + """
 for c in range(4):
     chip.set_count(c, 12500000)
 app = main.App(bus=chip, serial=ser, clock=clk)
 drive(200)
+ser.inbox = bytearray(MOVE)  # moving then still: the window restarts (allocation allowed here)
+drive(20)
+ser.inbox = bytearray(STILL)
+drive(200)  # refilled from still samples; its reference_update is sent before the lock
+assert not app.trackers[0].moving and app.ref_updates >= 4
 ser.keep = False
 def locked():
     micropython.heap_lock()
@@ -250,3 +258,84 @@ def test_hello_decodes_on_the_host():
     assert ch0[keys.K_F_REF_HZ] == 40_000_000 and ch0[keys.K_FIN_SEL] == 2 and ch0[keys.K_L_NH] == 18000
     assert cbor2.loads(bytes(wire.encode_message(t, body)))[keys.K_TYPE] == keys.MSG_HELLO
     assert app.params()[keys.P_N] == 100
+
+
+def _frame(msg_type: int, body: dict) -> bytes:
+    return wire.encode_frame(msg_type, body)
+
+
+def test_reference_updates_motion_mode_hello_ids_and_overrun_fault(micropython):
+    """First reference, recalibrate and a held block absorbed send reference_update; moving holds the
+    window and flags MOVING; back at still the first reference comes from still samples only."""
+    moving = _frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 1, keys.K_MODE: keys.MOTION_MOVING})
+    still = _frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 2, keys.K_MODE: keys.MOTION_STILL})
+    recal = _frame(keys.MSG_RECALIBRATE, {keys.K_SEQ: 3, keys.K_CH: 0})
+    code = (
+        SETUP
+        + f"""
+def run(k, count0):
+    for i in range(k):
+        chip.set_count(0, count0 + (i * 7919) % 300)
+        for c in range(1, 4):
+            chip.set_count(c, 12500000 + c * 50000)
+        clk.advance_us(10000)
+        app.step()
+app = main.App(bus=chip, serial=ser, clock=clk)
+out = []
+def log(tag):
+    for t, body in decoded():
+        if t == keys.MSG_REFERENCE_UPDATE:
+            out.append([tag, "R", body[keys.K_CH], body[keys.K_OLD], body[keys.K_NEW], body[keys.K_WINDOW]])
+        elif t == keys.MSG_SAMPLE:
+            out.append([tag, "S", body[keys.K_FLAGS][0], body[keys.K_BASE][0]])
+        elif t == keys.MSG_FAULT:
+            out.append([tag, "F", body[keys.K_CODE]])
+        elif t == keys.MSG_HELLO:
+            ids = [body[keys.K_CHIP_MFRS], body[keys.K_CHIP_DEVS]]
+            out.append([tag, "H"] + ids + [body[keys.K_PARAMS][keys.P_FREEZE_FF]])
+log("boot")
+run(150, 12500000)
+log("first")
+ser.inbox = bytearray({moving!r})
+run(50, 12550000)
+log("moving")
+ser.inbox = bytearray({still!r})
+run(150, 12550000)
+log("still")
+run(600, 12500000)  # +~0.8 pF held still and stiller than a hand: DEGRADED, then absorbed
+log("block")
+ser.inbox = bytearray({recal!r})
+run(5, 12500000)
+log("recal")
+for k in range(3):  # three overruns within 10 s: one fault (rate-limited), carrying the count
+    clk.advance_us(50000)
+    app.step()
+log("late")
+clk.advance_us(11000000)
+app.step()
+log("later")
+import json
+print(json.dumps(out))
+"""
+    )
+    out = json.loads(micropython.run(code, timeout=120).text)
+    by = lambda tag, kind: [r for r in out if r[0] == tag and r[1] == kind]  # noqa: E731
+    hello = by("boot", "H")[0]
+    assert hello[2] == [0x5449] and hello[3] == [0x3055] and hello[4] == 100
+    first = by("first", "R")
+    assert [(r[2], r[3], r[5]) for r in first] == [(c, 0, 100) for c in range(4)]  # every channel, old 0
+    assert all(s[2] & keys.MOVING for s in by("moving", "S")[1:])
+    still = by("still", "S")
+    assert not still[-1][2] & keys.MOVING
+    # the window restarted: no reference update until it refilled with still data, then the new level
+    ups = by("still", "R")
+    assert len(ups) == 1 and ups[0][2] == 0 and abs(ups[0][4] - 12550150) < 200
+    block = by("block", "S")
+    first_deg = next(i for i, s in enumerate(block) if s[2] & keys.DEGRADED)
+    absorbed = by("block", "R")
+    assert absorbed and abs(absorbed[0][4] - 12500150) < 200 and abs(absorbed[0][3] - ups[0][4]) < 200
+    assert [r[2] for r in by("block", "F")] == [keys.FAULT_STUCK]  # DEGRADED shown (and told) first
+    assert first_deg < next(i for i, s in enumerate(block) if s[3] == absorbed[0][4])
+    assert [r[2] for r in by("recal", "R")] == [0]
+    overrun = [r[0] for r in out if r[1] == "F" and r[2] == keys.FAULT_OVERRUN]
+    assert overrun.count("later") == 1 and 1 <= len(overrun) <= 2  # at most one per 10 s

@@ -64,7 +64,9 @@ def build(segments, seed: int, start_pf: float) -> np.ndarray:
     alpha_ff=st.sampled_from([200, 500, 1000]),
 )
 def test_matches_float64_oracle(segments, seed, start_pf, n, alpha_ff):
-    ch = standstill.Channel(n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0)
+    ch = standstill.Channel(
+        n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0, drift_ff=0
+    )
     c_in = build(segments, seed, start_pf)
     raw = counts_for(ch, c_in)
     c = exact_pf(ch, raw)  # what the counts really mean
@@ -161,7 +163,7 @@ def steady(k, level=68.0, noise=0.005, seed=0):
 def test_freeze_keeps_a_still_hand_out_of_the_reference():
     hand = np.concatenate([steady(300), steady(600, level=68.8, seed=1)])
     off = standstill.Channel(freeze=0)
-    on = standstill.Channel(freeze=1, stuck_timeout=400)
+    on = standstill.Channel(freeze=1, stuck_timeout=400, absorb=0)  # no tremor: absorb would take it
     r_off, r_on = run(off, hand), run(on, hand)
     base_off_pf = off.c_pf(r_off[-1][0])
     assert abs(base_off_pf - 68.8) < 0.02 and r_off[-1][1] == 0  # paper: the hand became the reference
@@ -193,3 +195,84 @@ def test_stale_and_saturated_do_not_enter_the_window():
     _, _, f = ch.update(12_000_000, keys.STALE)
     assert f & keys.STALE
     assert (ch.base, ch.count_in) == (base, count_in)
+
+
+def _run_level(ch, rng, c_pf: float, samples: int, noise_pf: float, extra_pf: float = 0.0) -> list[int]:
+    """Feed a level with white noise plus extra (a living hand's tremor) noise; return the flags."""
+    out = []
+    for _ in range(samples):
+        c = c_pf + rng.normal(0, noise_pf) + rng.normal(0, extra_pf)
+        out.append(ch.step(int(round(ch.count(c)))))
+    return out
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1), noise_ff=st.sampled_from([5, 10, 15]), rise_ff=st.sampled_from([300, 800])
+)
+def test_a_still_block_is_absorbed_after_degraded_a_trembling_hand_is_not(seed, noise_ff, rise_ff):
+    """Issue 4 (a): a held level far stiller than a hand (the block) becomes the reference, with
+    DEGRADED shown first and an EV_ABSORB event; the same level with tremor-like extra variance
+    (std 1.5x the channel's floor) stays held (FROZEN) however long it lasts."""
+    rng = np.random.default_rng(seed)
+    noise = noise_ff / 1000.0
+    block, hand = standstill.Channel(), standstill.Channel()
+    for ch in (block, hand):
+        _run_level(ch, rng, 68.0, 300, noise)
+        assert ch.floor > 0 and ch.base
+    base0 = hand.base
+    flags = _run_level(block, rng, 68.0 + rise_ff / 1000.0, 600, noise)
+    first_deg = next(i for i, f in enumerate(flags) if f & standstill.DEGRADED)
+    first_clear = next(i for i, f in enumerate(flags) if not f & standstill.FROZEN and i > 0)
+    assert first_deg < first_clear  # unsure is reported before the level is taken in
+    assert abs(block.c_pf(block.base) - (68.0 + rise_ff / 1000.0)) < 0.01
+    flags = _run_level(hand, rng, 68.0 + rise_ff / 1000.0, 1500, noise, extra_pf=noise * 1.12)
+    assert hand.base == base0 and flags[-1] & standstill.FROZEN  # never silently the reference
+
+
+def test_contact_is_never_absorbed_and_drift_is_followed_without_lag():
+    rng = np.random.default_rng(5)
+    ch = standstill.Channel()
+    _run_level(ch, rng, 68.0, 300, 0.01)
+    base0 = ch.base
+    flags = _run_level(ch, rng, 69.5, 3000, 0.005)  # a still, noise-free-ish contact for 30 s
+    assert ch.base == base0 and all(f & standstill.CONTACT for f in flags[10:])
+    # drift_large's steepest part: 15 fF/sample... here 2.5 pF over 1500 samples (1.7 fF/sample)
+    ch = standstill.Channel()
+    _run_level(ch, rng, 68.0, 300, 0.01)
+    lag = []
+    for i in range(1500):
+        c = 68.0 + 2.5 * i / 1500
+        f = ch.step(int(round(ch.count(c + rng.normal(0, 0.01)))))
+        assert not f & (standstill.FROZEN | standstill.CONTACT)
+        lag.append(c - ch.c_pf(ch.base))
+    assert max(lag[300:]) < 0.03  # the paper's plain mean would lag by n/2 samples = 0.083 pF
+
+
+def test_moving_holds_updates_and_restarts_the_window():
+    rng = np.random.default_rng(1)
+    ch = standstill.Channel()
+    _run_level(ch, rng, 68.0, 200, 0.01)
+    base0, updates = ch.base, ch.updates
+    ch.set_moving(True)
+    flags = _run_level(ch, rng, 67.0, 200, 0.01)  # the pose lowers the capacitance: not a standstill
+    assert ch.base == base0 and ch.updates == updates and all(f & standstill.MOVING for f in flags)
+    ch.set_moving(False)
+    _run_level(ch, rng, 67.5, ch.n - 1, 0.01)
+    assert ch.base == base0  # the window holds only still samples and is not full yet
+    _run_level(ch, rng, 67.5, 1, 0.01)
+    assert abs(ch.c_pf(ch.base) - 67.5) < 0.005 and ch.event  # first still window: reported
+
+
+def test_reference_update_events_are_rate_limited():
+    ch = standstill.Channel(report_ff=20)
+    events = []
+    for i in range(3000):  # 1 pF over 3000 samples: 0.33 fF per sample
+        ch.step(int(round(ch.count(68.0 + i / 3000))))
+        if ch.event:
+            events.append((i, ch.event))
+            ch.event = 0
+    assert events[0][1] == standstill.EV_FIRST
+    gaps = [b[0] - a[0] for a, b in zip(events, events[1:], strict=False)]
+    assert all(e == standstill.EV_MOVED for _, e in events[1:]) and len(events) > 5
+    assert min(gaps) >= ch.n  # at most one per window

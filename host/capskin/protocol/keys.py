@@ -63,6 +63,8 @@ class Key(IntEnum):
     MODE = 30
     CMD = 31
     N_JOINTS = 32
+    CHIP_MFRS = 33
+    CHIP_DEVS = 34
 
 
 class Flag(IntFlag):
@@ -75,6 +77,7 @@ class Flag(IntFlag):
     ERR_AW = 64
     STALE = 128
     SATURATED = 256
+    MOVING = 512
 
 
 class Param(IntEnum):
@@ -87,6 +90,11 @@ class Param(IntEnum):
     DEBOUNCE = 6
     HYSTERESIS_FF = 7
     STUCK_TIMEOUT = 8
+    FREEZE_FF = 9
+    ABSORB = 10
+    ABSORB_PCT = 11
+    DRIFT_FF = 12
+    REPORT_FF = 13
 
 
 class ErrorCode(IntEnum):

@@ -49,6 +49,8 @@ class Hello:
     max_frame: int
     minor: int = 0
     n_joints: int | None = None
+    chip_mfrs: tuple[int, ...] | None = None  # every chip, config order; chip_mfr/dev is the first
+    chip_devs: tuple[int, ...] | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.HELLO
     FIELDS: ClassVar[tuple[Field, ...]] = (
@@ -62,6 +64,8 @@ class Hello:
         ("params", Key.PARAMS, "d", True, None),
         ("max_frame", Key.MAX_FRAME, "u", True, None),
         ("n_joints", Key.N_JOINTS, "u", False, None),
+        ("chip_mfrs", Key.CHIP_MFRS, "U", False, 0xFFFF),
+        ("chip_devs", Key.CHIP_DEVS, "U", False, 0xFFFF),
     )
 
     def param(self, name: str) -> int | None:
