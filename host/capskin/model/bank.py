@@ -74,10 +74,15 @@ class PoseModelBank:
         joint_masks: np.ndarray | None = None,
         sensor_links: Sequence[int] | None = None,
         joint_range_rad: np.ndarray | None = None,
+        period_s: float | None = None,
     ) -> None:
         if n_sensors < 1 or n_joints < 1:
             raise ValueError(f"need >= 1 sensor and >= 1 joint, got {n_sensors} sensors, {n_joints} joints")
         cfg = config or ModelConfig()
+        if cfg.in_seconds:  # gamma_s / epsilon_s: converted with the sample period
+            if period_s is None:
+                raise ValueError("gamma_s/epsilon_s need the sample period: pass period_s")
+            cfg = cfg.in_samples(period_s)
         self.config = cfg
         if joint_masks is None:
             masks = default_masks(n_sensors, n_joints, sensor_links)
@@ -93,12 +98,15 @@ class PoseModelBank:
             cfg.velocity_terms,
             cfg.velocity_scale_rad_s,
             cfg.coverage_bins,
+            cfg.combo_bins,
+            cfg.combo_cells,
         )
         k, p, nj, nb = n_sensors, self.basis.n_terms, n_joints, cfg.coverage_bins
         self.n_sensors, self.n_joints, self.n_terms = k, nj, p
         self.n_min = cfg.min_samples or 2 * p
         ring = cfg.epsilon - 1  # samples i_e^- + 1 .. i - 1 leave the old fit at a trigger
-        self.fits = GrowingFits(self.basis.term_mask, nj, nb, cfg.ridge, ring, cfg.refresh_per_frame)
+        nc = self.basis.n_cells
+        self.fits = GrowingFits(self.basis.term_mask, nj, nb, cfg.ridge, ring, cfg.refresh_per_frame, nc)
         self.c0_pf = np.zeros(k)  # centring offset: the first valid sample of each sensor
         self._has_c0 = np.zeros(k, dtype=bool)
         self.split = np.zeros(k, dtype=bool)
@@ -107,7 +115,13 @@ class PoseModelBank:
         self.score_new = np.zeros(k, dtype=np.int64)
         self.score_draw = np.zeros(k, dtype=np.int64)
         self.theta_old = np.zeros((k, p))
-        self.old = FitStats(np.zeros((k, p, p)), np.zeros((k, p)), np.zeros(k), np.zeros((k, nj, nb)))
+        self.old = FitStats(
+            np.zeros((k, p, p)),
+            np.zeros((k, p)),
+            np.zeros(k),
+            np.zeros((k, nj, nb)),
+            np.zeros((k, nc), np.float32),
+        )
         self.i = 0  # index of the next frame
         self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
         self.i_e_minus = np.full(k, -1, dtype=np.int64)
@@ -137,9 +151,11 @@ class PoseModelBank:
             u, inside = b.scale(q)
             phi = b.features(u, self._velocity(q, t_s))
             bins = b.bin_of(u)
+            cell = b.cell_of(u)
         else:
             phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
             bins = np.zeros(self.n_joints, dtype=np.int64)
+            cell = np.zeros(self.n_sensors, dtype=np.int64)
         phik = phi * self.fits.tmask
         with np.errstate(invalid="ignore"):
             valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
@@ -152,8 +168,11 @@ class PoseModelBank:
         pred_g = self.c0_pf + self.fits.predict(phik)
         pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
         split, fits = self.split, self.fits
-        seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen)
-        seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen) if split.any() else split
+        seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, cell)
+        if split.any():
+            seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, cell)
+        else:
+            seen_o = split
         ready_g = fits.n >= self.n_min
         # eq. (11): the fit in charge misses the new sample by more than beta
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
@@ -190,7 +209,7 @@ class PoseModelBank:
             & ~(self.split & (self.gap > 0))
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
         )
-        fits.add(phi, phik, bins, cc, w.astype(np.float64))
+        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64))
         self.i += 1
         return step
 
@@ -205,6 +224,7 @@ class PoseModelBank:
             st = fits.split_off(t)
             self.theta_old[t], _ = fits.solve(t, st)
             self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
+            self.old.cells[t] = st.cells
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -222,7 +242,11 @@ class PoseModelBank:
             event[won_new] = EVENT_ADOPTED
         if won_old.size:  # old fit kept; samples after i_e^- are ignored, learning resumes now
             st = FitStats(
-                self.old.gd[won_old], self.old.r[won_old], self.old.n[won_old], self.old.hist[won_old].copy()
+                self.old.gd[won_old],
+                self.old.r[won_old],
+                self.old.n[won_old],
+                self.old.hist[won_old].copy(),
+                self.old.cells[won_old].copy(),
             )
             theta, inv = fits.solve(won_old, st)
             fits.restore(won_old, st, theta, inv)

@@ -3,9 +3,21 @@
 The paper fits a 4th-order polynomial of the pose (Table I, section IV.A). Raw monomials of angles
 in radians are badly conditioned at degree 4; here each angle is mapped to u in [-1, 1] over its
 configured range and the terms are products of Legendre polynomials P_n(u), which are bounded by 1
-and near-orthogonal for poses spread over the range. The scaling is fixed (not re-learnt) because
-sufficient statistics are only additive in a fixed basis; the coverage bins below record which part
-of the range the data actually covers.
+and near-orthogonal for poses spread over the range.
+
+Why the configured joint range and not the observed one (issue 5 allows "or equal"): re-scaling to
+a growing observed range is a linear map T of the basis (G -> T^T G T, r -> T^T r), but
+* the ridge penalty (eq. 10 as regularised here) is ridge * |theta|^2 in the current basis; after
+  a change of scale it would be ridge * |T theta|^2, so a fit would no longer equal a batch ridge fit
+  of any one problem (the oracle tests) unless the penalty is carried along as a matrix;
+* the coverage histograms and the combination grid bin in u; re-binning counts when the range
+  grows is lossy, and "seen" must never become more generous by accident;
+* the first seconds of motion (the paper's learning assumption) cover a small range, so the scale
+  would change most exactly when the model is being learnt and arbitrated.
+What observed-range scaling buys is conditioning when the data covers a small part of the range;
+the ridge term bounds that (a direction the data does not excite stays at 0) and the coverage check
+keeps the reference from being used outside the data. So the scale is fixed at the configured joint
+limits (default -pi..pi); give `joint_range_rad` the arm's real limits for the best conditioning.
 """
 
 from __future__ import annotations
@@ -64,6 +76,8 @@ class PoseBasis:
         velocity_terms: bool = False,
         velocity_scale_rad_s: float = 1.0,
         coverage_bins: int = 32,
+        combo_bins: int = 8,
+        combo_cells: int = 4096,
     ) -> None:
         masks = np.asarray(joint_masks, dtype=bool)
         if masks.ndim != 2 or masks.shape[1] < 1:
@@ -85,6 +99,13 @@ class PoseBasis:
         self.term_mask = ~np.any(uses[None, :, :] & ~masks[:, None, :], axis=2)
         self.joint_masks = masks
         self._cols = np.arange(self.n_joints)
+        # joint-combination grid: combo_bins per joint over each sensor's masked joints (see cell_of)
+        self.combo_bins = combo_bins
+        full = combo_bins**self.n_joints
+        self.cells_exact = full <= combo_cells
+        self.n_cells = full if self.cells_exact else _prime_at_most(combo_cells)
+        stride = np.array([pow(combo_bins, j, self.n_cells) for j in range(self.n_joints)], dtype=np.int64)
+        self._cell_w = masks.astype(np.int64) * stride[None, :]  # (K, L)
 
     def scale(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u in [-1, 1] per joint (clipped) and whether each joint was inside its range."""
@@ -106,6 +127,23 @@ class PoseBasis:
     def bin_of(self, u: np.ndarray) -> np.ndarray:
         """Coverage bin per joint for scaled angles u."""
         return np.minimum((0.5 * (u + 1.0) * self.bins).astype(np.int64), self.bins - 1)
+
+    def cell_of(self, u: np.ndarray) -> np.ndarray:
+        """Joint-combination cell of scaled angles u for each sensor (its masked joints only), (K,).
+
+        Exact (one cell per combination) while combo_bins^L <= combo_cells; beyond, the full index
+        is hashed modulo a prime, so two far-apart combinations can share a cell (an unseen pose can
+        then pass as seen, with a chance of about the fraction of occupied cells).
+        """
+        cb = np.minimum((0.5 * (u + 1.0) * self.combo_bins).astype(np.int64), self.combo_bins - 1)
+        return (self._cell_w @ cb) % self.n_cells
+
+
+def _prime_at_most(n: int) -> int:
+    for m in range(max(n, 2), 1, -1):
+        if all(m % d for d in range(2, math.isqrt(m) + 1)):
+            return m
+    return 2
 
 
 def _ranges(joint_range_rad: np.ndarray | None, n_joints: int) -> tuple[np.ndarray, np.ndarray]:

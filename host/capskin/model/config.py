@@ -16,11 +16,21 @@ DEVICE_HYSTERESIS_FF = 150  # `hysteresis_ff` default
 
 @dataclass(frozen=True)
 class ModelConfig:
-    """Pose-dependent reference model (paper section III.B, Table I)."""
+    """Pose-dependent reference model (paper section III.B, Table I).
+
+    gamma and epsilon are in samples, as in Table I. The paper sampled every 0.15 s, so its 50 and
+    10 samples were 7.5 s and 1.5 s; at this system's 100 Hz the same numbers are 0.5 s and 0.1 s: an
+    object that stays still for more than about (epsilon + gamma) samples = 0.6 s while the arm
+    moves is adopted into the reference, and a trigger discards only 0.1 s either side. To keep the
+    paper's times instead, set `gamma_s`/`epsilon_s` (seconds); `in_samples(period_s)` converts them
+    with the sample period (PoseModelBank does so when given `period_s`), rounding to >= 1 sample.
+    """
 
     beta_pf: float = 0.5  # eq. (11), (17), (20): trigger and acceptance threshold
     gamma: int = 50  # score a fit must exceed to win the arbitration (samples)
     epsilon: int = 10  # eqs. (12)-(13): samples left out either side of the trigger
+    gamma_s: float | None = None  # gamma in seconds (overrides gamma once converted; paper: 7.5 s)
+    epsilon_s: float | None = None  # epsilon in seconds (paper: 1.5 s)
     degree: int = 4  # total degree of the polynomial in the scaled joint angles
     max_interaction: int | None = None  # most joints in one term (None: all; 1: additive model)
     ridge: float = 1e-2  # ridge weight on every coefficient, in units of one unit-feature sample
@@ -28,6 +38,8 @@ class ModelConfig:
     velocity_scale_rad_s: float = 1.0  # joint speed mapped to feature value 1 (clipped at +-1)
     coverage_bins: int = 32  # bins over each joint's range for "has the model seen this pose"
     min_seen: int = 3  # samples in the pose's bin (or a neighbour) for the pose to count as seen
+    combo_bins: int = 8  # joint-combination grid: cells per joint over a sensor's joints ("seen together")
+    combo_cells: int = 4096  # most cells per sensor (beyond: hashed, see PoseBasis.cell_of)
     min_samples: int = 0  # samples before a fit is trusted (0: twice the number of basis terms)
     c_limit_pf: float = 1e4  # |c| above this is not a capacitance this system measures
     refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
@@ -37,6 +49,10 @@ class ModelConfig:
         _positive("beta_pf", self.beta_pf)
         _int_at_least("gamma", self.gamma, 1)
         _int_at_least("epsilon", self.epsilon, 1)
+        if self.gamma_s is not None:
+            _positive("gamma_s", self.gamma_s)
+        if self.epsilon_s is not None:
+            _positive("epsilon_s", self.epsilon_s)
         _int_at_least("degree", self.degree, 0)
         if self.max_interaction is not None:
             _int_at_least("max_interaction", self.max_interaction, 1)
@@ -44,9 +60,25 @@ class ModelConfig:
         _positive("velocity_scale_rad_s", self.velocity_scale_rad_s)
         _int_at_least("coverage_bins", self.coverage_bins, 1)
         _int_at_least("min_seen", self.min_seen, 0)
+        _int_at_least("combo_bins", self.combo_bins, 1)
+        _int_at_least("combo_cells", self.combo_cells, 1)
         _int_at_least("min_samples", self.min_samples, 0)
         _positive("c_limit_pf", self.c_limit_pf)
         _int_at_least("refresh_per_frame", self.refresh_per_frame, 0)
+
+    @property
+    def in_seconds(self) -> bool:
+        return self.gamma_s is not None or self.epsilon_s is not None
+
+    def in_samples(self, period_s: float) -> ModelConfig:
+        """gamma_s/epsilon_s converted to samples at this sample period (then cleared)."""
+        _positive("period_s", period_s)
+        kw: dict[str, object] = {"gamma_s": None, "epsilon_s": None}
+        if self.gamma_s is not None:
+            kw["gamma"] = max(1, round(self.gamma_s / period_s))
+        if self.epsilon_s is not None:
+            kw["epsilon"] = max(1, round(self.epsilon_s / period_s))
+        return replace(self, **kw)
 
 
 @dataclass(frozen=True)

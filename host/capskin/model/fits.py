@@ -31,6 +31,7 @@ class FitStats:
     r: np.ndarray  # (m, P) sum of phi_k (c - c0), masked
     n: np.ndarray  # (m,) samples
     hist: np.ndarray  # (m, L, B) samples per coverage bin per joint
+    cells: np.ndarray  # (m, C) samples per joint-combination cell (float32 counts)
 
 
 class GrowingFits:
@@ -45,7 +46,14 @@ class GrowingFits:
     """
 
     def __init__(
-        self, term_mask: np.ndarray, n_joints: int, bins: int, ridge: float, ring_len: int, refresh: int
+        self,
+        term_mask: np.ndarray,
+        n_joints: int,
+        bins: int,
+        ridge: float,
+        ring_len: int,
+        refresh: int,
+        n_cells: int = 1,
     ) -> None:
         self.tmask = term_mask.astype(np.float64)  # (K, P)
         k, p = self.tmask.shape
@@ -58,6 +66,8 @@ class GrowingFits:
         self.theta = np.zeros((k, p))
         self.n = np.zeros(k)
         self.hist = np.zeros((k, n_joints, bins))
+        self.cells = np.zeros((k, n_cells), dtype=np.float32)
+        self._rows = np.arange(k)
         # groups: sensor k uses offset gs[g[k]] (window G = gc - gs) and inverse gpinv[g[k]]
         masks, first = np.unique(self.tmask, axis=0, return_inverse=True)
         self.g = first.reshape(k).astype(np.int64)
@@ -75,6 +85,7 @@ class GrowingFits:
         self._ring_w = np.zeros((ring_len, k))
         self._ring_c = np.zeros((ring_len, k))
         self._ring_bin = np.zeros((ring_len, n_joints), dtype=np.int64)
+        self._ring_cell = np.zeros((ring_len, k), dtype=np.int64)
         self._ring_pos = 0
         self.refresh = refresh if refresh > 0 else max(1, math.ceil(k / 256))
         self._cursor = 0
@@ -119,8 +130,17 @@ class GrowingFits:
         """phi_k . theta_k per sensor (centred: add c0 for pF)."""
         return np.einsum("kp,kp->k", phik, self.theta)
 
-    def add(self, phi: np.ndarray, phik: np.ndarray, bins: np.ndarray, cc: np.ndarray, w: np.ndarray) -> None:
-        """Add one frame's sample (centred c `cc`) to the fits with weight w (1 learn, 0 skip)."""
+    def add(
+        self,
+        phi: np.ndarray,
+        phik: np.ndarray,
+        bins: np.ndarray,
+        cell: np.ndarray,
+        cc: np.ndarray,
+        w: np.ndarray,
+    ) -> None:
+        """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor) with weight
+        w (1 learn, 0 skip)."""
         if np.any(w):
             self._split_mixed(w)
             ng, pos = self._index(), self.g
@@ -146,12 +166,14 @@ class GrowingFits:
             pinv -= buf
             self.n += w
             self.hist[:, self._cols, bins] += w[:, None]
+            self.cells[self._rows, cell] += w
         if self.ring_len:
             j = self._ring_pos
             self._ring_phi[j] = phi
             self._ring_w[j] = w
             self._ring_c[j] = cc
             self._ring_bin[j] = bins
+            self._ring_cell[j] = cell
             self._ring_pos = (j + 1) % self.ring_len
         self._refresh_some()
 
@@ -176,7 +198,7 @@ class GrowingFits:
     def window(self, idx: np.ndarray) -> FitStats:
         """Sufficient statistics of the current growing window of sensors idx."""
         gd = self.gc[None] - self.gs[self.g[idx]]
-        return FitStats(gd, self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx])
+        return FitStats(gd, self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx], self.cells[idx])
 
     def split_off(self, idx: np.ndarray) -> FitStats:
         """Statistics of the window without its last ring_len samples (eq. 12: up to i_e^- = i - eps)."""
@@ -188,8 +210,11 @@ class GrowingFits:
             st.r = st.r - np.einsum("jm,jp->mp", w * self._ring_c[:, idx], self._ring_phi) * self.tmask[idx]
             st.n = st.n - w.sum(axis=0)
             st.hist = st.hist.copy()
+            st.cells = st.cells.copy()
+            rows = np.arange(idx.size)
             for j in range(self.ring_len):
                 st.hist[:, self._cols, self._ring_bin[j]] -= w[j][:, None]
+                st.cells[rows, self._ring_cell[j, idx]] -= w[j]
         return st
 
     def solve(self, idx: np.ndarray, st: FitStats) -> tuple[np.ndarray, np.ndarray]:
@@ -210,6 +235,7 @@ class GrowingFits:
         self.theta[idx] = 0.0
         self.n[idx] = 0.0
         self.hist[idx] = 0.0
+        self.cells[idx] = 0.0
         self._ring_w[:, idx] = 0.0
 
     def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
@@ -223,6 +249,7 @@ class GrowingFits:
         self.theta[idx] = theta
         self.n[idx] = st.n
         self.hist[idx] = st.hist
+        self.cells[idx] = st.cells
         self._ring_w[:, idx] = 0.0
 
     def _refresh_some(self) -> None:
@@ -245,9 +272,19 @@ class GrowingFits:
         self.theta[idx] = np.einsum("mpq,mq->mp", inv[pos.reshape(idx.size)], r)
 
 
-def seen(hist: np.ndarray, bins: np.ndarray, joint_masks: np.ndarray, inside: np.ndarray, min_seen: int):
-    """Whether each sensor's fit has seen this pose: per joint, >= min_seen samples in the pose's bin,
-    or in both neighbouring bins (interpolation is trusted, extrapolation past the data is not).
+def seen(
+    hist: np.ndarray,
+    bins: np.ndarray,
+    joint_masks: np.ndarray,
+    inside: np.ndarray,
+    min_seen: int,
+    cells: np.ndarray,
+    cell: np.ndarray,
+) -> np.ndarray:
+    """Whether each sensor's fit has seen this pose. Per joint: >= min_seen samples in the pose's
+    bin, or in both neighbouring bins (interpolation is trusted, extrapolation past the data is not);
+    and together: >= min_seen samples in the pose's joint-combination cell (a pose whose joint values
+    were each seen, but never at the same time, is not seen).
 
     Joints that do not move a sensor are ignored; a joint outside its range is never seen.
     """
@@ -258,4 +295,5 @@ def seen(hist: np.ndarray, bins: np.ndarray, joint_masks: np.ndarray, inside: np
     right = hist[:, cols, np.minimum(bins + 1, nb - 1)] >= min_seen
     between = left & right & (bins > 0)[None, :] & (bins < nb - 1)[None, :]
     ok = (own | between) & inside[None, :]
-    return np.all(ok | ~joint_masks, axis=1)
+    together = cells[np.arange(cells.shape[0]), cell] >= min_seen
+    return np.all(ok | ~joint_masks, axis=1) & together

@@ -61,6 +61,7 @@ class OfflinePipeline:
         if fusion is None:  # the device's window must refill after a stop before its reference counts
             fusion = FusionConfig(settle_s=window * period_s + 0.5)
         fusion = fusion.with_device_params(self.trackers[0].params())  # same debounce as the board
+        bank_kw.setdefault("period_s", period_s)  # gamma_s / epsilon_s in seconds
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
         self._raw = np.zeros(k, dtype=np.int64)
         self._bad_mask = self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW

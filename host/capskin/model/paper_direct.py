@@ -26,6 +26,7 @@ class DirectPaperModel:
         self.tmask = probe.fits.tmask
         self.phi: list[np.ndarray] = []
         self.bins: list[np.ndarray] = []
+        self.cells: list[np.ndarray] = []  # joint-combination cell per sensor per frame
         self.cc: list[np.ndarray] = []  # centred c per frame
         self.c0 = np.zeros(n_sensors)
         self.has_c0 = np.zeros(n_sensors, dtype=bool)
@@ -44,8 +45,12 @@ class DirectPaperModel:
         a = np.vstack([rows, np.sqrt(lam) * np.eye(self.p)])
         return np.linalg.lstsq(a, np.concatenate([y, np.zeros(self.p)]), rcond=None)[0]
 
-    def _seen(self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray) -> bool:
+    def _seen(
+        self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, cell: np.ndarray
+    ) -> bool:
         nb = self.basis.bins
+        if sum(1 for j in window if self.cells[j][k] == cell[k]) < self.config.min_seen:
+            return False  # the joints' values were never seen together
         for joint in range(self.basis.n_joints):
             if not self.basis.joint_masks[k, joint]:
                 continue
@@ -66,9 +71,10 @@ class DirectPaperModel:
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            phi, bins = b.features(u), b.bin_of(u)
+            phi, bins, cell = b.features(u), b.bin_of(u), b.cell_of(u)
         else:
             phi, bins, inside = np.zeros(self.p), np.zeros(b.n_joints, np.int64), np.zeros(b.n_joints, bool)
+            cell = np.zeros(self.k, np.int64)
         with np.errstate(invalid="ignore"):
             valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
         first = valid & ~self.has_c0
@@ -90,7 +96,7 @@ class DirectPaperModel:
             out["ref"][k] = o if split else g
             out["cand"][k] = g if (split and self.gap[k] == 0 and self.win[k]) else out["ref"][k]
             flags["ready"][k] = len(ref_win) >= self.n_min
-            flags["seen"][k] = self._seen(k, ref_win, bins, inside)
+            flags["seen"][k] = self._seen(k, ref_win, bins, inside, cell)
             flags["arb"][k] = split
             ints["n_fit"][k] = len(ref_win)
             ints["n_cand"][k] = len(self.win[k]) if split and self.gap[k] == 0 else 0
@@ -112,7 +118,7 @@ class DirectPaperModel:
                 not split
                 and valid[k]
                 and len(self.win[k]) >= self.n_min
-                and self._seen(k, self.win[k], bins, inside)
+                and self._seen(k, self.win[k], bins, inside, cell)
                 and abs(ck - g) > cfg.beta_pf  # eq. (11)
             )
             if trig:  # eqs. (12)-(13)
@@ -131,6 +137,7 @@ class DirectPaperModel:
             self.win[k].append(i)
         self.phi.append(phi)
         self.bins.append(bins)
+        self.cells.append(cell)
         self.cc.append(np.where(valid, c - self.c0, 0.0))
         self.i += 1
         return ModelStep(

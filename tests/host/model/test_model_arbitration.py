@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.bank import EVENT_ADOPTED, EVENT_DRAW, EVENT_KEPT, EVENT_TRIGGER
 from capskin.model.paper_direct import DirectPaperModel
@@ -138,3 +139,24 @@ def test_bank_makes_the_same_decisions_as_the_direct_method(case):
         np.testing.assert_array_equal(a.n_candidate, b.n_candidate, err_msg=f"n_candidate at {i}")
         np.testing.assert_allclose(a.ref_pf, b.ref_pf, atol=1e-7, err_msg=f"ref at {i}")
         np.testing.assert_allclose(a.candidate_pf, b.candidate_pf, atol=1e-7, err_msg=f"candidate at {i}")
+
+
+def test_gamma_and_epsilon_in_seconds_follow_the_sample_period():
+    cfg = ModelConfig(gamma_s=0.3, epsilon_s=0.05)
+    bank = PoseModelBank(1, 1, cfg, period_s=0.01)
+    assert (bank.config.gamma, bank.config.epsilon) == (30, 5)
+    assert PoseModelBank(1, 1, cfg, period_s=0.15).config.gamma == 2  # the paper's period
+    n0, n = 900, 1100
+    angles = sweep(n)
+    truth = env_pf(angles)
+    truth[n0:] += 1.5
+    events = [
+        (i, int(bank.update([c], q).event[0])) for i, (q, c) in enumerate(zip(angles, truth, strict=True))
+    ]
+    events = [e for e in events if e[1]]
+    assert events[0] == (n0, EVENT_TRIGGER)
+    assert events[1] == (n0 + 5 + 30 + 1, EVENT_ADOPTED)  # i_e^+ = n0 + eps, then gamma + 1 wins
+    with pytest.raises(ValueError, match="period_s"):
+        PoseModelBank(1, 1, cfg)
+    with pytest.raises(ValueError, match="gamma_s"):
+        ModelConfig(gamma_s=-1.0)
