@@ -9,8 +9,11 @@ import sys
 from pathlib import Path
 
 import pytest
-from capskin.flash import build
+import serial
+from capskin.flash import board as board_mod
+from capskin.flash import build, install
 from capskin.flash.board import BoardInfo, FlashError
+from capskin.flash.flow import flash
 from capskin.sim.virtual_board import VirtualBoard, firmware_files
 
 TOML = """
@@ -30,9 +33,11 @@ c_tank_ff = 47000
 """
 
 
-def capskin(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+def capskin(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess[str]:
+    """`capskin ...`; flash gets a hello timeout for a loaded CI machine (the board boots in wasm)."""
+    extra = ["--hello-timeout", "60"] if args[0] == "flash" else []
     return subprocess.run(
-        [sys.executable, "-m", "capskin", *args], capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "capskin", *args, *extra], capture_output=True, text=True, timeout=timeout
     )
 
 
@@ -41,7 +46,7 @@ def board_eval(port: str, expr: str) -> str:
         [sys.executable, "-m", "mpremote", "connect", port, "exec", f"print({expr})"],
         capture_output=True,
         text=True,
-        timeout=30,
+        timeout=90,
     )
     assert r.returncode == 0, r.stderr
     return r.stdout.strip()
@@ -64,8 +69,19 @@ def test_flash_a_blank_board_then_config_only(tmp_path: Path):
         board.wait_for_mode("app")
 
         # What is on the board now: .mpy modules, main.py source, no staging left, hashes recorded.
-        r = capskin("flash", "--port", board.port, "--config-only", "--config", str(cfg), "--dry-run")
-        assert r.returncode == 0, r.stderr  # --dry-run stops the firmware (via `stop`) and lists
+        r = capskin(
+            "flash",
+            "--port",
+            board.port,
+            "--config-only",
+            "--config",
+            str(cfg),
+            "--dry-run",
+            "--stay-in-repl",
+        )
+        assert r.returncode == 0, r.stderr  # stops the firmware (via `stop`), lists, stays at the REPL
+        assert "restarted" not in r.stdout
+        board.wait_for_mode("repl")
         names = json.loads(board_eval(board.port, "__import__('json').dumps(__import__('os').listdir('/'))"))
         assert ".capskin_stage" not in names and "main.py" in names and "wire.mpy" in names
         assert "wire.py" not in names
@@ -92,6 +108,52 @@ def test_a_board_with_old_sources_gets_them_replaced_not_shadowed():
         r = capskin("flash", "--port", board.port)
         assert r.returncode == 0, r.stderr + r.stdout
         assert "firmware 0.1.0" in r.stdout  # the old .py would have shadowed the new .mpy
+
+
+def test_dry_run_restarts_the_firmware_it_stopped():
+    with VirtualBoard(fast=True) as board:
+        board.wait_for_mode("app")
+        r = capskin("flash", "--port", board.port, "--dry-run")
+        assert r.returncode == 0, r.stderr
+        assert "would copy /main.py" in r.stdout and "restarted the firmware" in r.stdout
+        board.wait_for_mode("app", timeout_s=60)
+        with serial.serial_for_url(board.port, timeout=0.05) as ser:
+            hello = install.read_hello(board.port, 60).hello  # the firmware answers again
+        assert hello.fw_version == "0.1.0" and ser is not None
+
+
+def test_a_damaged_copy_switches_nothing_in_and_names_the_file():
+    """The staged wire.mpy is damaged between copy and hash check: nothing switched, old firmware back."""
+    files = firmware_files()
+    files["/capskin_version.py"] = b'FIRMWARE_VERSION = "0.0.1-old"\n'
+    damaged = []
+
+    def damage(transport, item):
+        if item.dest == "/wire.mpy":
+            transport.exec(f"f = open('{install.STAGE}/wire.mpy', 'ab')\nf.write(b'x')\nf.close()")
+            damaged.append(item.dest)
+
+    with VirtualBoard(files=files, fast=True) as board:
+        board.wait_for_mode("app")
+        said = []
+        with pytest.raises(FlashError) as err:
+            flash(board.port, None, say=said.append, hello_timeout_s=60, after_copy=damage)
+        assert damaged == ["/wire.mpy"]
+        assert "copy of /wire.mpy failed: board has SHA-256" in str(err.value)
+        assert "old firmware is untouched" in str(err.value)
+        assert any("restarted the firmware" in line for line in said)
+        board.wait_for_mode("app", timeout_s=60)
+        assert install.read_hello(board.port, 60).hello.fw_version == "0.0.1-old"
+        transport, was_running = board_mod.connect(board.port)
+        try:
+            names = json.loads(transport.exec("import os, json; print(json.dumps(os.listdir('/')))"))
+            version = transport.exec("print(open('/capskin_version.py').read())").decode()
+        finally:
+            transport.exit_raw_repl()
+            transport.close()
+    assert was_running
+    assert ".capskin_stage" not in names and "wire.mpy" not in names and "wire.py" in names
+    assert "capskin_manifest.json" not in names and "0.0.1-old" in version
 
 
 def test_no_board_on_the_port_is_a_clear_error(tmp_path: Path):

@@ -116,3 +116,26 @@ def test_firmware_ignores_ctrl_c_bytes_while_running():
             time.sleep(0.3)
             assert board.mode == "app"
             assert [m for m in read_messages(ser, 0.5) if isinstance(m, Sample)]
+
+
+def test_repeated_stop_exec_soft_reset_cycles_keep_the_interpreter_sound():
+    """Each mpremote exec soft-resets; a fresh wasm instance per reset used to corrupt the heap at random."""
+    with VirtualBoard(fast=True) as board:
+        for cycle in range(5):
+            board.wait_for_mode("app", timeout_s=60)
+            with serial.serial_for_url(board.port, timeout=0.05) as ser:
+                assert [m for m in read_messages(ser, 0.3) if isinstance(m, Sample)], cycle
+                ser.write(b"\x00" + encode_frame(Stop(seq=cycle + 1)))
+                read_messages(ser, 30, until=lambda m: isinstance(m, Ack))
+            board.wait_for_mode("repl", timeout_s=60)
+            r = subprocess.run(
+                [sys.executable, "-m", "mpremote", "connect", board.port, "exec",
+                 "import json, os; print(json.dumps(sorted(os.listdir('/'))), sum(range(1000)))"],
+                capture_output=True, text=True, timeout=90,
+            )  # fmt: skip
+            assert r.returncode == 0, (cycle, r.stderr, list(board.log)[-3:])
+            assert '"main.py"' in r.stdout and "499500" in r.stdout, r.stdout
+            with serial.serial_for_url(board.port, timeout=0.05) as ser:
+                ser.write(b"\r\x02\x04")  # friendly prompt, Ctrl-D: main.py runs again
+                board.wait_for_mode("app", timeout_s=60)
+    assert not any("bridge error" in line for line in board.log), list(board.log)

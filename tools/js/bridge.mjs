@@ -6,18 +6,20 @@
 //     'F' file    u16 LE path length, path (UTF-8), file bytes     (before 'B' or any time)
 //     'B' boot    JSON {heapsize}: power on (runs main.py if present, else the REPL)
 //     'S' serial  bytes the host wrote to the board's serial port
-//     'T' tick    f64 t_us, then f64 capacitance (pF) per channel: advance time, one App.step()
+//     'T' ticks   u16 K, u16 n, then K times (f64 t_us, n f64 capacitances in pF): for each, advance
+//                 time and run one App.step(); K > 1 saves a pipe round trip per step
 //     'Q' quit
 //   bridge -> host:
-//     'S' serial  bytes the board wrote
-//     'A' ack     JSON {mode, step_us}: after each 'T' ("app" = firmware running, "repl")
+//     'S' serial  bytes the firmware wrote (its frame stream: the host may drop them unread)
+//     'R' serial  bytes written while the REPL had the port (never dropped: mpremote waits for them)
+//     'A' ack     JSON {mode, step_us, channels}: after each 'T' ("app" = firmware running, "repl")
 //     'L' log     text for the host's log (boot events, internal errors)
 // runPython is synchronous, so the firmware cannot run its own loop here: main.py is imported as
 // a module and its App is stepped once per tick (tools/js/vboard_glue.py). When the App stops
 // (host `stop`), raises, or there is no main.py, the REPL takes the stream, friendly and
 // raw, as on a board, so mpremote works. Three differences of the wasm port are smoothed over:
-// the raw-paste probe gets "R\x00" (mpremote falls back to the raw REPL), a soft reset boots a
-// fresh interpreter with the files carried over, and Emscripten errno numbers in REPL tracebacks
+// the raw-paste probe gets "R\x00" (mpremote falls back to the raw REPL), a soft reset clears the
+// interpreter (see RESET), and Emscripten errno numbers in REPL tracebacks
 // are shown as the Linux/MicroPython ones mpremote understands.
 import { loadMicroPython } from "@micropython/micropython-webassembly-pyscript";
 import fs from "node:fs";
@@ -34,15 +36,17 @@ const ERRNO = {
 };
 
 let mp = null;
-let files = new Map(); // path -> Uint8Array, the board's flash between interpreters
+let files = new Map(); // path -> Uint8Array, the board's flash until the first boot
 let heapsize = 2 * 1024 * 1024;
 let mode = "off"; // "off" | "app" | "repl"
 let rawRepl = false;
 let vboard = null;
+let vboardTick = null;
 let rx = []; // serial bytes waiting for the firmware's readinto
 let tx = []; // bytes the board wrote since the last flush
 let held = []; // bytes of a possible raw-paste probe (^E A ^A)
 let lastTUs = 0;
+let lastChannels = 0;
 
 function send(type, payload) {
   const head = Buffer.alloc(5);
@@ -61,7 +65,7 @@ function flushTx() {
     out = Buffer.from(out.toString("latin1").replace(/OSError: (\d+)(\r?\n)/g, (m, n, eol) =>
       ERRNO[n] ? `OSError: [Errno ${ERRNO[n][0]}] ${ERRNO[n][1]}${eol}` : m), "latin1");
   }
-  send("S", out);
+  send(mode === "app" ? "S" : "R", out);
 }
 
 function mkdirs(FS, p) {
@@ -72,43 +76,54 @@ function mkdirs(FS, p) {
   }
 }
 
-function snapshotFiles() {
-  // Carry the filesystem over a soft reset (MEMFS lives and dies with the interpreter).
-  const out = new Map();
-  const walk = (dir) => {
-    for (const name of mp.FS.readdir(dir)) {
-      if (name === "." || name === "..") continue;
-      const p = (dir === "/" ? "" : dir) + "/" + name;
-      if (p === "/dev" || p === "/proc") continue;
-      const st = mp.FS.stat(p);
-      if (mp.FS.isDir(st.mode)) { out.set(p + "/", null); walk(p); }
-      else out.set(p, mp.FS.readFile(p));
-    }
-  };
-  walk("/");
-  return out;
-}
-
 const host = {
   rx_avail: () => rx.length,
   rx_take: (n) => Uint8Array.from(rx.splice(0, Math.min(n, rx.length))),
 };
 
+// A soft reset stays in the same interpreter: modules and globals are dropped and collected, the
+// files are kept (MEMFS), the heap is not re-initialised. A second wasm instance in this process
+// would share the runtime's proxy tables (globalThis.proxy_js_*) with the first, whose pending
+// PyProxy finalizers then free objects in the new heap: "memory access out of bounds" at random.
+const RESET = `
+def _soft_reset():
+    import sys, gc, os, micropython
+    for k in list(sys.modules):
+        del sys.modules[k]
+    g = globals()
+    for k in list(g):
+        if k != "__name__":
+            del g[k]
+    os.chdir("/")
+    micropython.kbd_intr(3)
+    gc.collect()
+_soft_reset()
+`;
+
+function exists(p) {
+  try { mp.FS.stat(p); return true; } catch (e) { return false; }
+}
+
 async function boot(soft) {
-  if (mp) files = snapshotFiles();
-  mp = await loadMicroPython({
-    heapsize, linebuffer: false,
-    stdout: (b) => { for (const c of b) tx.push(c); },
-    stderr: (b) => { for (const c of b) tx.push(c); },
-  });
-  for (const [p, data] of files) {
-    if (data === null) { mkdirs(mp.FS, p + "x"); continue; }
-    mkdirs(mp.FS, p);
-    mp.FS.writeFile(p, data);
+  if (!mp) {
+    mp = await loadMicroPython({
+      heapsize, linebuffer: false,
+      stdout: (b) => { for (const c of b) tx.push(c); },
+      stderr: (b) => { for (const c of b) tx.push(c); },
+    });
+    for (const [p, data] of files) {
+      mkdirs(mp.FS, p);
+      mp.FS.writeFile(p, data);
+    }
+  } else {
+    const before = tx.length;
+    runScript(RESET);
+    tx.length = before;
   }
   mp.registerJsModule("_vboard_host", host);
   mp.runPython(GLUE + "\nimport _vboard_host\n_vboard = _VBoard(_vboard_host)\n");
   vboard = mp.globals.get("_vboard");
+  vboardTick = vboard.tick; // one proxy per boot, not one per step
   rx = [];
   if (soft && rawRepl) { // a soft reset from the raw REPL stays there and skips main.py
     enterRepl(false);
@@ -119,8 +134,8 @@ async function boot(soft) {
     return;
   }
   if (soft) emit("MPY: soft reboot\r\n");
-  if (files.has("/boot.py")) runScript("import os\nexec(open('boot.py').read())");
-  if (files.has("/main.py")) {
+  if (exists("/boot.py")) runScript("exec(open('/boot.py').read())");
+  if (exists("/main.py")) {
     try {
       if (vboard.boot(lastTUs % TICKS_PERIOD)) { mode = "app"; log("firmware running"); return; }
     } catch (e) {
@@ -192,14 +207,21 @@ async function onSerial(data) {
 }
 
 function onTick(payload) {
-  const tUs = payload.readDoubleLE(0);
-  lastTUs = tUs;
-  const caps = [];
-  for (let o = 8; o + 8 <= payload.length; o += 8) caps.push(payload.readDoubleLE(o));
+  const k = payload.readUInt16LE(0);
+  const n = payload.readUInt16LE(2);
   const t0 = process.hrtime.bigint();
-  if (mode === "app") {
+  let steps = 0;
+  let channels = 0;
+  for (let j = 0, o = 4; j < k && o + 8 * (n + 1) <= payload.length; j++, o += 8 * (n + 1)) {
+    const tUs = payload.readDoubleLE(o);
+    lastTUs = tUs;
+    if (mode !== "app") continue;
+    const caps = new Array(n);
+    for (let c = 0; c < n; c++) caps[c] = payload.readDoubleLE(o + 8 + 8 * c);
+    steps++;
     try {
-      if (!vboard.tick(Math.round(tUs) % TICKS_PERIOD, ...caps)) stopApp();
+      channels = vboardTick(Math.round(tUs) % TICKS_PERIOD, ...caps);
+      if (!channels) stopApp();
     } catch (e) {
       emitTraceback(e);
       stopApp();
@@ -207,7 +229,10 @@ function onTick(payload) {
   }
   const stepUs = Number(process.hrtime.bigint() - t0) / 1000;
   flushTx();
-  send("A", Buffer.from(JSON.stringify({ mode, step_us: stepUs })));
+  if (mode !== "app") channels = 0;
+  else if (!steps) channels = lastChannels;
+  lastChannels = channels;
+  send("A", Buffer.from(JSON.stringify({ mode, step_us: stepUs, steps, channels })));
 }
 
 async function handle(type, payload) {

@@ -36,6 +36,8 @@ class _VBoard:
         self.clock = None
         self.chips = []
         self.n = 0
+        self.n_caps = -1
+        self.map = []  # per channel (scale, offset): pF on its own tank -> pF on the chip's tank
 
     def boot(self, t_us):
         """Import main.py as a module; if it defines App, build it stepwise. Returns 1 if an app runs."""
@@ -62,6 +64,11 @@ class _VBoard:
             )
             for i in range(c["channels"]):
                 self.chips.append((chip, i))
+                # The simulated chip has one tank; a channel with another L or C_tank gets the pF
+                # that gives its own frequency on the chip's tank: L (Ct + C) = L0 (Ct0 + C').
+                own = cfg["channels"][offset + i]
+                scale = own["l_nh"] / ch["l_nh"]
+                self.map.append((scale, (scale * own["c_tank_ff"] - ch["c_tank_ff"]) / 1000.0))
             buses.setdefault(c["bus"], []).append(chip)
             offset += c["channels"]
         self.n = len(self.chips)
@@ -72,17 +79,28 @@ class _VBoard:
         self.app.running = True  # as run_forever() does; a host `stop` clears it
         return 1
 
+    def _connect(self, n_caps):
+        """Channels past the source's electrodes have none: no oscillation, the chip's watchdog flag."""
+        self.n_caps = n_caps
+        for i in range(self.n):
+            chip, ch = self.chips[i]
+            chip.force_wd[ch] = i >= n_caps
+
     def tick(self, t_us, *caps):
         """Advance simulated time to t_us, set capacitances, one App.step() (as run_forever's body).
 
-        Returns 1 while the App runs, 0 once a host `stop` ended it."""
+        Returns the channel count while the App runs, 0 once a host `stop` ended it."""
         clock = self.clock
         clock.advance_us((int(t_us) - clock.t_us) & 0x3FFFFFFF)
         chips = self.chips
         n = min(self.n, len(caps))
+        if len(caps) != self.n_caps:
+            self._connect(len(caps))
+        m = self.map
         for i in range(n):
             chip, ch = chips[i]
-            chip.set_capacitance_pf(ch, float(caps[i]))
+            scale, off = m[i]
+            chip.set_capacitance_pf(ch, scale * float(caps[i]) + off)
         app = self.app
         try:
             app.step()
@@ -96,4 +114,4 @@ class _VBoard:
                 close()
             self.app = None
             return 0
-        return 1
+        return self.n

@@ -24,6 +24,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--config-only", action="store_true", help="write only the configuration, keep the firmware"
     )
+    p.add_argument(
+        "--stay-in-repl",
+        action="store_true",
+        help="after --dry-run (or a failure) leave the board at the REPL instead of restarting its firmware",
+    )
     p.add_argument("--hello-timeout", type=float, default=10.0, help="seconds to wait for hello after reset")
     p.set_defaults(func=run)
 
@@ -36,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
             cfg,
             dry_run=args.dry_run,
             config_only=args.config_only,
+            stay_in_repl=args.stay_in_repl,
             hello_timeout_s=args.hello_timeout,
         )
     except FlashError as exc:

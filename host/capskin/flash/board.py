@@ -103,8 +103,10 @@ def _read_for(ser: serial.Serial, seconds: float, until: tuple[bytes, ...]) -> b
     return data
 
 
-def stop_firmware(port: str, timeout_s: float = 5.0) -> None:
-    """Make sure the REPL answers on `port`: if the capskin loop runs, send it `stop`."""
+def stop_firmware(port: str, timeout_s: float = 15.0) -> bool:
+    """Make sure the REPL answers on `port`: if the capskin loop runs, send it `stop`.
+
+    Returns True if the firmware was running (so the caller can restart it when done)."""
     try:
         ser = serial.serial_for_url(port, baudrate=115200, timeout=0.05)
     except (serial.SerialException, OSError, ValueError) as exc:
@@ -113,8 +115,9 @@ def stop_firmware(port: str, timeout_s: float = 5.0) -> None:
         ser.reset_input_buffer()
         # At a REPL (friendly or raw) ^C ^B shows the friendly prompt; the loop just drops them.
         ser.write(b"\r\x03\x02")
-        data = _read_for(ser, 0.5, PROMPTS)
-        if not any(p in data for p in PROMPTS):
+        data = _read_for(ser, 1.0, PROMPTS)
+        was_running = not any(p in data for p in PROMPTS)
+        if was_running:
             # A 0x00 first ends any partial frame the firmware's deframer holds.
             ser.write(b"\x00" + encode_frame(Stop(seq=1)))
             data = _read_for(ser, timeout_s, PROMPTS)
@@ -123,17 +126,23 @@ def stop_firmware(port: str, timeout_s: float = 5.0) -> None:
             f"no MicroPython REPL on {port} within {timeout_s} s: is it a MicroPython board "
             "with capskin (or blank)? Try unplugging it and giving --port"
         )
+    return was_running
 
 
-def connect(port: str) -> SerialTransport:
-    """A raw-REPL mpremote transport on `port` (the firmware stopped first)."""
-    stop_firmware(port)
+# Seconds one read may wait. mpremote's transport waits forever by default (on a pty every read
+# blocks), so a lost byte would hang `capskin flash`; with this it fails with a TransportError.
+READ_TIMEOUT_S = 20.0
+
+
+def connect(port: str) -> tuple[SerialTransport, bool]:
+    """A raw-REPL mpremote transport on `port` (the firmware stopped first), and whether it ran."""
+    was_running = stop_firmware(port)
     try:
-        transport = SerialTransport(port, baudrate=115200)
+        transport = SerialTransport(port, baudrate=115200, timeout=READ_TIMEOUT_S)
         transport.enter_raw_repl(soft_reset=False)
     except TransportError as exc:
         raise FlashError(f"cannot enter the raw REPL on {port}: {exc}") from exc
-    return transport
+    return transport, was_running
 
 
 def probe(transport: SerialTransport) -> BoardInfo:

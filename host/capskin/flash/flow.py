@@ -28,17 +28,23 @@ def flash(
     *,
     dry_run: bool = False,
     config_only: bool = False,
+    stay_in_repl: bool = False,
     firmware_dir: Path = FIRMWARE_DIR,
     say: install.Say = print,
     hello_timeout_s: float = 10.0,
+    after_copy: install.CopyHook | None = None,
 ) -> FlashResult:
-    """Install firmware (unless config_only) and configuration on the board at `port` (or the one found)."""
+    """Install firmware (unless config_only) and configuration on the board at `port` (or the one found).
+
+    A dry run, or a failure before the new files are switched in, leaves the board as it was:
+    a firmware that was running is restarted (soft reset) unless `stay_in_repl`."""
     t0 = time.monotonic()
     if config_only and board_json is None:
         raise FlashError("--config-only needs a configuration: give --config FILE")
     port = port or board_mod.find_port()
     version = build.firmware_version(firmware_dir)
-    transport = board_mod.connect(port)
+    transport, was_running = board_mod.connect(port)
+    switched = False
     try:
         info = board_mod.probe(transport)
         say(
@@ -53,15 +59,15 @@ def flash(
             for item in cfg + items:
                 size = f"{len(item.data)} bytes, sha256 {item.sha256[:12]}"
                 say(f"would copy {item.dest} ({size}) from {item.source}")
-            transport.exit_raw_repl()
             return FlashResult(port, info, items, None, time.monotonic() - t0)
         say(f"installing firmware {version}" if items else "installing the configuration")
-        install.install(transport, items, board_json, None if config_only else version, say)
+        install.install(transport, items, board_json, None if config_only else version, say, after_copy)
+        switched = True
         install.soft_reset(transport)
         transport = None
     finally:
         if transport is not None:
-            transport.close()
+            _restore(transport, was_running and not stay_in_repl and not switched, say)
     check = install.read_hello(port, hello_timeout_s)
     if not config_only:
         install.check_hello(check, version)
@@ -70,3 +76,16 @@ def flash(
         f"{len(check.hello.channels)} channels ({check.seconds:.1f} s after reset)"
     )
     return FlashResult(port, info, items, check.hello.fw_version, time.monotonic() - t0)
+
+
+def _restore(transport: Any, restart: bool, say: install.Say) -> None:
+    """Leave the raw REPL; restart the firmware that ran before (nothing of it was changed)."""
+    try:
+        if restart:
+            install.soft_reset(transport)
+            say("restarted the firmware that was running (soft reset)")
+        else:
+            transport.exit_raw_repl()
+            transport.close()
+    except Exception as exc:  # noqa: BLE001 - best effort on the way out; the first error matters
+        say(f"could not restore the board's previous state: {exc}")

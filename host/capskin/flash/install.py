@@ -69,14 +69,23 @@ def _clear_stage(transport: SerialTransport) -> None:
     )
 
 
-def stage(transport: SerialTransport, items: list[Item], say: Say) -> None:
-    """Copy every item into the staging directory and verify its hash on the board."""
+CopyHook = Callable[[SerialTransport, Item], None]
+
+
+def stage(
+    transport: SerialTransport, items: list[Item], say: Say, after_copy: CopyHook | None = None
+) -> None:
+    """Copy every item into the staging directory and verify its hash on the board.
+
+    `after_copy` runs between the copy and the hash check (tests use it to damage a file)."""
     _clear_stage(transport)
     _exec(transport, f"import os\nos.mkdir({STAGE!r})", "creating the staging directory")
     for item in items:
         path = STAGE + item.dest
         try:
             transport.fs_writefile(path, item.data)
+            if after_copy is not None:
+                after_copy(transport, item)
             got = transport.fs_hashfile(path, "sha256").hex()
         except (TransportError, OSError) as exc:
             _clear_stage(transport)
@@ -156,7 +165,12 @@ def check_hello(check: HelloCheck, version: str) -> None:
 
 
 def install(
-    transport: SerialTransport, items: list[Item], board_json: dict | None, version: str | None, say: Say
+    transport: SerialTransport,
+    items: list[Item],
+    board_json: dict | None,
+    version: str | None,
+    say: Say,
+    after_copy: CopyHook | None = None,
 ) -> None:
     """Stage and verify everything (configuration, firmware, manifest), then switch, main.py last."""
     extra = [config_item(board_json)] if board_json is not None else []
@@ -165,6 +179,6 @@ def install(
     firmware = [i for i in items if i.dest != "/main.py"]
     mains = [i for i in items if i.dest == "/main.py"]
     ordered = extra + firmware + mains
-    stage(transport, ordered, say)
+    stage(transport, ordered, say, after_copy)
     switch(transport, ordered)
     say(f"  switched {len(ordered)} files into place (protocol v{PROTOCOL_MAJOR})")

@@ -12,16 +12,11 @@ joint angles are the simulated arm's, available to the host via `joint_angles_ra
 
 from __future__ import annotations
 
-import errno
 import json
-import os
-import selectors
 import shutil
-import struct
 import subprocess
 import threading
 import time
-import tty
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -29,16 +24,23 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from capskin.paths import FIRMWARE_DIR, REPO_ROOT
+from capskin.sim.vboard_link import BridgeLink, PtyPort, VirtualBoardError
+
+__all__ = [
+    "ConstantSource",
+    "PtyPort",
+    "SkinSourceLike",
+    "VirtualBoard",
+    "VirtualBoardError",
+    "firmware_files",
+]
 
 JS_DIR = REPO_ROOT / "tools" / "js"
 BRIDGE = JS_DIR / "bridge.mjs"
 RUNTIME_PKG = JS_DIR / "node_modules" / "@micropython" / "micropython-webassembly-pyscript"
-TAIL_BYTES = 8192
+BACKPRESSURE_S = 0.25
+MAX_LAG_US = 500_000  # real time: further behind than this, the schedule restarts from now
 DEFAULT_C_PF = 68.0  # a plausible idle electrode (fdc2214.md: tens of pF)
-
-
-class VirtualBoardError(RuntimeError):
-    """The virtual board could not start or its bridge died; the message says why."""
 
 
 class SkinSampleLike(Protocol):
@@ -75,153 +77,14 @@ def firmware_files(firmware_dir: Path = FIRMWARE_DIR) -> dict[str, bytes]:
     }
 
 
-class PtyPort:
-    """The board's end of a pseudo-terminal; `path` is the end the host opens.
-
-    The slave stays open here too, so the master never sees a hang-up while no host is connected.
-    Output nobody reads is dropped once the kernel buffer is full (counted in `dropped`).
-    """
-
-    def __init__(self) -> None:
-        self.master, self._slave = os.openpty()
-        tty.setraw(self._slave)  # no echo, no line discipline: a byte pipe like USB CDC
-        os.set_blocking(self.master, False)
-        self.path = os.ttyname(self._slave)
-        self.dropped = 0
-
-    def write(self, data: bytes) -> None:
-        try:
-            n = os.write(self.master, data)
-        except BlockingIOError:
-            n = 0
-        except OSError as exc:
-            if exc.errno != errno.EIO:
-                raise
-            n = 0
-        self.dropped += len(data) - n
-
-    def close(self) -> None:
-        for fd in (self.master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-
-class BridgeLink:
-    """The framed pipe to bridge.mjs: serial both ways, ticks with acks, logs."""
-
-    def __init__(self, proc: subprocess.Popen[bytes], pty: PtyPort, on_log: Any) -> None:
-        self._proc = proc
-        self._pty = pty
-        self._on_log = on_log
-        self._wlock = threading.Lock()
-        self._acks: deque[dict[str, Any]] = deque()
-        self._ack_cv = threading.Condition()
-        self._closed = threading.Event()
-        self._thread = threading.Thread(target=self._pump, name="vboard-io", daemon=True)
-        self.bytes_out = 0
-        self.bytes_in = 0
-        self.tail = bytearray()  # the last TAIL_BYTES the board wrote, for error messages
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def send(self, kind: bytes, payload: bytes) -> None:
-        stdin = self._proc.stdin
-        assert stdin is not None
-        with self._wlock:
-            stdin.write(kind + struct.pack("<I", len(payload)) + payload)
-            stdin.flush()
-
-    def send_file(self, path: str, data: bytes) -> None:
-        raw = path.encode()
-        self.send(b"F", struct.pack("<H", len(raw)) + raw + data)
-
-    def tick(self, t_us: int, caps: Sequence[float], timeout_s: float) -> dict[str, Any]:
-        self.send(b"T", struct.pack(f"<d{len(caps)}d", float(t_us), *caps))
-        with self._ack_cv:
-            if not self._ack_cv.wait_for(lambda: self._acks or self._closed.is_set(), timeout_s):
-                raise VirtualBoardError(f"bridge did not answer a tick within {timeout_s} s")
-            if not self._acks:
-                raise VirtualBoardError("bridge exited: " + self._stderr_tail())
-            return self._acks.popleft()
-
-    def _stderr_tail(self) -> str:
-        err = self._proc.stderr
-        if err is None or self._proc.poll() is None:
-            return "(still running)"
-        return err.read().decode(errors="replace")[-2000:] or f"exit code {self._proc.returncode}"
-
-    def _pump(self) -> None:
-        out = self._proc.stdout
-        assert out is not None
-        sel = selectors.DefaultSelector()
-        sel.register(out, selectors.EVENT_READ, "bridge")
-        sel.register(self._pty.master, selectors.EVENT_READ, "pty")
-        buf = b""
-        try:
-            while not self._closed.is_set():
-                for key, _ in sel.select(timeout=0.2):
-                    if key.data == "pty":
-                        try:
-                            data = os.read(self._pty.master, 4096)
-                        except (BlockingIOError, InterruptedError):
-                            continue
-                        except OSError:
-                            data = b""
-                        if data:
-                            self.bytes_in += len(data)
-                            self.send(b"S", data)
-                        continue
-                    chunk = os.read(out.fileno(), 65536)
-                    if not chunk:
-                        return
-                    buf += chunk
-                    while len(buf) >= 5:
-                        (n,) = struct.unpack_from("<I", buf, 1)
-                        if len(buf) < 5 + n:
-                            break
-                        kind, payload, buf = buf[:1], buf[5 : 5 + n], buf[5 + n :]
-                        self._dispatch(kind, payload)
-        except (OSError, ValueError) as exc:
-            self._on_log(f"bridge link closed: {exc}")
-        finally:
-            sel.close()
-            with self._ack_cv:
-                self._closed.set()
-                self._ack_cv.notify_all()
-
-    def _dispatch(self, kind: bytes, payload: bytes) -> None:
-        if kind == b"S":
-            self.bytes_out += len(payload)
-            self.tail += payload
-            del self.tail[:-TAIL_BYTES]
-            self._pty.write(payload)
-        elif kind == b"A":
-            with self._ack_cv:
-                self._acks.append(json.loads(payload))
-                self._ack_cv.notify_all()
-        elif kind == b"L":
-            self._on_log(payload.decode(errors="replace"))
-
-    def close(self) -> None:
-        if self._proc.stdin is not None and self._proc.poll() is None:
-            try:
-                self.send(b"Q", b"")
-            except (OSError, ValueError):
-                pass
-        self._closed.set()
-        self._thread.join(timeout=2)
-
-
 class VirtualBoard:
     """The firmware on MicroPython behind a pty; start/stop or use as a context manager.
 
     `files` replaces the board's filesystem contents (default: the firmware, so main.py boots);
     `files={}` is a blank board with only the REPL. `fast` runs simulated time as fast as the
-    interpreter goes; otherwise it is paced to wall time times `speed`. `tick_us` is the
-    simulated time between two `App.step()` calls.
+    interpreter (and the host reading the port) goes; otherwise it is paced to wall time times
+    `speed`. `tick_us` is the simulated time between two `App.step()` calls; `batch_us` of them
+    go to the bridge in one message (frames arrive in bursts of that length, 10 ms by default).
     """
 
     def __init__(
@@ -234,14 +97,16 @@ class VirtualBoard:
         tick_us: int = 1000,
         heapsize: int = 2 * 1024 * 1024,
         history: int = 4096,
+        batch_us: int = 10_000,
     ) -> None:
-        if tick_us <= 0 or speed <= 0:
-            raise ValueError("tick_us and speed must be positive")
+        if tick_us <= 0 or speed <= 0 or batch_us <= 0:
+            raise ValueError("tick_us, batch_us and speed must be positive")
         self.source: SkinSourceLike = source if source is not None else ConstantSource()
         self.files = dict(firmware_files() if files is None else files)
         self.fast = fast
         self.speed = speed
         self.tick_us = int(tick_us)
+        self.batch_us = int(batch_us)
         self.heapsize = heapsize
         self._proc: subprocess.Popen[bytes] | None = None
         self._link: BridgeLink | None = None
@@ -255,6 +120,10 @@ class VirtualBoard:
         self.mode = "off"
         self.step_us_total = 0.0
         self.lag_events = 0
+        self.channels = 0  # the firmware's channel count (0 while no firmware runs)
+        self.backpressure_waits = 0
+        self.steps = 0  # App.step() calls the firmware ran
+        self._reader_gone = False
         self.error: str | None = None
         self.log: deque[str] = deque(maxlen=200)
 
@@ -321,19 +190,28 @@ class VirtualBoard:
         return self._pty.dropped if self._pty else 0
 
     def joint_angles_rad(self, t_us: int | None = None) -> tuple[float, ...]:
-        """Angles of the simulated arm now, or at device time `t_us` (wrapping at 2**30)."""
+        """Angles of the simulated arm now, or at device time `t_us` (wrapping at 2**30).
+
+        Ticks are `tick_us` apart, so the entry nearest `t_us` is found by index, not by search:
+        the daemon asks once per frame. Times outside the history give its oldest/newest entry."""
         with self._lock:
             if not self._angles:
                 return ()
+            last_t, last = self._angles[-1]
             if t_us is None:
-                return self._angles[-1][1]
-            want = t_us & 0x3FFFFFFF
-            best = min(self._angles, key=lambda e: abs(((e[0] - want + 2**29) & 0x3FFFFFFF) - 2**29))
-            return best[1]
+                return last
+            back = ((last_t - (t_us & 0x3FFFFFFF) + 2**29) & 0x3FFFFFFF) - 2**29  # µs before the newest
+            k = round(back / self.tick_us)
+            k = min(max(k, 0), len(self._angles) - 1)
+            return self._angles[-1 - k][1]
 
     def output_tail(self) -> bytes:
         """The last bytes the board wrote (tracebacks, banners, frames), for diagnostics."""
         return bytes(self._link.tail) if self._link else b""
+
+    def output_head(self) -> bytes:
+        """The first bytes the board wrote since start (the boot's hello and faults)."""
+        return bytes(self._link.head) if self._link else b""
 
     def wait_for_mode(self, mode: str, timeout_s: float = 10.0) -> None:
         """Block until the board is in `mode` ("app" or "repl"); raise VirtualBoardError if not."""
@@ -344,36 +222,77 @@ class VirtualBoard:
             time.sleep(0.01)
 
     # ---- simulated time --------------------------------------------------------------------
-    def _tick_once(self, timeout_s: float = 30.0) -> None:
+    def _tick_once(self, timeout_s: float = 30.0, count: int = 1) -> None:
+        """`count` ticks of `tick_us` in one round trip to the bridge."""
         assert self._link is not None
-        t_us = self.t_us + self.tick_us
-        sample = self.source.sample(t_us / 1e6)
-        caps = [float(c) for c in sample.c_pf]
-        ack = self._link.tick(t_us, caps, timeout_s)
+        batch, angles = [], []
+        for i in range(1, count + 1):
+            t_us = self.t_us + i * self.tick_us
+            sample = self.source.sample(t_us / 1e6)
+            batch.append((t_us, [float(c) for c in sample.c_pf]))
+            angles.append((t_us & 0x3FFFFFFF, tuple(float(a) for a in sample.angles_rad)))
+        ack = self._link.tick(batch, timeout_s)
         with self._lock:
-            self._angles.append((t_us & 0x3FFFFFFF, tuple(float(a) for a in sample.angles_rad)))
-        self.t_us = t_us
-        self.ticks += 1
+            self._angles.extend(angles)
+            self.t_us = batch[-1][0]
+        self.ticks += count
         self.mode = str(ack.get("mode", "?"))
         self.step_us_total += float(ack.get("step_us", 0.0))
+        self.steps += int(ack.get("steps", 0))
+        self.channels = int(ack.get("channels", 0))
+        n_caps = len(batch[0][1])
+        if self.mode == "app" and n_caps > self.channels:
+            raise VirtualBoardError(
+                f"the skin source has {n_caps} electrodes, the board's configuration {self.channels} "
+                "channels: add chips/channels to /capskin_board.json or use a source with fewer"
+            )
+
+    def _wait_for_reader(self) -> None:
+        """Fast mode runs as fast as the host reads: wait while the pty queue is high and draining.
+
+        A host that reads nothing for BACKPRESSURE_S is treated as gone: ticking resumes and the
+        frames it misses are dropped (counted in `dropped_bytes`), as on a USB board."""
+        assert self._link is not None
+        high = self._pty.max_pending // 4 if self._pty else 0
+        pending = self._link.pending_bytes()
+        if pending <= high:
+            self._reader_gone = False
+            return
+        since = time.monotonic()
+        while not self._reader_gone and pending > high and not self._stop.is_set():
+            self._stop.wait(0.002)
+            now_pending = self._link.pending_bytes()
+            if now_pending < pending:
+                pending, since = now_pending, time.monotonic()
+                self.backpressure_waits += 1
+            elif time.monotonic() - since > BACKPRESSURE_S:
+                self._reader_gone = True
 
     def _run(self) -> None:
-        wall0 = time.monotonic()
-        sim0 = self.t_us
+        """Tick in batches of `batch_us` of simulated time: one pipe round trip per batch, not per step."""
+        per_batch = max(1, self.batch_us // self.tick_us)
+        wall0, sim0 = time.monotonic(), self.t_us
         try:
             while not self._stop.is_set():
+                count = per_batch
                 if self.mode != "app":  # the REPL has no use for ticks: idle, do not burn a core
                     self._stop.wait(0.02)
                     wall0, sim0 = time.monotonic(), self.t_us
-                elif not self.fast:
-                    due = wall0 + (self.t_us + self.tick_us - sim0) / 1e6 / self.speed
-                    delay = due - time.monotonic()
-                    if delay > 0:
-                        self._stop.wait(delay)
-                    elif delay < -0.5:  # far behind (a long REPL command): do not race to catch up
+                    count = 1
+                elif self.fast:
+                    self._wait_for_reader()
+                else:
+                    due_us = (time.monotonic() - wall0) * 1e6 * self.speed - (self.t_us - sim0)
+                    if due_us < self.batch_us:  # sleep until a batch is due
+                        self._stop.wait((self.batch_us - due_us) / 1e6 / self.speed)
+                        due_us = self.batch_us
+                    if due_us > MAX_LAG_US:  # far behind (a long REPL command): do not race to catch up
                         self.lag_events += 1
                         wall0, sim0 = time.monotonic(), self.t_us
-                self._tick_once()
+                        due_us = self.batch_us
+                    count = max(1, int(due_us // self.tick_us))
+                if not self._stop.is_set():
+                    self._tick_once(count=count)
         except Exception as exc:  # the bridge died or hung: say so, stop ticking
             if not self._stop.is_set():
                 self.error = f"virtual board stopped: {exc}"
