@@ -3,8 +3,9 @@
 
 Usage: .venv/bin/python tools/bench_model.py [--max-history 1e6] [--quick]
 
-Default history goes to 1e5 (about 16 s in all); --max-history 1e6 runs the bank through a million
-samples (about 2.5 more minutes on this machine).
+Default history goes to 1e5 (about 20 s in all); --max-history 1e6 runs the bank through a million
+samples (about 4 minutes in all on this shared machine, so it stays a flag). Each history mark is
+timed against a second bank held near 1e3 samples, interleaved, so machine load cancels out.
 
 The baseline is `capskin.model.paper_direct.DirectPaperModel`: the paper read literally, refitting
 from the whole raw history every sample. Its history is pre-filled (building it sample by sample
@@ -38,18 +39,27 @@ def time_bank(bank: PoseModelBank, start: int, frames: int, rng: np.random.Gener
     return (time.perf_counter() - t0) / frames
 
 
-def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, float]:
-    """One bank (1 sensor) run continuously; cost measured over 300 frames at each history mark."""
-    bank = PoseModelBank(1, N_JOINTS, CFG)
+def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, tuple[float, float]]:
+    """One bank (1 sensor) run continuously; at each history mark its cost is timed in blocks
+    interleaved with a second bank held near 1e3 samples (same-run baseline: machine load hits
+    both alike). Returns median us per frame (long history, baseline) per mark."""
+    bank, base = PoseModelBank(1, N_JOINTS, CFG), PoseModelBank(1, N_JOINTS, CFG)
     marks = [h for h in (1_000, 10_000, 100_000, 1_000_000) if h <= max_history]
     out, done = {}, 0
     c = 68 + rng.normal(0, 0.01, 4096)
+    for i in range(1_000):
+        base.update(c[i % 4096 : i % 4096 + 1], pose(i))
+    done_base = 1_000
     for h in marks:
         while done < h:
             bank.update(c[done % 4096 : done % 4096 + 1], pose(done))
             done += 1
-        out[h] = time_bank(bank, done, 300, rng)
-        done += 300
+        long_t, base_t = [], []
+        for _ in range(7):
+            long_t.append(time_bank(bank, done, 50, rng))
+            base_t.append(time_bank(base, done_base, 50, rng))
+            done, done_base = done + 50, done_base + 50
+        out[h] = (float(np.median(long_t)), float(np.median(base_t)))
     return out
 
 
@@ -60,6 +70,7 @@ def direct_cost(history: int, rng: np.random.Generator, frames: int = 5) -> floa
         u, _ = m.basis.scale(pose(i))
         m.phi.append(m.basis.features(u))
         m.bins.append(m.basis.bin_of(u))
+        m.cells.append(m.basis.cell_of(u))
         m.cc.append(rng.normal(0, 0.01, 1))
     m.win[0] = list(range(history))
     m.c0[:], m.has_c0[:], m.i = 68.0, True, history
@@ -94,17 +105,22 @@ def main() -> None:
     t_start = time.perf_counter()
     hist = history_sweep(int(args.max_history), rng)
     direct = {h: direct_cost(h, rng) for h in (1_000, 10_000)}
-    print("cost per frame vs history (1 sensor, 2 joints, degree 4)")
-    print(f"{'history':>10} {'bank us':>10} {'refit us':>12} {'speed-up':>10}")
-    for h, cost in hist.items():
+    print("cost per frame vs history (1 sensor, 2 joints, degree 4); baseline: a bank near 1e3, same run")
+    print(
+        f"{'history':>10} {'bank us':>10} {'baseline us':>12} {'ratio':>7} {'refit us':>12} {'speed-up':>10}"
+    )
+    for h, (cost, base) in hist.items():
         d = direct.get(h)
         ref = f"{d * 1e6:12.0f} {d / cost:9.0f}x" if d else f"{'not run':>12} {'-':>10}"
-        print(f"{h:>10} {cost * 1e6:10.1f} {ref}")
+        print(f"{h:>10} {cost * 1e6:10.1f} {base * 1e6:12.1f} {cost / base:7.2f} {ref}")
     lo, hi = min(hist), max(hist)
-    drift = hist[hi] / hist[lo] - 1
-    print(f"bank {lo:.0e} -> {hi:.0e}: {drift * 100:+.1f} % (target within 20 %): {_met(abs(drift) <= 0.2)}")
+    drift = (hist[hi][0] / hist[hi][1]) / (hist[lo][0] / hist[lo][1]) - 1
+    print(
+        f"bank {lo:.0e} -> {hi:.0e}: {drift * 100:+.1f} % against the same-run baseline"
+        f" (target within 20 %): {_met(abs(drift) <= 0.2)}"
+    )
     if 10_000 in hist:
-        ratio = direct[10_000] / hist[10_000]
+        ratio = direct[10_000] / hist[10_000][0]
         print(f"speed-up at 1e4 history: {ratio:.0f}x (target >= 100x): {_met(ratio >= 100)}")
     sens = sensor_sweep(rng, 60 if args.quick else 200)
     print("\ncost per frame vs sensors (2 joints, degree 4, 15 terms); shared: one group (same window),")
