@@ -6,6 +6,7 @@
 
 Facts and section numbers from ../shared/reference/fdc2214.md. Per-channel settings take an int
 (all channels) or a sequence. The FDC211x (12-bit) is rejected with `UnsupportedChip`.
+The simulated chip (fdc2214_sim.py) keeps its own register table on purpose (see its docstring).
 """
 
 import math

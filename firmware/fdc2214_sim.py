@@ -13,6 +13,11 @@ Conversions run only while CONFIG.SLEEP_MODE_EN = 0, channel by channel (auto-sc
 ACTIVE_CHAN), each taking tS + tC + tSD (section 4.4) of the clock, rounded to whole microseconds.
 Fault switches: `nack`, `timeout` (count of transactions to fail), `flip_mask`/`flip_count` (XOR
 into read data), `device_id`/`manufacturer_id` (wrong ids), `force_wd`/`force_aw` (per channel).
+
+The register map below is this model's own copy, written from the datasheet, on purpose: the model
+is the oracle the driver is tested against, so a table shared with fdc2214.py would carry a wrong
+address into both and every driver test would still pass. tests/firmware/test_fdc2214.py checks
+both tables against the datasheet's addresses (section 2.1) instead.
 """
 
 import math

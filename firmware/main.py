@@ -1,5 +1,6 @@
 """The board's main loop: read every chip, update the standstill trackers, send a sample frame,
 read host commands without blocking. I2C and chip faults become `fault` frames and retries.
+Command handling is in commands.py, message bodies (hello, fault, ...) in messages.py.
 
     app = App(config=None, bus=None, serial=None, clock=None)   # defaults: board file, machine.I2C,
     app.step()          # one non-blocking iteration (the virtual board drives this)
@@ -12,10 +13,11 @@ import time
 from array import array
 
 import board_config
+import commands
 import keys as K
+import messages
 import standstill
 import wire
-from capskin_version import FIRMWARE_VERSION
 from fdc2214 import FDC2214, ChipError
 
 _MASK30 = 0x3FFFFFFF
@@ -87,8 +89,8 @@ class App:
         self._overruns_told = 0
         self._overrun_next = 0
         self.ref_updates = 0
-        self._rx = bytearray(64)
-        self._deframer = wire.Deframer(K.MAX_FRAME)
+        self.commands = commands.Commands(self)
+        self._deframer = self.commands.deframer  # its bad_crc/bad_cobs counters
         self._bus_list = self._buses(bus)
         self.chips = []
         offset = 0
@@ -181,57 +183,23 @@ class App:
             self.fault(K.SRC_CHIP, K.FAULT_I2C, "chip 0x%02x init: OSError %s" % (chip.cfg["address"], e))
         chip.next_try = (self.clock.ticks_us() + _RETRY_US) & _MASK30
 
-    # ---- messages (allocate; not on the sample path) -----------------------------------------
-    def _send(self, msg_type, body):
+    # ---- messages (allocate; not on the sample path): bodies in messages.py, commands.py ---------
+    def send(self, msg_type, body):
         self.serial.write(wire.encode_frame(msg_type, body))
 
     def fault(self, source, code, detail, ch=None):
-        body = {K.K_SOURCE: source, K.K_CODE: code, K.K_DETAIL: detail[:120]}
-        if ch is not None:
-            body[K.K_CH] = ch
         self.faults_sent += 1
-        self._send(K.MSG_FAULT, body)
+        self.send(K.MSG_FAULT, messages.fault(source, code, detail, ch))
 
     def params(self):
-        p = self.trackers[0].params() if self.trackers else {}
-        p["period_us"] = self.period_us
-        out = {}
-        for key, name in enumerate(K.PARAM_NAMES):
-            if name in p:
-                out[key] = p[name]
-        return out
+        return messages.params(self.trackers, self.period_us)
 
     def send_hello(self):
-        chans = []
-        for i, ch in enumerate(self.config["channels"]):
-            t = self.trackers[i]
-            chans.append(
-                {
-                    K.K_NAME: ch["name"],
-                    K.K_L_NH: t.l_nh,
-                    K.K_C_TANK_FF: t.c_tank_ff,
-                    K.K_F_REF_HZ: t.f_ref_hz,
-                    K.K_FIN_SEL: t.fin_sel,
-                }
-            )
-        mfr, dev = [], []  # every chip, in config order (0 = not answering)
+        ids = []  # every chip, in config order (0 = not answering)
         for chip in self.chips:
-            mfr.append(chip.drv.manufacturer_id if chip.drv else 0)
-            dev.append(chip.drv.device_id if chip.drv else 0)
-        body = {
-            K.K_MINOR: K.PROTOCOL_MINOR,
-            K.K_FW_VERSION: FIRMWARE_VERSION,
-            K.K_BOARD: self.config["board"],
-            K.K_CHIP_MFR: mfr[0] if mfr else 0,
-            K.K_CHIP_DEV: dev[0] if dev else 0,
-            K.K_CHIP_MFRS: mfr,
-            K.K_CHIP_DEVS: dev,
-            K.K_CHANNELS: chans,
-            K.K_PERIOD_US: self.period_us,
-            K.K_PARAMS: self.params(),
-            K.K_MAX_FRAME: K.MAX_FRAME,
-        }
-        self._send(K.MSG_HELLO, body)
+            drv = chip.drv
+            ids.append((drv.manufacturer_id, drv.device_id) if drv else (0, 0))
+        self.send(K.MSG_HELLO, messages.hello(self.config, self.trackers, ids, self.period_us))
 
     def set_params(self, by_name):
         """Apply parameters by name to every tracker (and period_us here); ValueError names the bad one."""
@@ -246,62 +214,8 @@ class App:
         if period is not None:
             self.period_us = period
 
-    def _command(self, payload):
-        try:
-            msg_type, body = wire.decode_message(payload)
-        except ValueError as e:
-            text = str(e)
-            code = K.E_UNKNOWN_TYPE if "unknown message type" in text else K.E_BAD_MESSAGE
-            self._send(K.MSG_NACK, {K.K_SEQ: 0, K.K_CMD: 0, K.K_CODE: code, K.K_DETAIL: text[:120]})
-            return
-        seq = body.get(K.K_SEQ, 0)
-        try:
-            self._do(msg_type, body)
-        except ValueError as e:
-            text = str(e)
-            code = K.E_UNKNOWN_PARAM if "unknown parameter" in text else K.E_OUT_OF_RANGE
-            if text.startswith("channel"):
-                code = K.E_BAD_CHANNEL
-            self._send(K.MSG_NACK, {K.K_SEQ: seq, K.K_CMD: msg_type, K.K_CODE: code, K.K_DETAIL: text[:120]})
-            return
-        self._send(K.MSG_ACK, {K.K_SEQ: seq, K.K_CMD: msg_type, K.K_T_US: self.clock.ticks_us()})
-        if msg_type == K.MSG_REQUEST_HELLO:
-            self.send_hello()
-
-    def _do(self, msg_type, body):
-        if msg_type == K.MSG_SET_PARAMS:
-            by_name = {}
-            for key in body[K.K_PARAMS]:
-                if key >= len(K.PARAM_NAMES):
-                    raise ValueError("unknown parameter key %d" % key)
-                by_name[K.PARAM_NAMES[key]] = body[K.K_PARAMS][key]
-            self.set_params(by_name)
-        elif msg_type == K.MSG_RECALIBRATE:
-            ch = body.get(K.K_CH)
-            if ch is not None and ch >= self.n:
-                raise ValueError("channel %d: this board has %d" % (ch, self.n))
-            for i, t in enumerate(self.trackers):
-                if ch is None or ch == i:
-                    t.recalibrate()
-        elif msg_type == K.MSG_SET_MOTION_MODE:
-            if body[K.K_MODE] not in (K.MOTION_UNKNOWN, K.MOTION_STILL, K.MOTION_MOVING):
-                raise ValueError("mode %d unknown" % body[K.K_MODE])
-            self.motion = body[K.K_MODE]
-            for t in self.trackers:  # moving: the window waits; still/unknown: it restarts
-                t.set_moving(self.motion == K.MOTION_MOVING)
-        elif msg_type == K.MSG_STOP:
-            self.running = False
-        elif msg_type in (K.MSG_PING, K.MSG_REQUEST_HELLO):
-            pass
-        else:
-            raise ValueError("message type %d is not a command" % msg_type)
-
     def poll_commands(self):
-        n = self.serial.readinto(self._rx)
-        if not n:
-            return
-        for payload in self._deframer.feed(self._rx, n):
-            self._command(bytes(payload))
+        self.commands.poll()
 
     # ---- the sample path (no allocation in the steady state) ---------------------------------
     def _read_chip(self, chip, now):
@@ -364,8 +278,7 @@ class App:
         t = self.trackers[i]
         t.event = 0
         self.ref_updates += 1
-        body = {K.K_CH: i, K.K_OLD: t.ev_old, K.K_NEW: t.ev_new, K.K_WINDOW: t.n, K.K_T_US: now}
-        self._send(K.MSG_REFERENCE_UPDATE, body)
+        self.send(K.MSG_REFERENCE_UPDATE, messages.reference_update(i, t, now))
 
     def _report_changes(self):
         """A fault frame when a channel turns DEGRADED, ERR_WD or ERR_AW (edges only)."""

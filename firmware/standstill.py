@@ -19,25 +19,32 @@ Integer numerics (see DESIGN.md): capacitance rises as the count falls, so pF th
 count offsets from the reference, computed with floats only in `_refresh` (parameter change, or the
 reference moved more than REFRESH_FF from the linearisation point). The window keeps raw counts;
 its sums are of deviations from an anchor count, quantised by `shift` and clamped at `dmax`, so
-n * S2 and S1 ** 2 stay below 2**30 and nothing allocates per sample.
+n * S2 and S1 ** 2 stay below 2**30 and nothing allocates per sample. The window's running sums
+live in `standstill_window.py` (base class `Window`); flag masks come from `keys.py`. Both are
+sibling modules in firmware/, so `import_firmware_module("standstill")` still imports it alone.
 """
 
 import math
 from array import array
 
-# Flag masks: the same numbers as keys.py (a test checks), kept local so the host can import this
-# module alone.
-CONTACT = 1
-PROXIMITY = 2
-BASE_VALID = 4
-DEGRADED = 8
-FROZEN = 16
-ERR_WD = 32
-ERR_AW = 64
-STALE = 128
-SATURATED = 256
-MOVING = 512
-PROX_SCALE = 1000
+# Flag masks and PROX_SCALE from the protocol's generated keys.py: a plain module in firmware/,
+# importable alone like this one (the host's import_firmware_module puts firmware/ on sys.path), so
+# the host and the board use one table. Re-exported here: the host reads standstill.CONTACT etc.
+from keys import (  # noqa: F401 - re-exported for the host
+    BASE_VALID,
+    CONTACT,
+    DEGRADED,
+    ERR_AW,
+    ERR_WD,
+    FROZEN,
+    MOVING,
+    PROX_SCALE,
+    PROXIMITY,
+    SATURATED,
+    STALE,
+)
+from standstill_window import Window
+
 FULL_SCALE = 0x0FFFFFFF
 REFRESH_FF = 100  # re-linearise when the reference has moved this far (error: DESIGN.md)
 _MARGIN = 1.25  # dmax covers 1.25x the widest window that can still pass eq. (9)
@@ -71,7 +78,7 @@ def _count(c_pf, k):
     return k / math.sqrt(c_pf + 0.0)
 
 
-class Channel:
+class Channel(Window):
     """Tracker and detector for one electrode; see the module docstring for the API."""
 
     def __init__(self, l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2, **params):
@@ -207,138 +214,11 @@ class Channel:
             if self.count_in:  # re-anchor at the newest sample: keeps the dmax argument of DESIGN.md
                 self._rebuild(self.ring[(self.pos - 1) % n])
 
-    # ---- the window (eqs. 7-8) ---------------------------------------------------------------
-    def _reset_window(self, anchor):
-        self.pos = 0
-        self.count_in = 0
-        self.anchor = anchor
-        self.s1 = 0
-        self.s2 = 0
-        self.s1f = 0
-        self.n_far = 0
-        self._reset_fine(anchor)
-
-    def _reset_fine(self, anchor):
-        self.fanchor = anchor
-        self.fs1 = self.fs2 = self.fu = self.f_far = 0
-        self.f_age = 0
-
     def _limits(self):
         """Quiet and ramp limits on the detrended n*SS from the floor (percent of the floor's std)."""
         f, pct = self.floor, self.absorb_pct
         self.qlim = (f // 100) * pct // 100 * pct
         self.rlim = (f // 100) * RAMP_PCT // 100 * RAMP_PCT
-
-    def _fdev(self, raw):
-        """Fine deviation of a sample from the fine anchor, clamped at fdmax (far ones counted)."""
-        d = (raw - self.fanchor) >> self.fshift
-        fd = self.fdmax
-        if d > fd:
-            return fd + 1
-        if d < -fd:
-            return -fd - 1
-        return d
-
-    def _rebuild_fine(self, anchor):
-        """Re-anchor the fine sums and recompute them oldest to newest: O(n), rate-limited."""
-        ring, n, count_in = self.ring, self.n, self.count_in
-        self._reset_fine(anchor)
-        start = self.pos - count_in
-        for j in range(count_in):
-            self._fine_add(self._fdev(ring[(start + j) % n]), j)
-
-    def _fine_add(self, d, i):
-        """Add the fine deviation d at window index i (0 = oldest) to S1, S2, U = sum (2i-(n-1)) d."""
-        fd = self.fdmax
-        if d > fd or d < -fd:
-            self.f_far += 1
-        self.fs1 += d
-        self.fs2 += d * d
-        self.fu += (2 * i - self.n + 1) * d
-
-    def _fine_slide(self, d0, d):
-        """Full window: drop the oldest (d0), shift every index down by one, add the newest (d)."""
-        n1 = self.n - 1
-        fd = self.fdmax
-        if d0 > fd or d0 < -fd:
-            self.f_far -= 1
-        if d > fd or d < -fd:
-            self.f_far += 1
-        s1 = self.fs1 - d0
-        self.fu += n1 * d0 - 2 * s1 + n1 * d
-        self.fs1 = s1 + d
-        self.fs2 += d * d - d0 * d0
-
-    def _fine_stats(self):
-        """Detrended n*SS (resid, fine quanta^2) and the fitted line's end offset (trend, counts)."""
-        n, s1, u = self.n, self.fs1, self.fu
-        a = u // n  # u / sqrt(n^2 - 1) to within 1/n^2
-        r = n * self.fs2 - s1 * s1 - 3 * a * a
-        self.resid = r if r > 0 else 0
-        self.trend = ((3 * u) // (n * (n + 1))) << self.fshift
-
-    def _rebuild(self, anchor):
-        """Re-anchor and recompute the sums from the ring: O(n), only on a far jump or a new shift."""
-        ring, n, count_in = self.ring, self.n, self.count_in
-        pos = self.pos
-        self.anchor = anchor
-        self.s1 = self.s2 = self.s1f = self.n_far = 0
-        for j in range(count_in):
-            self._add(ring[(pos - 1 - j) % n], 1)
-
-    def _add(self, raw, sign):
-        """Add (sign 1) or remove (sign -1) one sample's deviation from the sums."""
-        shift, dmax = self.shift, self.dmax
-        d = (raw >> shift) - (self.anchor >> shift)
-        f = raw - self.anchor
-        if d > dmax or d < -dmax:
-            self.n_far += sign
-            d = dmax if d > 0 else -dmax
-            f = (dmax + 1) << shift if d > 0 else -((dmax + 1) << shift)
-        self.s1 += sign * d
-        self.s2 += sign * d * d
-        self.s1f += sign * f
-
-    def _push(self, raw):
-        d = (raw >> self.shift) - (self.anchor >> self.shift)
-        count_in = self.count_in
-        if count_in == 0:
-            self.fanchor = raw
-        fdn = self._fdev(raw)
-        if count_in == self.n:
-            self._fine_slide(self._fdev(self.ring[self.pos]), fdn)
-        else:
-            self._fine_add(fdn, count_in)
-        if self.f_age < _SMALL_MAX:
-            self.f_age += 1
-        if count_in == 0 or d > self.dmax or d < -self.dmax:
-            self._store(raw)
-            self._rebuild(raw)  # newest sample far from the anchor: it becomes the anchor
-            return
-        if count_in == self.n:
-            self._add(self.ring[self.pos], -1)
-        self._store(raw)
-        self._add(raw, 1)
-
-    def _store(self, raw):
-        n = self.n
-        if self.count_in < n:
-            self.count_in += 1
-        self.ring[self.pos] = raw
-        self.pos = (self.pos + 1) % n
-
-    def window_mean(self):
-        """Mean count of a full window (eq. 7), rounded; 0 if the window is not full or spans far."""
-        if self.count_in < self.n or self.n_far:
-            return 0
-        s1f, n = self.s1f, self.n
-        return self.anchor + (s1f + n // 2) // n
-
-    def still(self):
-        """Eq. (9) s < alpha on the full window, in quantised counts: n S2 - S1^2 < var_limit."""
-        if self.count_in < self.n or self.n_far:
-            return False
-        return self.n * self.s2 - self.s1 * self.s1 < self.var_limit
 
     def recalibrate(self):
         """Accept the current window as the reference (host command); no window -> no reference."""

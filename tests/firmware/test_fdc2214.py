@@ -25,6 +25,35 @@ def wr(chip, reg, v):
     chip.writeto_mem(chip.address, reg, bytes([v >> 8, v & 0xFF]))
 
 
+# Register addresses transcribed from the datasheet's register map (section 2.1,
+# ../shared/reference/fdc2214.md), independently of both firmware tables.
+DATASHEET_REGS = {
+    "DATA_CH0": 0x00,
+    "RCOUNT_CH0": 0x08,
+    "SETTLECOUNT_CH0": 0x10,
+    "CLOCK_DIVIDERS_CH0": 0x14,
+    "STATUS": 0x18,
+    "ERROR_CONFIG": 0x19,
+    "CONFIG": 0x1A,
+    "MUX_CONFIG": 0x1B,
+    "RESET_DEV": 0x1C,
+    "DRIVE_CURRENT_CH0": 0x1E,
+    "MANUFACTURER_ID": 0x7E,
+    "DEVICE_ID": 0x7F,
+}
+
+
+def test_driver_and_model_register_tables_each_match_the_datasheet():
+    """The two tables are kept apart on purpose (fdc2214_sim docstring); each is checked here."""
+    for name, addr in DATASHEET_REGS.items():
+        assert getattr(fdc, "_" + name) == addr, ("driver", name)
+        assert getattr(sim, "_" + name) == addr, ("model", name)
+    assert sim._OFFSET_CH0 == 0x0C  # FDC211x only: the model knows it, the driver does not use it
+    for name in ("MANUFACTURER_TI", "DEVICE_ID_FDC221X", "DEVICE_ID_FDC211X"):
+        assert getattr(fdc, name) == getattr(sim, name)
+    assert (fdc.MANUFACTURER_TI, fdc.DEVICE_ID_FDC221X, fdc.DEVICE_ID_FDC211X) == (0x5449, 0x3055, 0x3054)
+
+
 def test_sim_reset_values_ids_and_read_only_registers():
     chip = sim.FDC2214Sim(sim.SimClock())
     assert rd(chip, 0x7E) == 0x5449 and rd(chip, 0x7F) == 0x3055

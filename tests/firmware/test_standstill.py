@@ -12,9 +12,13 @@ Tolerances (derived in firmware/DESIGN.md, checked here sample by sample):
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
-from capskin.paths import import_firmware_module
+from capskin.paths import FIRMWARE_DIR, import_firmware_module
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -127,11 +131,23 @@ def test_sums_stay_small_ints_for_any_counts(raws, n, alpha_ff):
 
 
 def test_flag_masks_equal_keys():
-    for name in ("CONTACT", "PROXIMITY", "BASE_VALID", "DEGRADED", "FROZEN", "ERR_WD", "ERR_AW", "STALE"):
+    """standstill re-exports the flag masks of firmware/keys.py (the host reads them from it)."""
+    names = ("CONTACT", "PROXIMITY", "BASE_VALID", "DEGRADED", "FROZEN", "ERR_WD", "ERR_AW", "STALE")
+    for name in (*names, "SATURATED", "MOVING", "PROX_SCALE"):
         assert getattr(standstill, name) == getattr(keys, name)
-    assert standstill.SATURATED == keys.SATURATED and standstill.PROX_SCALE == keys.PROX_SCALE
+    assert Path(sys.modules["keys"].__file__).resolve() == (FIRMWARE_DIR / "keys.py").resolve()
     for name in keys.PARAM_NAMES:
         assert name == "period_us" or name in standstill.PARAMS
+
+
+def test_standstill_imports_alone_in_a_fresh_interpreter():
+    """The host's way in: import_firmware_module("standstill") with nothing else imported first."""
+    code = (
+        "from capskin.paths import import_firmware_module as imp; ss = imp('standstill'); "
+        "ch = ss.Channel(); print(ch.update(12_500_000)[2] & ss.DEGRADED, ss.CONTACT, len(ss.PARAMS))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["0", "1", str(len(standstill.PARAMS))]
 
 
 def test_table_one_defaults_and_param_errors():
@@ -206,28 +222,42 @@ def _run_level(ch, rng, c_pf: float, samples: int, noise_pf: float, extra_pf: fl
     return out
 
 
-@settings(max_examples=8, deadline=None)
-@given(
-    seed=st.integers(0, 2**32 - 1), noise_ff=st.sampled_from([5, 10, 15]), rise_ff=st.sampled_from([300, 800])
-)
-def test_a_still_block_is_absorbed_after_degraded_a_trembling_hand_is_not(seed, noise_ff, rise_ff):
-    """Issue 4 (a): a held level far stiller than a hand (the block) becomes the reference, with
-    DEGRADED shown first and an EV_ABSORB event; the same level with tremor-like extra variance
-    (std 1.5x the channel's floor) stays held (FROZEN) however long it lasts."""
+def _block_and_hand(seed: int, noise_ff: int, rise_ff: int) -> tuple[bool, bool]:
+    """One trial: (block absorbed with DEGRADED and EV_ABSORB first, hand kept out and FROZEN)."""
     rng = np.random.default_rng(seed)
     noise = noise_ff / 1000.0
     block, hand = standstill.Channel(), standstill.Channel()
     for ch in (block, hand):
         _run_level(ch, rng, 68.0, 300, noise)
         assert ch.floor > 0 and ch.base
-    base0 = hand.base
+    base0, block.event = hand.base, 0
     flags = _run_level(block, rng, 68.0 + rise_ff / 1000.0, 600, noise)
-    first_deg = next(i for i, f in enumerate(flags) if f & standstill.DEGRADED)
-    first_clear = next(i for i, f in enumerate(flags) if not f & standstill.FROZEN and i > 0)
-    assert first_deg < first_clear  # unsure is reported before the level is taken in
-    assert abs(block.c_pf(block.base) - (68.0 + rise_ff / 1000.0)) < 0.01
+    first_deg = next((i for i, f in enumerate(flags) if f & standstill.DEGRADED), None)
+    first_clear = next((i for i, f in enumerate(flags) if not f & standstill.FROZEN and i > 0), None)
+    block_ok = (
+        first_deg is not None
+        and first_clear is not None
+        and first_deg < first_clear  # unsure is reported before the level is taken in
+        and block.event == standstill.EV_ABSORB
+        and abs(block.c_pf(block.base) - (68.0 + rise_ff / 1000.0)) < 0.01
+    )
     flags = _run_level(hand, rng, 68.0 + rise_ff / 1000.0, 1500, noise, extra_pf=noise * 1.12)
-    assert hand.base == base0 and flags[-1] & standstill.FROZEN  # never silently the reference
+    hand_ok = hand.base == base0 and bool(flags[-1] & standstill.FROZEN)  # never silently the reference
+    return block_ok, hand_ok
+
+
+@pytest.mark.parametrize("rise_ff", [300, 800])
+def test_a_still_block_is_absorbed_after_degraded_a_trembling_hand_is_not(rise_ff):
+    """Issue 4 (a): a held level far stiller than a hand (the block) becomes the reference, with
+    DEGRADED shown first and an EV_ABSORB event; the same level with tremor-like extra variance
+    (std 1.5x the channel's floor) stays held (FROZEN) for 15 s. The floor is learned from 3 s of
+    clear samples, so the separation is statistical: over 900 random trials 0.6 % of blocks were
+    not absorbed within 6 s and 0.8 % of hands were absorbed (DESIGN.md). Fixed seeds, so the
+    counts are exact and a change of the rule shows as a changed count, not as a flaky run."""
+    trials = [_block_and_hand(seed, noise_ff, rise_ff) for seed in range(20) for noise_ff in (5, 10, 15)]
+    blocks_missed = sum(not b for b, _ in trials)
+    hands_absorbed = sum(not h for _, h in trials)
+    assert blocks_missed <= 2 and hands_absorbed <= 2, (blocks_missed, hands_absorbed)
 
 
 def test_contact_is_never_absorbed_and_drift_is_followed_without_lag():
