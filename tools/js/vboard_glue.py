@@ -10,7 +10,9 @@ class _VSerial:
     """The board's USB serial: writes go to stdout (the pty), reads come from the bridge's queue."""
 
     def __init__(self, host):
-        self._host = host
+        # Bound once: every `host.x` lookup makes a new JS proxy (a table entry on the JS side).
+        self._avail = host.rx_avail
+        self._take = host.rx_take
         self._out = sys.stdout.buffer
 
     def write(self, buf):
@@ -18,15 +20,15 @@ class _VSerial:
         return len(buf)
 
     def readinto(self, buf):
-        if not self._host.rx_avail():
+        if not self._avail():
             return None
-        data = bytes(self._host.rx_take(len(buf)))
+        data = bytes(self._take(len(buf)))
         n = len(data)
         buf[:n] = data
         return n
 
     def any(self):
-        return self._host.rx_avail()
+        return self._avail()
 
 
 class _VBoard:
