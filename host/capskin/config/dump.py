@@ -56,6 +56,7 @@ def dumps_config(cfg: Config) -> str:
                 "baudrate": b.baudrate,
                 "reconnect_s": b.reconnect_s,
                 "handshake_timeout_s": b.handshake_timeout_s,
+                "chips": b.chips,
             },
         )
         _table(lines, "[boards.params]", dict(b.params))

@@ -15,6 +15,8 @@ port = ""
 baudrate = 115200             # ignored by USB CDC, used by real UARTs
 reconnect_s = 1.0             # wait between reconnect attempts after an unplug
 handshake_timeout_s = 3.0     # hello must arrive within this
+chips = 1                     # FDC2214 chips on the board (1..16; firmware board file `chips`):
+                              # its channels are the chips' channels in order, 4 per chip
 
 # Run-time parameters sent with set_params after the handshake (units as named; see CONTRACTS.md).
 # Leave a key out to keep the board's own value.
@@ -26,9 +28,11 @@ touch_offset_ff = 1000        # c_touch = base + this, fF
 period_us = 10000             # sample period, us
 freeze = 1                    # hold reference updates in proximity/contact
 
-# One [[boards.sensors]] per electrode: name (required, unique over all boards), FDC2214 channel
-# (required, 0..3) and the tank constants. The board reports its own constants in hello; a
-# mismatch is logged. CSV replay uses these to turn pF into counts.
+# One [[boards.sensors]] per electrode: name (required, unique over all boards), the board's
+# channel (required, 0 .. 4 * chips - 1: chip 0 has 0..3, chip 1 has 4..7, ...) and the tank
+# constants. A sensor on a channel the board's hello lacks refuses the board (exit 3). The board
+# reports its own constants in hello; a mismatch is logged. CSV replay uses these to turn pF into
+# counts. A two-chip board (8 electrodes) sets chips = 2 and adds sensors up to channel = 7.
 [[boards.sensors]]
 name = "s0"
 channel = 0

@@ -16,6 +16,8 @@ NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
 LOG_LEVELS = ("debug", "info", "warning", "error")
 JOINT_SOURCES = ("none", "board", "udp", "file", "sim")
 UDP_ENCODINGS = ("json", "cbor")
+CHANNELS_PER_CHIP = 4  # FDC2214; a board's channels are its chips' channels in order
+MAX_CHIPS = 16  # firmware board_config.py: buses 0..7, two I2C addresses (0x2A, 0x2B) each
 # Board run-time parameters the host may send with set_params (CONTRACTS.md), with allowed ranges.
 PARAM_RANGES: dict[str, tuple[int, int]] = {
     "n": (2, 10000),
@@ -59,6 +61,7 @@ class BoardConfig:
     handshake_timeout_s: float = 3.0
     params: dict[str, int] = field(default_factory=dict)
     sensors: tuple[SensorConfig, ...] = ()
+    chips: int = 1  # FDC2214s on the board: sensor channels 0 .. 4 * chips - 1 (hello has the truth)
 
 
 @dataclass(frozen=True)
@@ -202,10 +205,19 @@ def _host(t: _Table, key: str, default: str) -> str:
     return value
 
 
-def _sensor(t: _Table) -> SensorConfig:
+def _channel(t: _Table, chips: int, board: str) -> int:
+    value = t.get("channel", int, t.require("channel"))
+    top = CHANNELS_PER_CHIP * chips - 1
+    if not 0 <= value <= top:
+        problem = f"{value!r} is out of range [0, {top}] ({board}.chips = {chips}, 4 channels each)"
+        raise t.fail("channel", problem)
+    return value
+
+
+def _sensor(t: _Table, chips: int, board: str) -> SensorConfig:
     s = SensorConfig(
         name=t.name("name"),
-        channel=t.integer("channel", t.require("channel"), 0, 3),
+        channel=_channel(t, chips, board),
         l_nh=t.integer("l_nh", 18000, 100, 10_000_000),
         c_tank_ff=t.integer("c_tank_ff", 33000, 1000, 100_000_000),
         f_ref_hz=t.integer("f_ref_hz", 40_000_000, 1000, 55_000_000),
@@ -219,7 +231,8 @@ def _board(t: _Table, index: int) -> BoardConfig:
     pt = t.table("params")
     params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
     pt.done()
-    sensors = tuple(_sensor(st) for st in t.tables("sensors"))
+    chips = t.integer("chips", 1, 1, MAX_CHIPS)
+    sensors = tuple(_sensor(st, chips, t.where) for st in t.tables("sensors"))
     if not sensors:
         raise t.fail("sensors", "a board needs at least one [[boards.sensors]]")
     _unique(t, "sensors", [s.channel for s in sensors], "channel")
@@ -231,6 +244,7 @@ def _board(t: _Table, index: int) -> BoardConfig:
         handshake_timeout_s=t.number("handshake_timeout_s", 3.0, 0.05, 120.0),
         params=params,
         sensors=sensors,
+        chips=chips,
     )
     t.done()
     return b

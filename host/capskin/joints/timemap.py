@@ -45,6 +45,13 @@ class TickUnwrapper:
     def total_us(self) -> int:
         return self._total
 
+    def peek(self, t_us: int) -> int | None:
+        """What `unwrap(t_us)` would give, without moving on (None before the first tick)."""
+        if self._last is None or not 0 <= t_us < self.wrap:
+            return None
+        step = (t_us - self._last) % self.wrap
+        return self._total + (step - self.wrap if step >= self.wrap // 2 else step)
+
 
 class DeviceClock:
     """Maps one board's device ticks onto host seconds; `reset()` after the board restarts."""
@@ -101,6 +108,12 @@ class DeviceClock:
             drift = min(max(slope - 1.0, -MAX_DRIFT), MAX_DRIFT)
         self.drift = drift
         self.offset_s = float(np.min(host - (1.0 + drift) * dev))
+
+    def peek(self, t_us: int) -> float | None:
+        """Host seconds for a device time stamped on another message (e.g. reference_update), without
+        adding it to the fit; None before the first sample frame."""
+        total = self.unwrapper.peek(t_us)
+        return None if total is None or not self.n_updates else self.map_us(total)
 
     def map_us(self, total_us: int) -> float:
         """Host seconds for an unwrapped device time in µs."""

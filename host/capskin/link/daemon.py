@@ -2,6 +2,8 @@
 
 One thread, non-blocking polls, a short sleep when nothing arrived. SIGINT and SIGTERM end the
 loop; the outputs (and so the MCAP file) are closed in `finally`, so both leave a complete file.
+A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
+there is nothing left to serve and the run ends at once.
 """
 
 from __future__ import annotations
@@ -88,6 +90,7 @@ class Daemon:
 
         old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
         start = time.monotonic()
+        failed: list[str] = []
         try:
             while not self._stop:
                 n = 0
@@ -103,13 +106,17 @@ class Daemon:
                     break
                 if self.until is not None and self.until():
                     break
+                if all(s.state == "failed" for s in self.sessions):
+                    break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+            failed = [s.cfg.name for s in self.sessions if s.state == "failed"]  # before close() resets it
             self.close()
-        failed = [s.cfg.name for s in self.sessions if s.state == "failed"]
+        if failed:
+            log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
 
     def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:

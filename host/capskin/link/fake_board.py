@@ -2,8 +2,11 @@
 
 For tests and for trying the daemon without Node: it answers request_hello with a hello, acks
 commands, streams sample frames from a capacitance function, and can be unplugged, replugged and
-made to send corrupt bytes. The device-side detection here is deliberately crude (a fixed
-reference); the real detector is the firmware's and runs on the virtual board.
+made to send corrupt bytes. `move_reference(ch, pf)` moves a channel's reference and sends a
+`reference_update` frame as the firmware does; `params` (by name) are what its hello reports, with
+what set_params changed; it has one chip per 4 channels (every chip's ids in hello). The
+device-side detection here is deliberately crude (a fixed reference); the real detector is the
+firmware's and runs on the virtual board.
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ from capskin.protocol import (
     Deframer,
     Flag,
     Hello,
+    Param,
     ProtocolError,
+    ReferenceUpdate,
     RequestHello,
     Sample,
     SetParams,
@@ -45,6 +50,7 @@ class FakeBoard:
         joints: Callable[[float], Sequence[float]] | None = None,
         major: int | None = None,
         touch_pf: float = 1.0,
+        params: dict[str, int] | None = None,
     ) -> None:
         self.c_pf, self.n, self.period_s, self.joints = c_pf, n_channels, period_s, joints
         self.touch_pf = touch_pf
@@ -70,7 +76,7 @@ class FakeBoard:
         self.t0_us = t0_us
         self.start = time.monotonic()
         self.received: list[object] = []
-        self.params: dict[int, int] = {}
+        self.params: dict[int, int] = {int(Param[k.upper()]): v for k, v in (params or {}).items()}
         self.n_sent = 0
         self.n_connections = 0
         self._inject: list[bytes] = []
@@ -87,6 +93,16 @@ class FakeBoard:
 
     def replug(self) -> None:
         self._plugged.set()
+
+    def move_reference(self, ch: int, c_pf: float, window: int = 100) -> ReferenceUpdate:
+        """The device takes c_pf as channel ch's reference; a reference_update goes out before the
+        next sample (when connected)."""
+        new = pf_to_counts(c_pf, self.channels[ch])
+        t_us = (self.t0_us + int(round(self.seq * self.period_s * 1e6))) % T_WRAP_US
+        ru = ReferenceUpdate(ch=ch, old=self.base_counts[ch], new=new, window=window, t_us=t_us)
+        self.base_counts[ch] = new
+        self.inject(encode_frame(ru))
+        return ru
 
     def inject(self, data: bytes) -> None:
         with self._lock:
@@ -106,7 +122,10 @@ class FakeBoard:
 
     # -- the board ------------------------------------------------------------------------------
     def hello(self) -> Hello:
+        chips = max(1, -(-self.n // 4))
         return Hello(
+            chip_mfrs=(0x5449,) * chips,
+            chip_devs=(0x3055,) * chips,
             fw_version="fake-0.1",
             board="fake",
             chip_mfr=0x5449,

@@ -14,6 +14,12 @@ motion state changes (unknown while joints are stale), so the device holds stand
 while the arm moves. Commands change only what the device sends next, which is recorded, so
 replay still gives the live decisions.
 
+Fusion mirrors the board: its contact debounce/hysteresis are the board's parameters in force (the
+hello's, with the `[boards.params]` the session sends right after it, all or none; the hello's alone
+if the board refuses them), and its sample period converts `gamma_s`/`epsilon_s`. The device's
+`reference_update` frames are recorded as they came and also as a JSON link event (pF), so plotting
+tools show reference changes; the MOVING flag is `device_moving` per sensor.
+
 A simulated board's arm (`device_joints[board](t_us)`) gives the angles at the frame's own device
 time; they are pushed (and recorded) before the frame, so replay sees them in the same order.
 """
@@ -23,7 +29,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,17 +38,31 @@ import numpy as np
 from capskin.config import Config, SensorConfig
 from capskin.joints.sources import JointInput
 from capskin.joints.timemap import DeviceClock
-from capskin.link.session import DeviceMessage, LinkEvent
+from capskin.link.device_view import DeviceView, device_view
+from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.fusion import DeviceResult, Fusion
 from capskin.outputs.base import Fanout
-from capskin.protocol import Flag, Hello, MotionMode, Recalibrate, Sample, SetMotionMode, counts_to_pf
-from capskin.protocol.keys import PROX_SCALE
+from capskin.protocol import (
+    Flag,
+    Hello,
+    MotionMode,
+    MsgType,
+    Nack,
+    Param,
+    Recalibrate,
+    ReferenceUpdate,
+    Sample,
+    SetMotionMode,
+    counts_to_pf,
+)
 from capskin.record import schemas
 
+__all__ = ["Pipeline", "chip_ids", "device_params", "device_view", "hello_metadata"]
 log = logging.getLogger(__name__)
 UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)
 HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  # the sample itself is bad
+MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
 Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
 DeviceJoints = Callable[[int], Sequence[float]]  # device t_us -> angles in joints.names order
@@ -57,24 +77,34 @@ class _Board:
     fusion: Fusion | None = None
     motion_sent: MotionMode | None = None
     recal_sent_s: dict[int, float] = field(default_factory=dict)  # channel -> when last sent
+    view: DeviceView | None = None
+    sent_params: dict[str, int] = field(default_factory=dict)  # [boards.params], sent after each hello
+    params_refused: bool = False  # the board nacked set_params: its hello's values stand
+    fusion_params: dict[str, int] | None = None  # the parameters the Fusion was built with
 
 
-def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:
-    """Per configured sensor: c_pf, base_pf (nan if none yet), prox 0..1 and flags, from one frame."""
-    idx = [s.channel for s in sensors]
-    if max(idx) >= len(sample.raw):
-        raise ValueError(f"sample has {len(sample.raw)} channels, sensors need channel {max(idx)}")
-    c = np.array([counts_to_pf(sample.raw[i], hello.channels[i]) for i in idx])
-    base = np.array(
-        [counts_to_pf(sample.base[i], hello.channels[i]) if sample.base[i] else np.nan for i in idx]
-    )
-    prox = np.array([sample.prox[i] / PROX_SCALE for i in idx])
-    flags = np.array([sample.flags[i] for i in idx], dtype=np.int64)
-    return {"c_pf": c, "base_pf": base, "prox": prox, "flags": flags}
+def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
+    """The board's parameters in force by name (CONTRACTS.md table): the hello's, then what was sent.
+
+    Keys a newer firmware adds (not in `Param`) are left out: the host has no use for them.
+    """
+    out: dict[str, int] = {}
+    for key, value in hello.params.items():
+        try:
+            out[Param(key).name.lower()] = int(value)
+        except ValueError:
+            continue
+    out["period_us"] = hello.period_us
+    out.update(sent or {})
+    return out
 
 
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
+
+
+def _pf_text(x: float | None) -> str:
+    return "none" if x is None else f"{x:.3f}"
 
 
 class Pipeline:
@@ -94,7 +124,7 @@ class Pipeline:
         self.device_joints = dict(device_joints or {})
         self.command = command
         self.commands_sent: dict[str, int] = {}  # command name -> count
-        self.boards = {b.name: _Board(b.name, b.sensors) for b in cfg.boards}
+        self.boards = {b.name: _Board(b.name, b.sensors, sent_params=dict(b.params)) for b in cfg.boards}
         self.latest: dict[str, dict[str, Any]] = {}  # sensor name -> last decision (status line)
         self.joints_stale: bool | None = None
         self.n_decisions = 0
@@ -130,16 +160,66 @@ class Pipeline:
             self.out.send(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
         if isinstance(msg, Hello):
             board.hello = msg
+            board.view = DeviceView(msg, board.sensors)
             board.clock.reset()  # a (re)connected board: its clock may have restarted
             board.motion_sent = None  # it may have restarted: tell it again
             board.recal_sent_s.clear()
-            if self.joints is not None and board.fusion is None:
-                board.fusion = self._fusion(len(board.sensors), msg)
-            self.out.metadata(f"board:{dm.board}", hello_metadata(msg))
+            board.params_refused = False  # the session sends [boards.params] again
+            self._follow_params(board)
+            meta = hello_metadata(msg)
+            meta["host_params"] = _params_text(self._params_in_force(board))
+            self.out.metadata(f"board:{dm.board}", meta)
             return None
         if isinstance(msg, Sample) and board.hello is not None:
             return self._on_sample(board, msg, t_s)
+        if isinstance(msg, ReferenceUpdate) and board.hello is not None:
+            self._on_reference_update(board, msg, dm.arrival_ns)
+        elif isinstance(msg, Nack) and msg.cmd == int(MsgType.SET_PARAMS) and board.sent_params:
+            board.params_refused = True
+            self._follow_params(board)
         return None
+
+    def _params_in_force(self, board: _Board) -> dict[str, int]:
+        assert board.hello is not None
+        return device_params(board.hello, {} if board.params_refused else board.sent_params)
+
+    def _follow_params(self, board: _Board) -> None:
+        """(Re)build the board's Fusion when the parameters in force differ from the ones it has."""
+        if self.joints is None or board.hello is None:
+            return
+        params = self._params_in_force(board)
+        if board.fusion is not None and params == board.fusion_params:
+            return
+        if board.fusion is not None:  # only when the board's values changed: the pose model restarts
+            log.warning("%s: board parameters now %s: host fusion restarts", board.name, _params_text(params))
+        board.fusion = self._fusion(board.name, len(board.sensors), params)
+        board.fusion_params = params
+
+    def _on_reference_update(self, board: _Board, ru: ReferenceUpdate, arrival_ns: int) -> None:
+        """A JSON twin of the recorded frame on the link channel, in pF, for plotting tools."""
+        assert board.hello is not None
+        if ru.ch >= len(board.hello.channels):
+            log.debug("%s: reference_update for channel %d the board lacks: skipped", board.name, ru.ch)
+            return
+        ch = board.hello.channels[ru.ch]
+        name = next((s.name for s in board.sensors if s.channel == ru.ch), "")
+        old_pf = _finite(counts_to_pf(ru.old, ch)) if ru.old else None  # old 0: the first reference
+        new_pf = _finite(counts_to_pf(ru.new, ch))
+        t_s = board.clock.peek(ru.t_us)
+        detail = f"{name or f'channel {ru.ch}'}: {_pf_text(old_pf)} -> {_pf_text(new_pf)} pF"
+        msg = {
+            "timestamp": arrival_ns * 1e-9 if t_s is None else t_s,
+            "event": "reference_update",
+            "detail": detail,
+            "ch": ru.ch,
+            "sensor": name,
+            "old_pf": old_pf,
+            "new_pf": new_pf,
+            "window": ru.window,
+            "t_us": ru.t_us,
+        }
+        log.debug("%s: reference_update %s", board.name, detail)
+        self.out.send(schemas.LINK_TOPIC.format(board=board.name), msg, arrival_ns)
 
     def _push_joints(self, t_s: float, angles: Sequence[float]) -> None:
         assert self.joints is not None
@@ -152,8 +232,8 @@ class Pipeline:
     def _on_sample(self, board: _Board, sample: Sample, t_s: float) -> dict[str, Any]:
         if self.joints is not None and self.cfg.joints.source == "board" and sample.joints_urad is not None:
             self._push_joints(t_s, [a * 1e-6 for a in sample.joints_urad])
-        assert board.hello is not None
-        view = device_view(board.hello, sample, board.sensors)
+        assert board.view is not None
+        view = board.view(sample)
         joints_stale = False
         angles = None
         if self.joints is not None:
@@ -174,14 +254,26 @@ class Pipeline:
         self.out.send(schemas.DECISIONS_TOPIC, msg, int(round(t_s * 1e9)))
         return msg
 
-    def _fusion(self, k: int, hello: Hello) -> Fusion:
-        """Per board; settle_s defaults to the device's window refill time, as in OfflinePipeline."""
+    def _fusion(self, board: str, k: int, params: Mapping[str, int]) -> Fusion:
+        """Per board, on its parameters in force: debounce/hysteresis as the device's, the sample
+        period for gamma_s/epsilon_s, settle_s the device's window refill time (as OfflinePipeline)."""
         assert self.joints is not None
         model, fusion = configs_from_mapping(self.cfg.model)
+        period_s = params["period_us"] * 1e-6
         if "settle_s" not in self.cfg.model:
-            n = hello.param("n") or 100
-            fusion = dataclasses.replace(fusion, settle_s=n * hello.period_us * 1e-6 + 0.5)
-        return Fusion(k, len(self.joints.names), model, fusion)
+            fusion = dataclasses.replace(fusion, settle_s=params.get("n", 100) * period_s + 0.5)
+        try:
+            fusion = fusion.with_device_params(params)
+        except ValueError as exc:  # e.g. the board's hysteresis is not below the host's touch offset
+            log.error(
+                "%s: host contact cannot use the board's debounce/hysteresis (%s); using debounce %d, "
+                "hysteresis %.3f pF",
+                board,
+                exc,
+                fusion.debounce_samples,
+                fusion.hysteresis_pf_used,
+            )
+        return Fusion(k, len(self.joints.names), model, fusion, period_s=period_s)
 
     def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
         """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""
@@ -207,6 +299,7 @@ class Pipeline:
                 "mode": d.mode[i],
                 "degraded": bool(d.degraded[i]),
                 "flags": int(flags[i]),
+                "device_moving": bool(flags[i] & MOVING),
                 "disagree": bool(d.disagree[i]),
             }
         return out
@@ -257,8 +350,13 @@ class Pipeline:
                 "mode": "paused" if joints_stale else "device",
                 "degraded": (not valid) or joints_stale,
                 "flags": f,
+                "device_moving": bool(f & MOVING),
             }
         return out
+
+
+def _params_text(params: Mapping[str, int]) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted(params.items()))
 
 
 def hello_metadata(h: Hello) -> dict[str, str]:
@@ -268,6 +366,7 @@ def hello_metadata(h: Hello) -> dict[str, str]:
         "fw_version": h.fw_version,
         "protocol_minor": str(h.minor),
         "chip": f"0x{h.chip_mfr:04X}/0x{h.chip_dev:04X}",
+        "chips": " ".join(chip_ids(h)),
         "period_us": str(h.period_us),
         "params": " ".join(f"{k}={v}" for k, v in sorted(h.params.items())),
         "channels": " ".join(

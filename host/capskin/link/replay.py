@@ -83,6 +83,8 @@ def replay_recording(
                 joints.push(j["timestamp"], j["angles_rad"])
             elif m.topic.endswith("/link") and record:
                 j = m.json()
+                if j["event"] == "reference_update":
+                    continue  # the pipeline makes it again from the recorded device frame
                 ev = LinkEvent(
                     m.topic.split("/")[2], j["event"], j.get("detail", ""), m.log_time_ns, j.get("lost", 0)
                 )

@@ -24,6 +24,7 @@ from capskin.protocol import (
     Nack,
     Param,
     ProtocolError,
+    ReferenceUpdate,
     RequestHello,
     Sample,
     SetParams,
@@ -193,6 +194,8 @@ class BoardSession:
         if isinstance(msg, Sample):
             self._check_seq(msg.seq, now_ns)
             self.status.frames += 1
+        elif isinstance(msg, ReferenceUpdate):
+            self.status.reference_updates += 1
         elif isinstance(msg, (Ack, Nack)):
             pending = self._pending.pop(msg.seq, None)
             what = pending.name if pending else f"command {msg.seq}"
@@ -216,6 +219,7 @@ class BoardSession:
         detail = f"{hello.board} firmware {hello.fw_version} protocol {PROTOCOL_MAJOR}.{hello.minor}"
         self.on_event(LinkEvent(self.cfg.name, "connected", detail, now_ns))
         log.info("%s: connected: %s", self.cfg.name, detail)
+        _log_chips(self.cfg, hello)
         if self.cfg.params:
             self.send(
                 SetParams, "set_params", params={int(Param[k.upper()]): v for k, v in self.cfg.params.items()}
@@ -232,6 +236,24 @@ class BoardSession:
             reason = self._gap_reason or "sequence"
             self.on_event(LinkEvent(self.cfg.name, "gap", reason, now_ns, lost))
         self._gap_reason = ""
+
+
+def chip_ids(h: Hello) -> list[str]:
+    """Every chip's `mfr/dev` ids in config order (the first only, from an older firmware)."""
+    mfrs = h.chip_mfrs if h.chip_mfrs is not None else (h.chip_mfr,)
+    devs = h.chip_devs if h.chip_devs is not None else (h.chip_dev,)
+    return [f"0x{m:04X}/0x{d:04X}" for m, d in zip(mfrs, devs, strict=False)]
+
+
+def _log_chips(cfg: BoardConfig, hello: Hello) -> None:
+    """Every chip's ids (hello chip_mfrs/chip_devs); one not answering (0) makes its channels untrusted."""
+    ids = chip_ids(hello)
+    log.info("%s: %d chip(s): %s", cfg.name, len(ids), " ".join(ids))
+    if hello.chip_mfrs is not None and len(hello.chip_mfrs) != cfg.chips:
+        log.warning("%s: the board reports %d chip(s), config chips = %d", cfg.name, len(ids), cfg.chips)
+    for i, (m, d) in enumerate(zip(hello.chip_mfrs or (), hello.chip_devs or (), strict=False)):
+        if m == 0 or d == 0:
+            log.warning("%s: chip %d not answering (ids 0): its channels are not to be trusted", cfg.name, i)
 
 
 def check_hello(cfg: BoardConfig, hello: Hello) -> str:

@@ -21,6 +21,7 @@ class BoardStatus:
     dropped: int = 0  # frames missing by sequence number
     bad_messages: int = 0
     reconnects: int = 0
+    reference_updates: int = 0  # reference_update frames (new, absorbed, recalibrated, drifted references)
     fps: float = 0.0
     _window: list[tuple[float, int]] = field(default_factory=list)
 
@@ -47,6 +48,7 @@ def render(boards: list[BoardStatus], sensors: dict[str, Any], joints_stale: boo
         link = "up" if b.connected else "DOWN"
         parts.append(
             f"{b.name} {link} {b.fps:5.1f} fr/s drop {b.dropped} crc {b.crc_errors} bad {b.bad_messages}"
+            + (f" ref {b.reference_updates}" if b.reference_updates else "")
             + (f" reconn {b.reconnects}" if b.reconnects else "")
         )
     if joints_stale is not None:

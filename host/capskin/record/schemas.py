@@ -30,6 +30,8 @@ _SENSOR = {
         "mode": {"type": "string"},
         "degraded": {"type": "boolean"},
         "flags": {"type": "integer", "description": "device flag bits"},
+        "device_moving": {"type": "boolean", "description": "MOVING flag: device standstill updates held"},
+        "disagree": {"type": "boolean", "description": "device and pose model differ"},
     },
     "required": ["c", "base", "proximity", "contact", "mode", "degraded"],
 }
@@ -64,9 +66,18 @@ LINK_SCHEMA = {
     "type": "object",
     "properties": {
         "timestamp": {"type": "number"},
-        "event": {"type": "string", "enum": ["connected", "disconnected", "gap", "error"]},
+        "event": {
+            "type": "string",
+            "enum": ["connected", "disconnected", "gap", "error", "reference_update"],
+        },
         "detail": {"type": "string"},
         "lost": {"type": "integer", "description": "frames missing (gap), from sequence numbers"},
+        "ch": {"type": "integer", "description": "reference_update: the board's channel"},
+        "sensor": {"type": "string", "description": "reference_update: the configured sensor ('' if none)"},
+        "old_pf": {"type": ["number", "null"], "description": "reference_update: before (null: none), pF"},
+        "new_pf": {"type": ["number", "null"], "description": "reference_update: the new reference, pF"},
+        "window": {"type": "integer", "description": "reference_update: samples of the still window"},
+        "t_us": {"type": "integer", "description": "reference_update: device time at the window's end"},
     },
     "required": ["timestamp", "event"],
 }

@@ -1,0 +1,67 @@
+"""One sample frame as the host's per-sensor arrays: counts to pF, prox 0..1, flags, all vectorised.
+
+The hello's channel constants are gathered once per (hello, sensors) into arrays, so a frame costs a
+few numpy operations instead of one `counts_to_pf` call per channel (at 64 sensors the loop was
+~460 µs of a 10 ms period). `counts_to_pf` reads only the four constant attributes, elementwise, in
+the same operation order as its scalar path, so the results are the scalar ones bit for bit (tested).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import cast
+
+import numpy as np
+
+from capskin.config import SensorConfig
+from capskin.protocol import ChannelConfig, Hello, Sample, counts_to_pf
+from capskin.protocol.keys import PROX_SCALE
+
+
+@dataclass(frozen=True)
+class _ChannelArrays:
+    """The four ChannelConfig constants of the sensors' channels, one array each (counts_to_pf's input)."""
+
+    l_nh: np.ndarray
+    c_tank_ff: np.ndarray
+    f_ref_hz: np.ndarray
+    fin_sel: np.ndarray
+
+
+class DeviceView:
+    """Per configured sensor, from one frame: c_pf, base_pf (nan if none yet), prox 0..1 and flags."""
+
+    def __init__(self, hello: Hello, sensors: Sequence[SensorConfig]) -> None:
+        self.hello = hello
+        self.idx = np.array([s.channel for s in sensors], dtype=np.intp)
+        self.need = int(self.idx.max()) + 1 if len(self.idx) else 0
+        if self.need > len(hello.channels):
+            n = len(hello.channels)
+            raise ValueError(f"the board has {n} channels, sensors need channel {self.need - 1}")
+        chans = [hello.channels[i] for i in self.idx]
+        self._consts = cast(
+            ChannelConfig,  # duck-typed: counts_to_pf uses only these four attributes, elementwise
+            _ChannelArrays(
+                l_nh=np.array([c.l_nh for c in chans], dtype=np.int64),
+                c_tank_ff=np.array([c.c_tank_ff for c in chans], dtype=np.int64),
+                f_ref_hz=np.array([c.f_ref_hz for c in chans], dtype=np.int64),
+                fin_sel=np.array([c.fin_sel for c in chans], dtype=np.int64),
+            ),
+        )
+
+    def __call__(self, sample: Sample) -> dict[str, np.ndarray]:
+        if self.need > len(sample.raw):
+            raise ValueError(f"sample has {len(sample.raw)} channels, sensors need channel {self.need - 1}")
+        raw = np.asarray(sample.raw, dtype=np.int64)[self.idx]
+        base = np.asarray(sample.base, dtype=np.int64)[self.idx]
+        c = counts_to_pf(raw, self._consts)
+        base_pf = np.where(base > 0, counts_to_pf(base, self._consts), np.nan)  # 0 = no reference yet
+        prox = np.asarray(sample.prox, dtype=np.int64)[self.idx] / PROX_SCALE
+        flags = np.asarray(sample.flags, dtype=np.int64)[self.idx]
+        return {"c_pf": c, "base_pf": base_pf, "prox": prox, "flags": flags}
+
+
+def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:
+    """One-off form of DeviceView (the pipeline keeps one per board and hello)."""
+    return DeviceView(hello, sensors)(sample)

@@ -1,0 +1,56 @@
+"""A board with several chips: sensor channels 0 .. 4 * chips - 1, named errors beyond, round trip."""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+
+import pytest
+from capskin.config import EXAMPLE_TOML, ConfigError, dumps_config, loads_config, parse_config
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+BASE = tomllib.loads(EXAMPLE_TOML)
+
+
+def _with(chips: int | None, channels: list[int]) -> dict:
+    data = copy.deepcopy(BASE)
+    board = data["boards"][0]
+    if chips is None:
+        board.pop("chips", None)
+    else:
+        board["chips"] = chips
+    board["sensors"] = [{"name": f"s{i}", "channel": ch} for i, ch in enumerate(channels)]
+    return data
+
+
+def test_example_says_one_chip():
+    assert loads_config(EXAMPLE_TOML).boards[0].chips == 1
+
+
+@settings(max_examples=60, deadline=None)
+@given(chips=st.integers(1, 16), data=st.data())
+def test_channels_of_every_chip_are_accepted_and_the_next_is_refused(chips, data):
+    top = 4 * chips - 1
+    channels = data.draw(st.lists(st.integers(0, top), min_size=1, max_size=12, unique=True))
+    cfg = parse_config(_with(chips, channels), "f.toml")
+    assert [s.channel for s in cfg.boards[0].sensors] == channels and cfg.boards[0].chips == chips
+    assert loads_config(dumps_config(cfg)).boards[0] == cfg.boards[0]  # chips survives the run metadata
+    bad = data.draw(st.one_of(st.integers(top + 1, 1000), st.integers(-1000, -1)))
+    with pytest.raises(ConfigError) as e:
+        parse_config(_with(chips, [*channels[:-1], bad]), "f.toml")
+    where = f"boards[0].sensors[{len(channels) - 1}].channel"
+    assert str(e.value) == (
+        f"f.toml: {where}: {bad} is out of range [0, {top}] (boards[0].chips = {chips}, 4 channels each)"
+    )
+
+
+def test_chips_default_and_range():
+    assert parse_config(_with(None, [3])).boards[0].chips == 1
+    with pytest.raises(ConfigError, match=r"boards\[0\].sensors\[0\].channel: 4 is out of range \[0, 3\]"):
+        parse_config(_with(None, [4]))
+    for bad in (0, 17):
+        with pytest.raises(ConfigError, match=rf"boards\[0\].chips: {bad} is out of range \[1, 16\]"):
+            parse_config(_with(bad, [0]))
+    with pytest.raises(ConfigError, match=r"boards\[0\].chips: expected an integer"):
+        parse_config(_with("2", [0]))  # type: ignore[arg-type]
