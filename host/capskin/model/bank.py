@@ -152,10 +152,12 @@ class PoseModelBank:
             phi = b.features(u, self._velocity(q, t_s))
             bins = b.bin_of(u)
             cell = b.cell_of(u)
+            near = b.near_cells(u)
         else:
             phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
             bins = np.zeros(self.n_joints, dtype=np.int64)
             cell = np.zeros(self.n_sensors, dtype=np.int64)
+            near = cell
         phik = phi * self.fits.tmask
         with np.errstate(invalid="ignore"):
             valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
@@ -168,9 +170,9 @@ class PoseModelBank:
         pred_g = self.c0_pf + self.fits.predict(phik)
         pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
         split, fits = self.split, self.fits
-        seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, cell)
+        seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, near)
         if split.any():
-            seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, cell)
+            seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, near)
         else:
             seen_o = split
         ready_g = fits.n >= self.n_min

@@ -28,6 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+NEAR_CELL = 0.25  # combination bins: a pose this close to a cell boundary may use the cell across
+
 
 def exponents(n_joints: int, degree: int, max_interaction: int | None = None) -> np.ndarray:
     """All exponent tuples with total degree <= `degree`, constant term first, as an (P, L) array."""
@@ -137,6 +139,24 @@ class PoseBasis:
         """
         cb = np.minimum((0.5 * (u + 1.0) * self.combo_bins).astype(np.int64), self.combo_bins - 1)
         return (self._cell_w @ cb) % self.n_cells
+
+    def near_cells(self, u: np.ndarray) -> np.ndarray:
+        """(K, 1 + L): the pose's cell, then per joint the cell across that joint's nearest cell
+        boundary when the pose is within NEAR_CELL of a combination bin from it (else its own cell).
+
+        A path that clips the corner of a cell leaves fewer than min_seen samples in it although its
+        neighbours on the path are well seen; the same path again must not be "unseen" there. The
+        margin (a quarter of a combination bin = one coverage bin at the defaults 8 / 32) is as
+        generous as the per-joint rule, which trusts a bin between two seen ones.
+        """
+        x = 0.5 * (u + 1.0) * self.combo_bins
+        cb = np.minimum(x.astype(np.int64), self.combo_bins - 1)
+        frac = x - cb
+        step = np.where((frac < NEAR_CELL) & (cb > 0), -1, 0)
+        step = np.where((frac > 1.0 - NEAR_CELL) & (cb < self.combo_bins - 1), 1, step)
+        own = (self._cell_w @ cb) % self.n_cells
+        across = (own[:, None] + self._cell_w * step[None, :]) % self.n_cells
+        return np.concatenate([own[:, None], across], axis=1)
 
 
 def _prime_at_most(n: int) -> int:

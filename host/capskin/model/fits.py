@@ -283,8 +283,9 @@ def seen(
 ) -> np.ndarray:
     """Whether each sensor's fit has seen this pose. Per joint: >= min_seen samples in the pose's
     bin, or in both neighbouring bins (interpolation is trusted, extrapolation past the data is not);
-    and together: >= min_seen samples in the pose's joint-combination cell (a pose whose joint values
-    were each seen, but never at the same time, is not seen).
+    and together: >= min_seen samples in the pose's joint-combination cell, or in one of its near
+    cells (`PoseBasis.near_cells`; a pose whose joint values were each seen, but never at the same
+    time, is not seen).
 
     Joints that do not move a sensor are ignored; a joint outside its range is never seen.
     """
@@ -295,5 +296,6 @@ def seen(
     right = hist[:, cols, np.minimum(bins + 1, nb - 1)] >= min_seen
     between = left & right & (bins > 0)[None, :] & (bins < nb - 1)[None, :]
     ok = (own | between) & inside[None, :]
-    together = cells[np.arange(cells.shape[0]), cell] >= min_seen
+    near = cell.reshape(cells.shape[0], -1)  # (K,) the pose's cell, or (K, M) it and its near cells
+    together = np.any(cells[np.arange(cells.shape[0])[:, None], near] >= min_seen, axis=1)
     return np.all(ok | ~joint_masks, axis=1) & together

@@ -27,8 +27,10 @@ like the device's (`debounce` samples above touch, cleared below touch - `hyster
 contact.
 
 `degraded` marks values that must not be trusted: device faults, a sample that is not finite or
-out of range, or joint angles that are missing. Eqs. (1)-(4) with (23)-(24) give proximity and
-contact on the host.
+out of range, joint angles that are missing, or the device's reference DEGRADED (stuck, or
+absorbing a held level) where that reference would be in charge (settled) and no trusted pose model
+replaces it; while the arm moves the device holds (MOVING) and its reference is not used.
+Eqs. (1)-(4) with (23)-(24) give proximity and contact on the host.
 """
 
 from __future__ import annotations
@@ -193,9 +195,13 @@ class Fusion:
             for d, m in zip(use_dev, use_model, strict=True)
         )
         degraded = ~ms.valid  # includes frames without finite joint angles
-        if device is not None:  # a stuck device reference matters only where it would be in charge
+        if device is not None:
+            # The device's DEGRADED (stuck, or absorbing a held level: "unsure") is about its
+            # reference, which is in charge only while the arm has settled at this pose; while moving
+            # (or re-settling) that reference belongs to another pose and is not used, and a pose
+            # model in charge replaces it. Elsewhere the mode already says "learning".
             stuck = device.ref_degraded if device.ref_degraded is not None else np.zeros(k, dtype=bool)
-            degraded = degraded | device.degraded | (stuck & ~use_model)
+            degraded = degraded | device.degraded | (stuck & settled & ~use_model)
         return Decisions(
             t_s=float(t_s),
             moving=moving,

@@ -5,6 +5,12 @@ constants (`capskin.protocol.units.pf_to_counts`, CONTRACTS.md formula), the fir
 `standstill.py` tracker runs on that count (imported from `firmware/`, the same code as on a board),
 the host sees the count back as pF (quantised as on the wire), and `Fusion` combines the device's
 standstill result with the pose model. CSV replay (daemon) and the scorer (simulation) both use it.
+
+The host's requests reach the trackers as the daemon's commands reach a board
+(`capskin.link.pipeline`), after the frame that caused them, so they act from the next sample on:
+`set_motion_mode` on every change of the host's motion state (unknown, i.e. not moving, while the
+joint angles are not finite: the daemon then pauses the model and says "unknown"), and
+`recalibrate` where Fusion asks, at most once per RECAL_MIN_INTERVAL_S per channel.
 """
 
 from __future__ import annotations
@@ -16,8 +22,11 @@ import numpy as np
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.fusion import Decisions, DeviceResult, Fusion
 from capskin.paths import import_firmware_module
+from capskin.protocol.keys import MotionMode
 from capskin.protocol.messages import ChannelConfig
 from capskin.protocol.units import counts_to_pf, pf_to_counts
+
+RECAL_MIN_INTERVAL_S = 1.0  # as capskin.link.pipeline: a repeat waits for the device's answer
 
 # Defaults of firmware/standstill.py's Channel: 18 uH, 33 pF tank, 40 MHz reference, fin_sel 2
 DEFAULT_CHANNEL = dict(l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
@@ -65,6 +74,9 @@ class OfflinePipeline:
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
         self._raw = np.zeros(k, dtype=np.int64)
         self._bad_mask = self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW
+        self.motion_sent: MotionMode | None = None  # last set_motion_mode (None: device unknown)
+        self.commands_sent: dict[str, int] = {}  # command name -> count, as the daemon's Pipeline
+        self._recal_sent_s = np.full(k, -np.inf)
 
     def step(self, t_s: float, c_pf, angles_rad) -> Decisions:
         """One sample period: every channel's tracker, then the host fusion."""
@@ -98,6 +110,25 @@ class OfflinePipeline:
             stuck[j] = bool(flags & ss.DEGRADED)
         device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck)
         d = self.fusion.step(t_s, seen_pf, angles_rad, device)
-        for j in np.flatnonzero(d.recalibrate):  # what the daemon's `recalibrate` command does on a board
-            self.trackers[j].recalibrate()
+        self._act(t_s, d, angles_rad)
         return d
+
+    def _act(self, t_s: float, d: Decisions, angles_rad) -> None:
+        """The daemon's commands to the board (capskin.link.pipeline `_act`/`_tell_motion`), in process."""
+        q = np.asarray(angles_rad, dtype=np.float64)
+        known = q.shape == (len(self.joint_names),) and bool(np.all(np.isfinite(q)))
+        mode = (MotionMode.MOVING if d.moving else MotionMode.STILL) if known else MotionMode.UNKNOWN
+        if mode != self.motion_sent and not (self.motion_sent is None and mode == MotionMode.UNKNOWN):
+            for tracker in self.trackers:  # firmware/commands.py: moving only for MOVING
+                tracker.set_moving(mode == MotionMode.MOVING)
+            self.motion_sent = mode
+            self._count("set_motion_mode")
+        for j in np.flatnonzero(d.recalibrate):  # what the daemon's `recalibrate` command does on a board
+            if t_s - self._recal_sent_s[j] < RECAL_MIN_INTERVAL_S:
+                continue
+            self._recal_sent_s[j] = t_s
+            self.trackers[j].recalibrate()
+            self._count("recalibrate")
+
+    def _count(self, name: str) -> None:
+        self.commands_sent[name] = self.commands_sent.get(name, 0) + 1

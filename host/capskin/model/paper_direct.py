@@ -46,11 +46,12 @@ class DirectPaperModel:
         return np.linalg.lstsq(a, np.concatenate([y, np.zeros(self.p)]), rcond=None)[0]
 
     def _seen(
-        self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, cell: np.ndarray
+        self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, near: np.ndarray
     ) -> bool:
         nb = self.basis.bins
-        if sum(1 for j in window if self.cells[j][k] == cell[k]) < self.config.min_seen:
-            return False  # the joints' values were never seen together
+        counts = [sum(1 for j in window if self.cells[j][k] == c) for c in near[k]]
+        if max(counts) < self.config.min_seen:
+            return False  # the joints' values were never seen together (nor next to this cell)
         for joint in range(self.basis.n_joints):
             if not self.basis.joint_masks[k, joint]:
                 continue
@@ -71,10 +72,11 @@ class DirectPaperModel:
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            phi, bins, cell = b.features(u), b.bin_of(u), b.cell_of(u)
+            phi, bins, cell, near = b.features(u), b.bin_of(u), b.cell_of(u), b.near_cells(u)
         else:
             phi, bins, inside = np.zeros(self.p), np.zeros(b.n_joints, np.int64), np.zeros(b.n_joints, bool)
             cell = np.zeros(self.k, np.int64)
+            near = cell[:, None]
         with np.errstate(invalid="ignore"):
             valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
         first = valid & ~self.has_c0
@@ -96,7 +98,7 @@ class DirectPaperModel:
             out["ref"][k] = o if split else g
             out["cand"][k] = g if (split and self.gap[k] == 0 and self.win[k]) else out["ref"][k]
             flags["ready"][k] = len(ref_win) >= self.n_min
-            flags["seen"][k] = self._seen(k, ref_win, bins, inside, cell)
+            flags["seen"][k] = self._seen(k, ref_win, bins, inside, near)
             flags["arb"][k] = split
             ints["n_fit"][k] = len(ref_win)
             ints["n_cand"][k] = len(self.win[k]) if split and self.gap[k] == 0 else 0
@@ -118,7 +120,7 @@ class DirectPaperModel:
                 not split
                 and valid[k]
                 and len(self.win[k]) >= self.n_min
-                and self._seen(k, self.win[k], bins, inside, cell)
+                and self._seen(k, self.win[k], bins, inside, near)
                 and abs(ck - g) > cfg.beta_pf  # eq. (11)
             )
             if trig:  # eqs. (12)-(13)

@@ -85,3 +85,24 @@ def test_many_joints_use_a_bounded_hashed_grid():
     assert np.all(np.isfinite(step.ref_pf))
     small = PoseModelBank(1, 2, ModelConfig())
     assert small.basis.cells_exact and small.basis.n_cells == 64
+
+
+@settings(max_examples=20, deadline=None)
+@given(corner=st.sampled_from([(-1, -1), (-1, 1), (1, -1), (1, 1)]), depth=st.floats(0.01, 0.08))
+def test_a_path_clipping_a_cell_corner_is_seen_on_its_next_pass(corner, depth):
+    """A straight path through the corner of a combination cell leaves < min_seen samples there;
+    the same pose again is still seen (near_cells), while a pose deep inside that cell is not."""
+    bank = PoseModelBank(1, 2, ModelConfig(**NO_TRIGGER, min_seen=3))
+    b = bank.basis
+    width = SPAN_RAD / b.combo_bins  # one combination bin in radians
+    c = np.array([3 * width - np.pi, 3 * width - np.pi])  # a cell corner, away from the range's ends
+    sgn = np.array(corner, dtype=float)
+    # p(v) = corner + width * s * (depth/2 + v, depth/2 - v): inside the corner cell for |v| < depth/2
+    path = [c + width * sgn * np.array([depth / 2 + v, depth / 2 - v]) for v in np.linspace(-1, 1, 41)]
+    corner_pose = c + width * sgn * depth / 2
+    own = b.cell_of(b.scale(corner_pose)[0])[0]
+    for q in path:
+        bank.update([68.0], q)
+    assert bank.fits.cells[0, own] < 3  # a corner clip: too few samples in the corner cell itself
+    assert bank.update([68.0], corner_pose).seen[0]
+    assert not bank.update([68.0], c + width * sgn * 0.5).seen[0]  # the corner cell's middle

@@ -110,3 +110,43 @@ def test_motion_detector_threshold_and_hold():
     assert not any(states[:30]) and all(states[32:60])
     assert all(states[60:79]) and not any(states[81:])  # still 0.2 s after the last fast sample
     assert det.t_stop_s > 0.75
+
+
+def test_offline_pipeline_tells_the_trackers_the_motion_state_as_the_daemon_does():
+    """set_motion_mode on every change of the host's motion state, acting from the next sample on."""
+    pipe = OfflinePipeline(["l1"], ["j1"], PERIOD_S)
+    ss = pipe.ss
+    t = np.arange(0, 12, PERIOD_S)
+    q = np.where((t > 3) & (t < 7), 0.5 * np.sin(t - 3), 0.5 * np.sin(4.0) * (t >= 7))
+    q[int(9 / PERIOD_S)] = np.nan  # joints lost for one frame: "unknown", the device is not held
+    prev_moving, changes = False, 0
+    for i in range(t.size):
+        d = pipe.step(t[i], [68.0 + 0.3 * q[i] if np.isfinite(q[i]) else 68.0], [q[i]])
+        flags = pipe.trackers[0].flags
+        assert bool(flags & ss.MOVING) == prev_moving  # the command reached the device after the frame
+        known = bool(np.isfinite(q[i]))
+        now = d.moving and known
+        changes += int(now != prev_moving)
+        assert pipe.trackers[0].moving == now
+        prev_moving = now
+    assert changes == 2  # STILL (first frame), MOVING, STILL, UNKNOWN (lost joints), STILL:
+    assert pipe.commands_sent["set_motion_mode"] == 5
+
+
+def test_device_reference_degraded_counts_only_where_it_would_be_in_charge():
+    """DEGRADED from the device (stuck or absorbing) while the arm moves: its reference is not in
+    use, so the sensor is not degraded for it (learning is still never all clear); settled, it is."""
+    fusion = Fusion(1, 1, config=FusionConfig(settle_s=0.5))
+    base = np.array([68.0])
+    stuck = DeviceResult(base, np.zeros(1), np.zeros(1, bool), np.zeros(1, bool), np.ones(1, bool))
+    for i in range(200):  # first motion: every pose new, the model learns
+        d = fusion.step(i * PERIOD_S, base, [0.01 * i], stuck)
+        assert d.mode[0] != MODE_STILL and not (d.mode[0] == MODE_LEARNING and d.all_clear[0])
+        assert d.moving == (i > 0) and d.degraded[0] == (i == 0)  # frame 0: still, the device in charge
+    for i in range(200, 300):  # stopped and settled at a pose; the model is ready there
+        d = fusion.step(i * PERIOD_S, base, [2.0], stuck)
+    assert d.mode[0] == MODE_MOVING and not d.degraded[0]  # the pose model stands in for the device
+    fresh = Fusion(1, 1, ModelConfig(learn_while_still=False), FusionConfig(settle_s=0.5))
+    for i in range(100):  # never moved, nothing learnt: the device's reference would be in charge
+        d = fresh.step(i * PERIOD_S, base, [0.0], stuck)
+    assert d.mode[0] == MODE_LEARNING and d.degraded[0] and not d.all_clear[0]
