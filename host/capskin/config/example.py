@@ -27,6 +27,9 @@ max_offset_ff = 500           # c_max = base + this, fF
 touch_offset_ff = 1000        # c_touch = base + this, fF
 period_us = 10000             # sample period, us
 freeze = 1                    # hold reference updates in proximity/contact
+# debounce = 3                # contact must persist this many samples (the host's contact too)
+# hysteresis_ff = 150         # contact clears below touch - this, fF (the host's contact too)
+# absorb, absorb_pct, drift_ff, report_ff, freeze_ff, stuck_timeout: see firmware/DESIGN.md
 
 # One [[boards.sensors]] per electrode: name (required, unique over all boards), the board's
 # channel (required, 0 .. 4 * chips - 1: chip 0 has 0..3, chip 1 has 4..7, ...) and the tank
@@ -71,7 +74,10 @@ scale = 1.0
 offset_rad = 0.0
 
 # Host thresholds for the pose model and fusion (numbers, passed by name to capskin.model).
+# Contact debounce/hysteresis follow the board's parameters in force unless set here.
 [model]
+# gamma_s = 7.5               # arbitration score in seconds (paper: 50 samples at 0.15 s); the
+# epsilon_s = 1.5             # board's period_us converts them to samples
 
 [outputs]
 status = true                 # live status line on stderr (frames/s, drops, CRC errors, states)

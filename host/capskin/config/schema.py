@@ -18,17 +18,24 @@ JOINT_SOURCES = ("none", "board", "udp", "file", "sim")
 UDP_ENCODINGS = ("json", "cbor")
 CHANNELS_PER_CHIP = 4  # FDC2214; a board's channels are its chips' channels in order
 MAX_CHIPS = 16  # firmware board_config.py: buses 0..7, two I2C addresses (0x2A, 0x2B) each
-# Board run-time parameters the host may send with set_params (CONTRACTS.md), with allowed ranges.
+# Board run-time parameters the host may send with set_params (CONTRACTS.md), with the ranges the
+# firmware accepts (standstill.PARAMS, main.py for period_us; a test keeps them equal), so a value
+# the board would nack is refused at --check instead.
 PARAM_RANGES: dict[str, tuple[int, int]] = {
-    "n": (2, 10000),
-    "alpha_ff": (1, 10_000_000),
-    "max_offset_ff": (1, 10_000_000),
-    "touch_offset_ff": (1, 10_000_000),
+    "n": (2, 1000),
+    "alpha_ff": (1, 100_000),
+    "max_offset_ff": (1, 100_000),
+    "touch_offset_ff": (1, 1_000_000),
     "period_us": (1000, 10_000_000),
     "freeze": (0, 1),
-    "debounce": (0, 10000),
-    "hysteresis_ff": (0, 10_000_000),
-    "stuck_timeout": (0, 10_000_000),
+    "freeze_ff": (1, 100_000),
+    "debounce": (1, 1000),
+    "hysteresis_ff": (0, 1_000_000),
+    "stuck_timeout": (0, 0x3FFFFFFF),
+    "absorb": (0, 100_000),
+    "absorb_pct": (100, 300),
+    "drift_ff": (0, 100_000),
+    "report_ff": (1, 100_000),
 }
 
 

@@ -53,13 +53,11 @@ class DeviceView:
     def __call__(self, sample: Sample) -> dict[str, np.ndarray]:
         if self.need > len(sample.raw):
             raise ValueError(f"sample has {len(sample.raw)} channels, sensors need channel {self.need - 1}")
-        raw = np.asarray(sample.raw, dtype=np.int64)[self.idx]
-        base = np.asarray(sample.base, dtype=np.int64)[self.idx]
-        c = counts_to_pf(raw, self._consts)
-        base_pf = np.where(base > 0, counts_to_pf(base, self._consts), np.nan)  # 0 = no reference yet
-        prox = np.asarray(sample.prox, dtype=np.int64)[self.idx] / PROX_SCALE
-        flags = np.asarray(sample.flags, dtype=np.int64)[self.idx]
-        return {"c_pf": c, "base_pf": base_pf, "prox": prox, "flags": flags}
+        counts = np.array((sample.raw, sample.base), dtype=np.int64)[:, self.idx]  # one conversion, 2 x K
+        c_pf, base_pf = counts_to_pf(counts, self._consts)  # the constants broadcast over both rows
+        base_pf = np.where(counts[1] > 0, base_pf, np.nan)  # base 0 = no reference yet
+        prox, flags = np.array((sample.prox, sample.flags), dtype=np.int64)[:, self.idx]
+        return {"c_pf": c_pf, "base_pf": base_pf, "prox": prox / PROX_SCALE, "flags": flags}
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:

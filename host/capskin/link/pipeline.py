@@ -63,6 +63,7 @@ log = logging.getLogger(__name__)
 UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)
 HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  # the sample itself is bad
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
+BASE_VALID, CONTACT = int(Flag.BASE_VALID), int(Flag.CONTACT)
 RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
 Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
 DeviceJoints = Callable[[int], Sequence[float]]  # device t_us -> angles in joints.names order
@@ -101,6 +102,10 @@ def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[s
 
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
+
+
+def _finite_list(x: np.ndarray) -> list[float | None]:
+    return [v if math.isfinite(v) else None for v in x.tolist()]
 
 
 def _pf_text(x: float | None) -> str:
@@ -289,20 +294,35 @@ class Pipeline:
         c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)
-        out: dict[str, dict[str, Any]] = {}
-        for i, s in enumerate(board.sensors):
-            out[s.name] = {
-                "c": _finite(v["c_pf"][i]),
-                "base": _finite(d.base_pf[i]),
-                "proximity": float(d.proximity[i]),
-                "contact": bool(d.contact[i]),
-                "mode": d.mode[i],
-                "degraded": bool(d.degraded[i]),
-                "flags": int(flags[i]),
-                "device_moving": bool(flags[i] & MOVING),
-                "disagree": bool(d.disagree[i]),
+        # whole arrays to Python values once (per-element numpy scalars cost ~4 µs per sensor)
+        cols = zip(
+            _finite_list(v["c_pf"]),
+            _finite_list(d.base_pf),
+            d.proximity.tolist(),
+            d.contact.tolist(),
+            d.mode,
+            d.degraded.tolist(),
+            flags.tolist(),
+            ((flags & MOVING) != 0).tolist(),
+            d.disagree.tolist(),
+            strict=True,
+        )
+        return {
+            s.name: {
+                "c": c,
+                "base": base,
+                "proximity": prox,
+                "contact": contact,
+                "mode": mode,
+                "degraded": degraded,
+                "flags": f,
+                "device_moving": moving,
+                "disagree": disagree,
             }
-        return out
+            for s, (c, base, prox, contact, mode, degraded, f, moving, disagree) in zip(
+                board.sensors, cols, strict=True
+            )
+        }
 
     def _act(self, board: _Board, d: Any, t_s: float) -> None:
         """The model's requests to the device: motion state on change, recalibrate (rate-limited)."""
@@ -338,21 +358,32 @@ class Pipeline:
         While joints are stale the pose model is paused (not stepped, not learning) and the device's
         standstill reference stands, marked degraded ("paused"); without joints it is "device".
         """
-        out: dict[str, dict[str, Any]] = {}
-        for i, s in enumerate(sensors):
-            f = int(v["flags"][i])
-            valid = bool(f & Flag.BASE_VALID) and not (f & UNTRUSTED)
-            out[s.name] = {
-                "c": _finite(v["c_pf"][i]),
-                "base": _finite(v["base_pf"][i]),
-                "proximity": float(v["prox"][i]),
-                "contact": bool(f & Flag.CONTACT),
-                "mode": "paused" if joints_stale else "device",
-                "degraded": (not valid) or joints_stale,
+        flags = v["flags"]
+        valid = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
+        mode = "paused" if joints_stale else "device"
+        cols = zip(
+            _finite_list(v["c_pf"]),
+            _finite_list(v["base_pf"]),
+            v["prox"].tolist(),
+            ((flags & CONTACT) != 0).tolist(),
+            (~valid | joints_stale).tolist(),
+            flags.tolist(),
+            ((flags & MOVING) != 0).tolist(),
+            strict=True,
+        )
+        return {
+            s.name: {
+                "c": c,
+                "base": base,
+                "proximity": prox,
+                "contact": contact,
+                "mode": mode,
+                "degraded": degraded,
                 "flags": f,
-                "device_moving": bool(f & MOVING),
+                "device_moving": moving,
             }
-        return out
+            for s, (c, base, prox, contact, degraded, f, moving) in zip(sensors, cols, strict=True)
+        }
 
 
 def _params_text(params: Mapping[str, int]) -> str:

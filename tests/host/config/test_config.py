@@ -124,7 +124,7 @@ def test_board_source_needs_joint_names():
 
 @settings(max_examples=60, deadline=None)
 @given(
-    n=st.integers(-10, 20000),
+    n=st.integers(-10, 2000),  # the firmware takes 2..1000
     period_us=st.integers(0, 20_000_000),
     port=st.integers(-5, 70000),
     max_age=st.floats(-1, 100, allow_nan=False),
@@ -134,7 +134,7 @@ def test_ranges_accept_exactly_the_documented_intervals(n, period_us, port, max_
     doc["boards"][0]["params"].update(n=n, period_us=period_us)
     doc["joints"]["udp_port"] = port
     doc["joints"]["max_age_s"] = max_age
-    ok = 2 <= n <= 10000 and 1000 <= period_us <= 10_000_000 and 1 <= port <= 65535 and 0.001 <= max_age <= 60
+    ok = 2 <= n <= 1000 and 1000 <= period_us <= 10_000_000 and 1 <= port <= 65535 and 0.001 <= max_age <= 60
     if ok:
         cfg = parse_config(doc)
         assert cfg.boards[0].params["n"] == n and cfg.joints.udp_port == port

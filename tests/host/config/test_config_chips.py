@@ -54,3 +54,23 @@ def test_chips_default_and_range():
             parse_config(_with(bad, [0]))
     with pytest.raises(ConfigError, match=r"boards\[0\].chips: expected an integer"):
         parse_config(_with("2", [0]))  # type: ignore[arg-type]
+
+
+def test_param_ranges_are_the_firmwares():
+    """A [boards.params] value passes --check exactly when the board would accept it (no nack)."""
+    from capskin.config.schema import PARAM_RANGES
+    from capskin.paths import import_firmware_module
+
+    firmware = import_firmware_module("standstill").PARAMS
+    assert {k: (lo, hi) for k, (_, lo, hi) in firmware.items()} == {
+        k: r for k, r in PARAM_RANGES.items() if k != "period_us"
+    }
+    for name, (lo, hi) in PARAM_RANGES.items():
+        for value, ok in ((lo, True), (hi, True), (lo - 1, False), (hi + 1, False)):
+            data = copy.deepcopy(BASE)
+            data["boards"][0]["params"] = {name: value}
+            if ok:
+                assert parse_config(data).boards[0].params == {name: value}
+            else:
+                with pytest.raises(ConfigError, match=rf"boards\[0\].params.{name}: {value} is out of range"):
+                    parse_config(data)
