@@ -55,6 +55,7 @@ class ModelStep:
     score_draw: np.ndarray  # p_{k,draw}, eq. (22)
     event: np.ndarray  # EVENT_* this frame
     pose_ok: bool  # the joint angles were finite
+    above: np.ndarray | None = None  # learning fit, sample above its prediction + hold_above_pf
 
     @property
     def ok(self) -> np.ndarray:
@@ -131,11 +132,23 @@ class PoseModelBank:
         self._prev_t: float | None = None
 
     def update(
-        self, c_pf, angles_rad, t_s: float | None = None, learn: bool | np.ndarray = True
+        self,
+        c_pf,
+        angles_rad,
+        t_s: float | None = None,
+        learn: bool | np.ndarray = True,
+        hold_above_pf: float | np.ndarray | None = None,
+        release: np.ndarray | None = None,
     ) -> ModelStep:
         """Evaluate and learn one frame: capacitance per sensor (pF) and joint angles (rad).
 
         `learn` (all sensors or one flag per sensor) False: evaluate only, the sample is not learnt.
+        `hold_above_pf` (None: the paper, learn everything): where the fit in charge is not yet
+        trusted (not ready or pose not seen: no eq. (11) judges the sample), a sample more than this
+        above the fit's a priori prediction is not learnt (`above` in the step): the paper assumes the
+        environment unchanged while it learns, and a hand arriving then must not become the reference.
+        `release` True for a sensor: such samples are still reported `above` but learnt (Fusion: a
+        level that stays is the environment).
         """
         cfg, b = self.config, self.basis
         c = np.asarray(c_pf, dtype=np.float64)
@@ -178,6 +191,11 @@ class PoseModelBank:
         ready_g = fits.n >= self.n_min
         # eq. (11): the fit in charge misses the new sample by more than beta
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
+        above = np.zeros(self.n_sensors, dtype=bool)
+        if hold_above_pf is not None:  # learning, nothing judges the sample: do not learn a rise
+            with np.errstate(invalid="ignore"):
+                rise = c_safe - pred_g > hold_above_pf
+            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
         # eqs. (14)-(22): score old fit, candidate, or draw
         scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
         d_old = np.abs(pred_o - c_safe)  # |delta_{k;i_s,i_e^-}|, eq. (14)
@@ -204,12 +222,14 @@ class PoseModelBank:
             score_draw=self.score_draw.copy(),
             event=np.zeros(self.n_sensors, dtype=np.int8),
             pose_ok=pose_ok,
+            above=above,
         )
         self._transitions(trig, step.event)
         w = (
             valid
             & ~(self.split & (self.gap > 0))
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
+            & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
         )
         fits.add(phi, phik, bins, cell, cc, w.astype(np.float64))
         self.i += 1

@@ -138,6 +138,8 @@ class Fusion:
         self._was_settled = True
         self._contact = ContactDebouncer(n_sensors, self.config)  # on the reference in use
         self._m_contact = ContactDebouncer(n_sensors, self.config)  # on the pose model (second opinion)
+        self._learning = np.ones(n_sensors, dtype=bool)  # "learning" on the last frame
+        self._held_run = np.zeros(n_sensors, dtype=np.int64)  # consecutive samples held out of learning
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
         cfg, k = self.config, self.n_sensors
@@ -151,7 +153,17 @@ class Fusion:
             learn = self.bank.config.learn_while_still
             if device is not None:  # do not learn what the device sees as an object (cf. its freeze)
                 learn = learn & ~(device.contact | (device.proximity > 0))
-        ms = self.bank.update(c, q, t_s, learn=learn)
+        # While learning nothing judges a sample (no eq. 11): a sample rising more than beta above the
+        # running fit, or in contact, is held out, so a hand arriving then is not learnt as the
+        # environment (the paper's assumption made safe); one that stays gamma samples is the
+        # environment after all (as the arbitration would adopt it, eqs. 18-22) and is learnt.
+        mcfg = self.bank.config
+        release = self._held_run >= mcfg.gamma
+        learn = learn & ~(self._contact.state & self._learning & ~release)
+        ms = self.bank.update(c, q, t_s, learn=learn, hold_above_pf=mcfg.beta_pf, release=release)
+        held = ms.above if ms.above is not None else np.zeros(k, dtype=bool)
+        held = ms.valid & (held | (self._contact.state & self._learning))
+        self._held_run = np.where(held, np.minimum(self._held_run + 1, mcfg.gamma), 0)
         model_ok = ms.ok
         dev_base = device.base_pf if device is not None else np.full(k, np.nan)
         if settled and not self._was_settled:  # the window has refilled since the stop
@@ -194,6 +206,7 @@ class Fusion:
             MODE_STILL if d else (MODE_MOVING if m else MODE_LEARNING)
             for d, m in zip(use_dev, use_model, strict=True)
         )
+        self._learning = ~use_dev & ~use_model
         degraded = ~ms.valid  # includes frames without finite joint angles
         if device is not None:
             # The device's DEGRADED (stuck, or absorbing a held level: "unsure") is about its

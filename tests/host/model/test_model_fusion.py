@@ -150,3 +150,45 @@ def test_device_reference_degraded_counts_only_where_it_would_be_in_charge():
     for i in range(100):  # never moved, nothing learnt: the device's reference would be in charge
         d = fresh.step(i * PERIOD_S, base, [0.0], stuck)
     assert d.mode[0] == MODE_LEARNING and d.degraded[0] and not d.all_clear[0]
+
+
+@settings(max_examples=5, deadline=None)
+@given(t_hand=st.floats(2.0, 4.0), rate=st.floats(0.8, 1.6))
+def test_a_hand_arriving_while_the_model_learns_is_contact_and_is_not_learnt(t_hand, rate):
+    """The paper assumes nothing changes while the model first learns; a hand resting then (+1.6 pF,
+    for 4 s < gamma samples at the paper's 0.15 s period) must be contact all along, and the
+    reference after it must be the environment's (touch_while_learning)."""
+    dt = 0.15
+    fusion = Fusion(1, 1)
+    t = np.arange(0, 30, dt)
+    q = 2.5 * np.sin(rate * 0.05 * t)  # first time out: new poses for many seconds
+    hand = np.clip((t - t_hand) / 0.3, 0, 1) * 1.6 * (t < t_hand + 4.0)
+    env = 68 + 0.6 * np.sin(q)
+    late = []
+    for i in range(t.size):
+        d = fusion.step(t[i], [env[i] + hand[i]], [q[i]])
+        if hand[i] > 1.1 and not d.contact[0]:
+            late.append(t[i] - t_hand)
+        if t[i] > t_hand + 5.0 and d.base_valid[0]:
+            assert abs(d.base_pf[0] - env[i]) < 0.3, (
+                f"reference {d.base_pf[0]:.2f} vs {env[i]:.2f} at {t[i]:.2f}"
+            )
+    assert max(late, default=0.0) < 0.3 + 3 * dt  # the debounce (3 samples) after touch, not seconds
+
+
+def test_a_level_that_stays_while_learning_is_learnt_after_gamma():
+    """Held out of learning is not forever: a permanent +1.5 pF step while learning is the
+    environment after gamma samples (as the arbitration would adopt it), so contact ends."""
+    fusion = Fusion(1, 1)
+    gamma = fusion.bank.config.gamma
+    t = np.arange(0, 10, PERIOD_S)
+    q = 2.0 * np.sin(0.5 * t)
+    step = 1.5 * (t > 0.8)
+    contact = []
+    for i in range(t.size):
+        d = fusion.step(t[i], [68 + 0.4 * np.sin(q[i]) + step[i]], [q[i]])
+        contact.append(bool(d.contact[0]))
+    first = contact.index(True)
+    assert 0.8 < t[first] < 0.9 and all(contact[first : first + gamma - 5])  # held out: contact
+    back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step (arbitration)
+    assert not any(contact[first + gamma + 5 : back])
