@@ -104,6 +104,14 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def _rows(sensors: Sequence[SensorConfig], **columns: list[Any]) -> dict[str, dict[str, Any]]:
+    """Per-sensor output dicts from whole columns, keys in argument order: arrays become Python
+    values once per frame (per-element numpy scalars cost ~4 µs per sensor)."""
+    keys = list(columns)
+    rows = zip(*columns.values(), strict=True)
+    return {s.name: dict(zip(keys, row, strict=True)) for s, row in zip(sensors, rows, strict=True)}
+
+
 def _finite_list(x: np.ndarray) -> list[float | None]:
     return [v if math.isfinite(v) else None for v in x.tolist()]
 
@@ -294,35 +302,18 @@ class Pipeline:
         c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)
-        # whole arrays to Python values once (per-element numpy scalars cost ~4 µs per sensor)
-        cols = zip(
-            _finite_list(v["c_pf"]),
-            _finite_list(d.base_pf),
-            d.proximity.tolist(),
-            d.contact.tolist(),
-            d.mode,
-            d.degraded.tolist(),
-            flags.tolist(),
-            ((flags & MOVING) != 0).tolist(),
-            d.disagree.tolist(),
-            strict=True,
+        return _rows(
+            board.sensors,
+            c=_finite_list(v["c_pf"]),
+            base=_finite_list(d.base_pf),
+            proximity=d.proximity.tolist(),
+            contact=d.contact.tolist(),
+            mode=list(d.mode),
+            degraded=d.degraded.tolist(),
+            flags=flags.tolist(),
+            device_moving=((flags & MOVING) != 0).tolist(),
+            disagree=d.disagree.tolist(),
         )
-        return {
-            s.name: {
-                "c": c,
-                "base": base,
-                "proximity": prox,
-                "contact": contact,
-                "mode": mode,
-                "degraded": degraded,
-                "flags": f,
-                "device_moving": moving,
-                "disagree": disagree,
-            }
-            for s, (c, base, prox, contact, mode, degraded, f, moving, disagree) in zip(
-                board.sensors, cols, strict=True
-            )
-        }
 
     def _act(self, board: _Board, d: Any, t_s: float) -> None:
         """The model's requests to the device: motion state on change, recalibrate (rate-limited)."""
@@ -360,30 +351,17 @@ class Pipeline:
         """
         flags = v["flags"]
         valid = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
-        mode = "paused" if joints_stale else "device"
-        cols = zip(
-            _finite_list(v["c_pf"]),
-            _finite_list(v["base_pf"]),
-            v["prox"].tolist(),
-            ((flags & CONTACT) != 0).tolist(),
-            (~valid | joints_stale).tolist(),
-            flags.tolist(),
-            ((flags & MOVING) != 0).tolist(),
-            strict=True,
+        return _rows(
+            sensors,
+            c=_finite_list(v["c_pf"]),
+            base=_finite_list(v["base_pf"]),
+            proximity=v["prox"].tolist(),
+            contact=((flags & CONTACT) != 0).tolist(),
+            mode=["paused" if joints_stale else "device"] * len(sensors),
+            degraded=(~valid | joints_stale).tolist(),
+            flags=flags.tolist(),
+            device_moving=((flags & MOVING) != 0).tolist(),
         )
-        return {
-            s.name: {
-                "c": c,
-                "base": base,
-                "proximity": prox,
-                "contact": contact,
-                "mode": mode,
-                "degraded": degraded,
-                "flags": f,
-                "device_moving": moving,
-            }
-            for s, (c, base, prox, contact, degraded, f, moving) in zip(sensors, cols, strict=True)
-        }
 
 
 def _params_text(params: Mapping[str, int]) -> str:
