@@ -284,6 +284,8 @@ def _dec(b, p, depth):
         m = {}
         for _ in range(v):
             k, p = _dec(b, p, depth + 1)
+            if not isinstance(k, (int, str)):
+                raise ValueError("CBOR map key must be an integer or text")
             x, p = _dec(b, p, depth + 1)
             m[k] = x
         return m, p

@@ -26,7 +26,7 @@ from capskin.protocol import (
     encode,
     encode_frame,
 )
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from proto_util import cddl_for, cddl_rule, fw_wire
 
@@ -144,6 +144,7 @@ def test_other_major_versions_are_refused_by_name(version):
 
 @settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=200))
+@example(bytes.fromhex("a1a000"))  # a map as a map key: once a TypeError in the firmware decoder
 def test_decoders_fail_cleanly_on_any_bytes(data):
     try:
         decode(data)
