@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
 """Firmware benchmark: per-sample time and RAM on real MicroPython, chip-limited sample rates, and the
-measurements behind the beyond-the-paper defaults (freeze_ff, debounce, hysteresis_ff).
+measurements behind the beyond-the-paper defaults (freeze_ff, absorb, absorb_pct, debounce,
+hysteresis_ff, stuck_timeout) on the simulator's own hand (with tremor), block and drift.
 
     .venv/bin/python tools/bench_firmware.py [--samples 2000]
 
 Every figure is compared with a baseline in the same run: the O(n) naive window recomputation for
-time, and the feature switched off for the feature tables.
+time, and the paper's rule (freeze 0) or the feature switched off for the feature tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -179,59 +181,216 @@ def _run(ch, c_pf):
     return out
 
 
-def bench_features() -> None:
-    ss = import_firmware_module("standstill")
+def _base_pf(ch, base):
+    """Reference counts -> pF (nan where there is none yet)."""
+    out = np.full(len(base), np.nan)
+    for b in np.unique(base[base > 0]):
+        out[base == b] = ch.c_pf(int(b))
+    return out
+
+
+PERIODS_S = (0.15, 0.01)  # the paper's (and the scenarios') period, and the firmware's default 100 Hz
+SEEDS = (0, 1, 2)
+
+
+@dataclass
+class Held:
+    """One electrode of a simulator source, with when the held level is settled."""
+
+    name: str
+    t_s: np.ndarray
+    c_pf: np.ndarray
+    ref_pf: np.ndarray
+    human_pf: np.ndarray
+    t_on_s: float  # the change starts
+    t_settled_s: float  # the level is reached (hand at its distance, block set down)
+    t_off_s: float  # the hand leaves (inf: the object stays)
+
+
+def _traces(seed: int, period_s: float) -> list[Held]:
+    """The simulator's own hand (tremor 0.4 mm: 8-12 Hz plus a 0.7 Hz sway), block and drift."""
+    from capskin.sim.physics import SkinSource, record
+    from capskin.sim.physics_paths import JointPath, hold_near
+    from capskin.sim.physics_world import Drift, two_link_one_joint
+    from capskin.sim.scenarios_base import aluminium_block, paper_world
+
+    def src(name, k, hands=(), world=(), drift=None, tremor_mm=0.4, duration_s=100.0):
+        s = SkinSource(
+            name,
+            two_link_one_joint(),
+            [*paper_world(), *world],
+            [JointPath.hold(0.0)],
+            list(hands),
+            drift=drift or Drift(),
+            seed=seed,
+            period_s=period_s,
+            duration_s=duration_s,
+            tremor_mm=tremor_mm,
+        )
+        run = record(s)
+        return run.t_s, run.c_pf[:, k], run.ref_pf[:, k], run.human_pf[:, k]
+
+    out = []
+    hold = hold_near("link2", 30.0, 5.0, 6.0, 60.0)  # as hand_hold: 6 mm from Link2, 60 s
+    for name, tremor in (("hand 6 mm, tremor", 0.4), ("hand 6 mm, no tremor", 0.0)):
+        out.append(Held(name, *src(name, 1, hands=[hold], tremor_mm=tremor), 30.0, 35.0, 95.0))
+    block = aluminium_block(75.0, 30.0, 8.2)  # as fig12b: under Link1, carried in over 8.2 s
+    out.append(Held("block (fig12b)", *src("block", 0, world=[block]), 30.0, 38.2, np.inf))
+    drift = Drift(total_pf=2.0, tau_s=150.0, rate_pf_per_s=0.002)  # as drift_large
+    out.append(Held("drift (drift_large)", *src("drift", 0, drift=drift, duration_s=120.0), 0.0, 0.0, np.inf))
+    return out
+
+
+@dataclass
+class Outcome:
+    absorbed: bool
+    t_degraded_s: float  # after the level settled; nan = never
+    t_absorbed_s: float
+    max_err_pf: float  # drift: reference vs the truth after the first 5 s
+    end_pct: float = np.nan  # the reference's rise at the end of the hold, % of the level's rise
+
+
+def _outcome(tr: Held, params: dict[str, int], ss) -> Outcome:
+    ch = ss.Channel(**params)
+    out = _run(ch, tr.c_pf)
+    base = _base_pf(ch, out[:, 0])
+    t = tr.t_s
+    if tr.name.startswith("drift"):
+        ok = t >= 5.0
+        err = float(np.nanmax(np.abs(base[ok] - tr.ref_pf[ok])))
+        deg = np.nonzero(out[:, 2] & ss.DEGRADED)[0]
+        t_deg = float(t[deg[0]]) if deg.size else np.nan
+        return Outcome(err < 0.05, t_deg, np.nan, err)
+    before = t < tr.t_on_s
+    ref0 = float(np.nanmedian(base[before][-100:]))
+    during = (t >= tr.t_on_s) & (t < tr.t_off_s)
+    level = tr.ref_pf + tr.human_pf
+    rise = float(np.median(level[(t >= tr.t_settled_s) & during])) - ref0
+    took = np.nonzero(during & (base - ref0 > rise / 2))[0]
+    deg = np.nonzero(during & (out[:, 2] & ss.DEGRADED > 0))[0]
+    t_abs = float(t[took[0]]) - tr.t_settled_s if took.size else np.nan
+    t_deg = float(t[deg[0]]) - tr.t_settled_s if deg.size else np.nan
+    end = int(np.nonzero(during)[0][-1])
+    return Outcome(bool(took.size), t_deg, t_abs, np.nan, 100.0 * (base[end] - ref0) / rise)
+
+
+def _span(values) -> str:
+    v = [x for x in values if not np.isnan(x)]
+    if not v:
+        return "never"
+    lo, hi = min(v), max(v)
+    txt = f"{lo:.2f}" if hi - lo < 0.005 else f"{lo:.2f} to {hi:.2f}"
+    return txt if len(v) == len(values) else f"{txt} ({len(v)}/{len(values)})"
+
+
+# (label, params): the paper's rule first (the baseline), then the default, then one change each
+SETTINGS = [
+    ("paper rule", {"freeze": 0}),
+    ("default", {}),
+    ("freeze only", {"absorb": 0}),
+    ("", {"absorb": 25}),
+    ("", {"absorb": 100}),
+    ("", {"absorb_pct": 105}),
+    ("", {"absorb_pct": 150}),
+    ("", {"freeze_ff": 50}),
+    ("", {"freeze_ff": 200}),
+    ("no trend", {"drift_ff": 0}),
+]
+
+
+def _table_absorb(ss, traces, period_s) -> None:
+    names = [tr.name for tr in traces[0]]
+    defaults = {k: v[0] for k, v in ss.PARAMS.items()}
+    window_s = defaults["n"] * period_s
+    print(f"### sample period {period_s} s (window n = {defaults['n']}: {window_s:g} s)\n")
+    head = "| source | setting | freeze | absorb | absorb_pct | freeze_ff | drift_ff | absorbed |"
+    print(head + " DEGRADED after | absorbed after | ref at end % of rise | drift max err pF |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for j, name in enumerate(names):
+        for label, change in SETTINGS:
+            p = {**defaults, **change}
+            res = [_outcome(tr[j], change, ss) for tr in traces]
+            absorbed = sum(r.absorbed for r in res)
+            yes = {0: "no", len(res): "yes"}.get(absorbed, f"{absorbed}/{len(res)}")
+            err = "" if np.isnan(res[0].max_err_pf) else f"{max(r.max_err_pf for r in res):.3f}"
+            pct = "" if np.isnan(res[0].end_pct) else "/".join(f"{r.end_pct:.0f}" for r in res)
+            cols = " | ".join(str(p[k]) for k in ("freeze", "absorb", "absorb_pct", "freeze_ff", "drift_ff"))
+            deg, took = _span([r.t_degraded_s for r in res]), _span([r.t_absorbed_s for r in res])
+            print(f"| {name} | {label} | {cols} | {yes} | {deg} | {took} | {pct} | {err} |")
+    print()
+
+
+def bench_absorb(ss):
+    """Table (a) at both periods; returns the 100 Hz traces for table (c)."""
+    print(
+        "## (a) freeze and absorption: the simulator's hand (tremor 0.4 mm: 8-12 Hz + 0.7 Hz sway),"
+        " block and drift, seeds " + ", ".join(map(str, SEEDS)) + "\n\n"
+        "Times in s after the level settled (hand 5 s after it set off, at 6 mm; block set down"
+        " 8.2 s after it was picked up), min to max over the seeds; (k/3): only k seeds; negative:"
+        " the reference followed the approach itself. absorbed: the reference rose by more than half"
+        " the held level's rise. Drift: absorbed = followed (reference within 0.05 pF of the truth"
+        " after 5 s), its max error in the last column. ref at end: the reference's rise when the hand"
+        " leaves (block: at the end), % of the level's rise, per seed. Baseline: the paper's rule"
+        " (freeze 0).\n"
+    )
+    by_period = {}
+    for period_s in PERIODS_S:
+        traces = [_traces(seed, period_s) for seed in SEEDS]
+        by_period[period_s] = traces
+        _table_absorb(ss, traces, period_s)
+    return by_period[0.01]
+
+
+def bench_stuck(ss, traces) -> None:
+    print("## (c) stuck_timeout vs absorption at 100 Hz: first DEGRADED after the level settled (s)\n")
+    print("| source | absorb | stuck_timeout | absorbed | DEGRADED after | absorbed after | ref at end % |")
+    print("|---|---|---|---|---|---|---|")
+    for j in (0, 1):
+        for absorb in (50, 0):
+            for to in (0, 500, 1000, 2000):
+                res = [_outcome(tr[j], {"stuck_timeout": to, "absorb": absorb}, ss) for tr in traces]
+                deg, took = _span([r.t_degraded_s for r in res]), _span([r.t_absorbed_s for r in res])
+                n_abs = sum(r.absorbed for r in res)
+                pct = "/".join(f"{r.end_pct:.0f}" for r in res)
+                print(
+                    f"| {traces[0][j].name} | {absorb} | {to} | {n_abs}/{len(res)} | {deg} | {took} | {pct} |"
+                )
+    print()
+
+
+def bench_debounce(ss) -> None:
     rng = np.random.default_rng(1)
     noise = 0.005  # pF, about the chip's noise at this RCOUNT with a fabric electrode (assumed)
-    print("## (a) freeze: a hand held still at +d pF for 30 s after 3 s clear (100 Hz)\n")
-    print("| freeze | freeze_ff | d pF | hand became the reference | prox at the end | DEGRADED at end |")
-    print("|---|---|---|---|---|---|")
-    for d in (0.15, 0.3, 0.8):
-        c = np.concatenate([68 + rng.normal(0, noise, 300), 68 + d + rng.normal(0, noise, 3000)])
-        for freeze, ff in ((0, 100), (1, 50), (1, 100), (1, 200)):
-            ch = ss.Channel(freeze=freeze, freeze_ff=ff)
-            out = _run(ch, c)
-            took = abs(ch.c_pf(int(out[-1, 0])) - (68 + d)) < 0.05
-            took_s, degraded = "yes" if took else "no", bool(out[-1, 2] & 8)
-            print(f"| {freeze} | {ff} | {d} | {took_s} | {out[-1, 1]} | {degraded} |")
-    print("\nSlow drift (the reference must follow): +1 pF over 10 min, noise 5 fF\n")
-    print("| freeze | freeze_ff | max lag pF | samples held | false PROXIMITY > 0.2 (samples) |")
+    print("## (b) debounce and hysteresis: c hovering at touch - 20 fF, noise 30 fF, 10^4 samples\n")
+    print(
+        "Defaults otherwise (absorption on): the hover is far noisier than the learned floor, so it is"
+        " held, never absorbed (last column: the reference moved by, pF).\n"
+    )
+    head = "| debounce | hysteresis_ff | contact onsets (false) | latency of a real touch (samples) |"
+    print(head + " reference moved pF |")
     print("|---|---|---|---|---|")
-    t = np.arange(60000)
-    c = 68 + t / 60000 + rng.normal(0, noise, t.size)
-    for freeze, ff in ((0, 100), (1, 25), (1, 50), (1, 100)):
-        ch = ss.Channel(freeze=freeze, freeze_ff=ff)
-        out = _run(ch, c)
-        ok = out[:, 0] > 0
-        lag = np.max(np.abs(np.array([ch.c_pf(int(b)) for b in out[ok, 0][::50]]) - c[ok][::50]))
-        held = int(np.sum(out[:, 2] & 16 > 0))
-        print(f"| {freeze} | {ff} | {lag:.3f} | {held} | {int(np.sum(out[:, 1] > 200))} |")
-    print("\n## (b) debounce and hysteresis: c hovering at touch - 20 fF, noise 30 fF, 10^4 samples\n")
-    print("| debounce | hysteresis_ff | contact onsets (false) | latency of a real touch (samples) |")
-    print("|---|---|---|---|")
     for deb, hyst in ((1, 0), (2, 0), (3, 0), (5, 0), (1, 150), (3, 150), (3, 300)):
         ch = ss.Channel(debounce=deb, hysteresis_ff=hyst)
         _run(ch, 68 + rng.normal(0, noise, 200))
         base_pf = ch.c_pf(ch.base)
         hover = base_pf + 0.98 + rng.normal(0, 0.03, 10000)
         out = _run(ch, hover)
+        moved = float(np.nanmax(np.abs(_base_pf(ch, out[:, 0]) - base_pf)))
         contact = (out[:, 2] & 1) > 0
         onsets = int(np.sum(contact[1:] & ~contact[:-1]) + contact[0])
         ch2 = ss.Channel(debounce=deb, hysteresis_ff=hyst)
         _run(ch2, 68 + rng.normal(0, noise, 200))
         touch = _run(ch2, ch2.c_pf(ch2.base) + 1.3 + rng.normal(0, noise, 50))
         latency = int(np.argmax((touch[:, 2] & 1) > 0)) + 1
-        print(f"| {deb} | {hyst} | {onsets} | {latency} |")
-    print("\n## (c) stuck_timeout: samples from a held reference to DEGRADED (hand at +0.8 pF, 100 Hz)\n")
-    print("| stuck_timeout | first DEGRADED after the hand arrived (s) |")
-    print("|---|---|")
-    c = np.concatenate([68 + rng.normal(0, noise, 300), 68.8 + rng.normal(0, noise, 2500)])
-    for to in (0, 500, 1000, 2000):
-        ch = ss.Channel(stuck_timeout=to)
-        out = _run(ch, c)
-        deg = np.nonzero(out[300:, 2] & 8)[0]
-        print(f"| {to} | {'never' if deg.size == 0 else f'{(deg[0] + 1) / 100:.2f}'} |")
+        print(f"| {deb} | {hyst} | {onsets} | {latency} | {moved:.3f} |")
     print()
+
+
+def bench_features() -> None:
+    ss = import_firmware_module("standstill")
+    traces = bench_absorb(ss)
+    bench_debounce(ss)
+    bench_stuck(ss, traces)
 
 
 def main() -> int:
