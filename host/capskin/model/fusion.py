@@ -198,13 +198,9 @@ class Fusion:
             )
             dev_contact = device.contact | contact  # the device's debounced answer wins, or ours on its base
             contact = np.where(use_dev, dev_contact | (both & m_contact), contact)
-            # the pose model's second opinion while still speaks only beyond beta (eq. 11), its own
-            # "the environment changed" threshold: below it the model cannot tell an object from drift
-            # its long window has not followed (at one pose its fit is the mean of that window)
-            with np.errstate(invalid="ignore"):
-                beyond = both & (c_eval - ms.ref_pf > self.bank.config.beta_pf)
-            second = np.where(beyond | (both & m_contact), m_prox, 0)
-            prox = np.where(use_dev, np.maximum(np.maximum(device.proximity, prox), second), prox)
+            prox = np.where(
+                use_dev, np.maximum(np.maximum(device.proximity, prox), np.where(both, m_prox, 0)), prox
+            )
             prox = np.where(contact, 1.0, prox)
         mode = tuple(
             MODE_STILL if d else (MODE_MOVING if m else MODE_LEARNING)

@@ -192,22 +192,3 @@ def test_a_level_that_stays_while_learning_is_learnt_after_gamma():
     assert 0.8 < t[first] < 0.9 and all(contact[first : first + gamma - 5])  # held out: contact
     back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step (arbitration)
     assert not any(contact[first + gamma + 5 : back])
-
-
-@settings(max_examples=10, deadline=None)
-@given(drift=st.floats(0.05, 0.45), extra=st.floats(0.55, 0.9))
-def test_the_pose_models_second_opinion_while_still_speaks_beyond_beta(drift, extra):
-    """Still at one pose the model's fit is its window's mean and lags a drift the device follows
-    (drift_large): below beta that is not an object; beyond beta the safe answer still wins."""
-    fusion = Fusion(1, 1, config=FusionConfig(settle_s=0.0))
-    q = np.array([0.2])
-    base = np.array([68.0])
-    for i in range(300):
-        fusion.step(
-            i * PERIOD_S, base, q, DeviceResult(base, np.zeros(1), np.zeros(1, bool), np.zeros(1, bool))
-        )
-    drifted = DeviceResult(base + drift, np.zeros(1), np.zeros(1, bool), np.zeros(1, bool))
-    d = fusion.step(3.0, base + drift, q, drifted)
-    assert d.mode[0] == MODE_STILL and d.proximity[0] == 0.0 and d.all_clear[0]
-    d = fusion.step(3.01, base + extra, q, drifted)  # beyond beta above what the model knows here
-    assert d.proximity[0] == 1.0 and d.disagree[0] and not d.all_clear[0]
