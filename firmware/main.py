@@ -32,8 +32,15 @@ def _diff(a, b):
 
 
 class _TimeClock:
+    """The board's microsecond clock; CPython on a Linux board has no ticks_us, so monotonic."""
+
+    def __init__(self):
+        self._ticks = getattr(time, "ticks_us", None)
+
     def ticks_us(self):
-        return time.ticks_us() & _MASK30
+        if self._ticks is not None:
+            return self._ticks() & _MASK30
+        return (time.monotonic_ns() // 1000) & _MASK30
 
 
 class _Chip:
@@ -327,6 +334,11 @@ class App:
         """Loop step() at the sample period until a host `stop`; exceptions become faults."""
         self.running = True
         sleep_us = getattr(time, "sleep_us", None)
+        if sleep_us is None:  # CPython on a Linux board
+
+            def sleep_us(us):
+                time.sleep(us / 1e6)
+
         try:
             while self.running:
                 try:

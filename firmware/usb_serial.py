@@ -1,7 +1,8 @@
 """USB CDC serial for the main loop: write(buf), non-blocking readinto(buf) -> int | None.
 
-On a board the REPL's stdin/stdout is the USB CDC port. While the loop runs, Ctrl-C (0x03) is
-turned off because command frames may contain that byte; `close()` turns it back on, so after a
+On a board the REPL's stdin/stdout is the USB CDC port; on a Linux board (CPython) it is the
+process's stdin/stdout (e.g. a pipe or socket to the host daemon). While the loop runs, Ctrl-C
+(0x03) is turned off because command frames may contain that byte; `close()` turns it back on, so after a
 host `stop` the REPL (and mpremote) work again.
 """
 
@@ -13,6 +14,8 @@ class USBSerial:
         self._in = stream_in if stream_in is not None else getattr(sys.stdin, "buffer", sys.stdin)
         self._out = stream_out if stream_out is not None else getattr(sys.stdout, "buffer", sys.stdout)
         self._one = bytearray(1)
+        # CPython buffers stdout; a frame must leave now. MicroPython's CDC stream has no flush.
+        self._flush = getattr(self._out, "flush", None)
         self._poll = None
         try:
             import select
@@ -32,16 +35,23 @@ class USBSerial:
 
     def write(self, buf):
         self._out.write(buf)
+        if self._flush is not None:
+            self._flush()
 
     def _ready(self):
         if self._poll is None:
             return False
-        for _ in self._poll.ipoll(0):
+        ipoll = getattr(self._poll, "ipoll", None)
+        if ipoll is None:  # CPython on a Linux board: select.poll has poll() only
+            return bool(self._poll.poll(0))
+        for _ in ipoll(0):
             return True
         return False
 
     def readinto(self, buf):
         """Bytes available now, up to len(buf); None if there were none. Never blocks."""
+        if self._poll is not None and not hasattr(self._poll, "ipoll"):
+            return self._readinto_fd(buf)
         n = 0
         one = self._one
         while n < len(buf) and self._ready():
@@ -55,3 +65,13 @@ class USBSerial:
         if self._kbd is not None:
             self._kbd.kbd_intr(3)
             self._kbd = None
+
+    def _readinto_fd(self, buf):
+        # CPython: read the file descriptor itself; a buffered reader would hide bytes from poll().
+        import os
+
+        if not self._ready():
+            return None
+        data = os.read(self._in.fileno(), len(buf))
+        buf[: len(data)] = data
+        return len(data) or None
