@@ -89,6 +89,7 @@ P_ABSORB = 10
 P_ABSORB_PCT = 11
 P_DRIFT_FF = 12
 P_REPORT_FF = 13
+P_WINDOW_STEP_US = 14
 
 # [error]
 E_UNKNOWN_TYPE = 1
@@ -145,4 +146,5 @@ PARAM_NAMES = (
     "absorb_pct",
     "drift_ff",
     "report_ff",
+    "window_step_us",
 )

@@ -126,7 +126,11 @@ class App:
             f_ref = chip.cfg["f_clk_hz"] // chip.cfg["fref_divider"]
             self.trackers.append(
                 standstill.Channel(
-                    l_nh=ch["l_nh"], c_tank_ff=ch["c_tank_ff"], f_ref_hz=f_ref, fin_sel=chip.cfg["fin_sel"]
+                    l_nh=ch["l_nh"],
+                    c_tank_ff=ch["c_tank_ff"],
+                    f_ref_hz=f_ref,
+                    fin_sel=chip.cfg["fin_sel"],
+                    period_us=self.period_us,
                 )
             )
         try:
@@ -209,9 +213,10 @@ class App:
         self.send(K.MSG_HELLO, messages.hello(self.config, self.trackers, ids, self.period_us))
 
     def set_params(self, by_name):
-        """Apply parameters by name to every tracker (and period_us here); ValueError names the bad one."""
+        """Apply parameters by name to every tracker (period_us too: it sets their window step k) and
+        keep period_us here; ValueError names the bad one, nothing is applied then."""
         p = dict(by_name)
-        period = p.pop("period_us", None)
+        period = p.get("period_us")
         if period is not None and (not isinstance(period, int) or not 1000 <= period <= 10_000_000):
             raise ValueError("period_us: %r, valid integer 1000..10000000" % (period,))
         if p and self.trackers:

@@ -11,6 +11,14 @@ API (the firmware and the host's offline pipeline use the same class; host impor
     ch.recalibrate()                      # take the current window mean as the reference now
     ch.params()                           # dict name -> int, as reported in hello
 
+Window decimation (DESIGN.md, "Sample rate"): the window's parameters (n, absorb, drift_ff, the
+learned floor) were measured on point samples 0.15 s apart, so only every k-th sample enters the
+window (k = window_step(window_step_us, period_us), recomputed when either changes; a Channel
+takes `period_us`, default 10000, though it is the board's parameter and not in PARAMS). Detection
+(eqs. 3-4, debounce, hysteresis) runs on every sample. Counts in window entries: n, absorb, the
+once-per-window rate limits; in samples: debounce, stuck_timeout. window_step_us <= period_us * 1.5
+gives k = 1, every sample in the window (the behaviour before decimation).
+
 `in_flags` may carry STALE / ERR_WD / ERR_AW from the chip; STALE, ERR_WD and SATURATED samples do
 not enter the window. Defaults: paper Table I (n = 100, alpha = 0.5 pF, max = base + 0.5 pF
 (eq. 23), touch = base + 1.0 pF (eq. 24)); the beyond-the-paper defaults are from DESIGN.md.
@@ -70,7 +78,17 @@ PARAMS = {
     "absorb_pct": (115, 100, 300),
     "drift_ff": (400, 0, 100000),
     "report_ff": (100, 1, 100000),
+    "window_step_us": (150000, 1000, 10_000_000),
 }
+# period_us is the board's (main.App owns it and reports it in hello); a Channel takes it too, so
+# the window step k below is computed here for the board and the host's offline pipeline alike.
+PERIOD_US = (10000, 1000, 10_000_000)  # (default, low, high), as main.App / board_config.py
+
+
+def window_step(window_step_us, period_us):
+    """k: every k-th sample enters the standstill window, round(window_step_us / period_us) half up, >= 1."""
+    k = (window_step_us + period_us // 2) // period_us
+    return k if k > 1 else 1
 
 
 def _count(c_pf, k):
@@ -92,6 +110,10 @@ class Channel(Window):
         self._k = 268435456.0 / (fin_sel * f_ref_hz * 2.0 * math.pi * math.sqrt(l_nh * 1e-9 * 1e-12))
         for name in PARAMS:
             setattr(self, name, PARAMS[name][0])
+        self.period_us = PERIOD_US[0]
+        self.wstep = 1  # k: every k-th sample enters the window (set_params computes it)
+        self._skip = 0  # samples still to skip before the next one enters the window
+        self._span = self.n  # samples one window spans: n * k
         self.ring = None
         self._lin = 0  # linearisation point (count); 0 = not yet
         self.base = 0
@@ -130,10 +152,13 @@ class Channel(Window):
     def set_params(self, **kw):
         """Validate every value first (ValueError naming the parameter), then apply them all."""
         for name in kw:
-            if name not in PARAMS:
+            if name == "period_us":
+                lo, hi = PERIOD_US[1], PERIOD_US[2]
+            elif name not in PARAMS:
                 raise ValueError("unknown parameter %r" % (name,))
+            else:
+                lo, hi = PARAMS[name][1], PARAMS[name][2]
             v = kw[name]
-            lo, hi = PARAMS[name][1], PARAMS[name][2]
             if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
                 raise ValueError("%s: %r, valid integer %d..%d" % (name, v, lo, hi))
         touch = kw.get("touch_offset_ff", self.touch_offset_ff)
@@ -142,6 +167,10 @@ class Channel(Window):
         new_n = kw.get("n", self.n) != self.n or self.ring is None
         for name in kw:
             setattr(self, name, kw[name])
+        self.wstep = window_step(self.window_step_us, self.period_us)
+        if self._skip >= self.wstep:
+            self._skip = self.wstep - 1
+        self._span = self.n * self.wstep
         if new_n:
             self.ring = array("i", [0] * self.n)
             self._reset_window(0)
@@ -238,6 +267,7 @@ class Channel(Window):
         moving = bool(moving)
         if self.moving and not moving:
             self._reset_window(0)
+            self._skip = 0
             self._held = False
             self._stuck = 0
             self._quiet = 0
@@ -257,10 +287,10 @@ class Channel(Window):
             self._event(reason, old, m)
         elif not old:
             self._event(EV_FIRST, 0, m)
-        elif self._rep_age >= self.n and (
+        elif self._rep_age >= self._span and (
             m - self._rep_base > self.k_report or self._rep_base - m > self.k_report
         ):
-            self._event(EV_MOVED, self._rep_base, m)  # rate-limited: one per window at most
+            self._event(EV_MOVED, self._rep_base, m)  # rate-limited: one per window span at most
         self.base = m
         self.updates += 1
         lin = self._lin
@@ -284,7 +314,13 @@ class Channel(Window):
         base = self.base
         if self.moving:
             flags |= MOVING  # host: the arm moves; its pose model is in charge, the window waits
+        elif self._skip and self.base:
+            # decimated once a reference exists: this sample is detected against it, not windowed.
+            # Until the first reference (boot, recalibrate) every sample enters, so a board has a
+            # reference after n samples instead of n * k.
+            self._skip -= 1
         else:
+            self._skip = self.wstep - 1  # every k-th sample (a point sample) enters the window
             self._push(raw)
             if self.f_far and self.f_age >= self.n:
                 self._rebuild_fine(raw)  # fine sums re-anchored at most once per window

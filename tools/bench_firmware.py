@@ -250,8 +250,12 @@ class Outcome:
     end_pct: float = np.nan  # the reference's rise at the end of the hold, % of the level's rise
 
 
+def _period_us(tr: Held) -> int:
+    return int(round(float(tr.t_s[1] - tr.t_s[0]) * 1e6))
+
+
 def _outcome(tr: Held, params: dict[str, int], ss) -> Outcome:
-    ch = ss.Channel(**params)
+    ch = ss.Channel(**{"period_us": _period_us(tr), **params})  # as main.App: the window step k
     out = _run(ch, tr.c_pf)
     base = _base_pf(ch, out[:, 0])
     t = tr.t_s
@@ -301,8 +305,12 @@ SETTINGS = [
 def _table_absorb(ss, traces, period_s) -> None:
     names = [tr.name for tr in traces[0]]
     defaults = {k: v[0] for k, v in ss.PARAMS.items()}
-    window_s = defaults["n"] * period_s
-    print(f"### sample period {period_s} s (window n = {defaults['n']}: {window_s:g} s)\n")
+    k = ss.window_step(defaults["window_step_us"], int(round(period_s * 1e6)))
+    window_s = defaults["n"] * k * period_s
+    print(
+        f"### sample period {period_s} s (window n = {defaults['n']} entries, every k = {k}th sample"
+        f" (window_step_us = {defaults['window_step_us']}): {window_s:g} s)\n"
+    )
     head = "| source | setting | freeze | absorb | absorb_pct | freeze_ff | drift_ff | absorbed |"
     print(head + " DEGRADED after | absorbed after | ref at end % of rise | drift max err pF |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -371,7 +379,7 @@ def bench_debounce(ss) -> None:
     print("|---|---|---|---|---|")
     for deb, hyst in ((1, 0), (2, 0), (3, 0), (5, 0), (1, 150), (3, 150), (3, 300)):
         ch = ss.Channel(debounce=deb, hysteresis_ff=hyst)
-        _run(ch, 68 + rng.normal(0, noise, 200))
+        _run(ch, 68 + rng.normal(0, noise, ch._span + 200))  # the window fills: a reference
         base_pf = ch.c_pf(ch.base)
         hover = base_pf + 0.98 + rng.normal(0, 0.03, 10000)
         out = _run(ch, hover)
@@ -379,7 +387,7 @@ def bench_debounce(ss) -> None:
         contact = (out[:, 2] & 1) > 0
         onsets = int(np.sum(contact[1:] & ~contact[:-1]) + contact[0])
         ch2 = ss.Channel(debounce=deb, hysteresis_ff=hyst)
-        _run(ch2, 68 + rng.normal(0, noise, 200))
+        _run(ch2, 68 + rng.normal(0, noise, ch2._span + 200))  # the window fills: a reference
         touch = _run(ch2, ch2.c_pf(ch2.base) + 1.3 + rng.normal(0, noise, 50))
         latency = int(np.argmax((touch[:, 2] & 1) > 0)) + 1
         print(f"| {deb} | {hyst} | {onsets} | {latency} | {moved:.3f} |")

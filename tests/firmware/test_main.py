@@ -63,21 +63,26 @@ def decoded():
 """
 
 
-def test_sample_path_runs_1000_samples_under_heap_lock(micropython):
+@pytest.mark.parametrize("window_step_us", [150000, 10000])  # decimated (k = 15, default) and k = 1
+def test_sample_path_runs_1000_samples_under_heap_lock(micropython, window_step_us):
+    warm = 1600 if window_step_us > 10000 else 200  # the window (n * k samples) fills before the lock
     move = wire.encode_frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 1, keys.K_MODE: keys.MOTION_MOVING})
     still = wire.encode_frame(keys.MSG_SET_MOTION_MODE, {keys.K_SEQ: 2, keys.K_MODE: keys.MOTION_STILL})
     code = (
         SETUP
-        + f"MOVE = {move!r}\nSTILL = {still!r}\n"
+        + f"MOVE = {move!r}\nSTILL = {still!r}\nWSTEP = {window_step_us}\nWARM = {warm}\n"
         + """
 for c in range(4):
     chip.set_count(c, 12500000)
 app = main.App(bus=chip, serial=ser, clock=clk)
-drive(200)
+app.set_params({"window_step_us": WSTEP})
+assert app.trackers[0].wstep == WSTEP // 10000
+drive(WARM)
 ser.inbox = bytearray(MOVE)  # moving then still: the window restarts (allocation allowed here)
 drive(20)
 ser.inbox = bytearray(STILL)
-drive(200)  # refilled from still samples; its reference_update is sent before the lock
+drive(WARM)  # refilled from still samples; its reference_update is sent before the lock
+drive(WARM, seed=99)  # the locked pass's hand once unlocked: the rare reference report it causes
 assert not app.trackers[0].moving and app.ref_updates >= 4
 ser.keep = False
 def locked():
@@ -91,7 +96,7 @@ locked()
 print(ser.frames - before, [t.base for t in app.trackers], [t.updates for t in app.trackers])
 """
     )
-    out = micropython.run(code, timeout=120).text.split(None, 1)
+    out = micropython.run(code, timeout=300).text.split(None, 1)
     assert out[0] == "1000"
     assert "[0, 0, 0, 0]" not in out[1]  # references were established and updated while locked
 
@@ -103,6 +108,9 @@ def test_same_outputs_on_micropython_and_cpython(micropython):
         SETUP
         + """
 app = main.App(bus=chip, serial=ser, clock=clk)
+app.set_params({"window_step_us": 10000})
+drive(300)
+app.set_params({"window_step_us": 50000})  # k = 5: the window decimated, detection every sample
 drive(600)
 import binascii
 msgs = decoded()
@@ -281,6 +289,7 @@ def run(k, count0):
         clk.advance_us(10000)
         app.step()
 app = main.App(bus=chip, serial=ser, clock=clk)
+app.set_params({{"window_step_us": 10000}})  # k = 1: every sample enters the window (as before it)
 out = []
 def log(tag):
     for t, body in decoded():

@@ -28,6 +28,12 @@ keys = import_firmware_module("keys")
 PROX_TOL = 6  # of 1000, measured max 4 (see DESIGN.md)
 
 
+def chan(**kw):
+    """A Channel with window_step_us = period_us: k = 1, every sample enters the window (the behaviour
+    before decimation; these tests are of the window itself, sample by sample)."""
+    return standstill.Channel(**{"window_step_us": 10000, **kw})
+
+
 def counts_for(ch, c_pf: np.ndarray) -> np.ndarray:
     return np.array([int(round(ch.count(float(c)))) for c in c_pf], dtype=np.int64)
 
@@ -68,9 +74,7 @@ def build(segments, seed: int, start_pf: float) -> np.ndarray:
     alpha_ff=st.sampled_from([200, 500, 1000]),
 )
 def test_matches_float64_oracle(segments, seed, start_pf, n, alpha_ff):
-    ch = standstill.Channel(
-        n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0, drift_ff=0
-    )
+    ch = chan(n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0, drift_ff=0)
     c_in = build(segments, seed, start_pf)
     raw = counts_for(ch, c_in)
     c = exact_pf(ch, raw)  # what the counts really mean
@@ -121,7 +125,7 @@ def test_matches_float64_oracle(segments, seed, start_pf, n, alpha_ff):
 )
 def test_sums_stay_small_ints_for_any_counts(raws, n, alpha_ff):
     """Invariant: every per-sample quantity fits a MicroPython small int (|v| < 2**30)."""
-    ch = standstill.Channel(n=n, alpha_ff=alpha_ff, l_nh=18000, c_tank_ff=33000)
+    ch = chan(n=n, alpha_ff=alpha_ff, l_nh=18000, c_tank_ff=33000)
     for r in raws:
         ch.step(r)
         for v in (ch.s1, ch.s2, ch.s1f, n * ch.s2, ch.s1 * ch.s1, ch.var_limit, (ch.k_max >> ch._ps) * 1000):
@@ -178,8 +182,8 @@ def steady(k, level=68.0, noise=0.005, seed=0):
 
 def test_freeze_keeps_a_still_hand_out_of_the_reference():
     hand = np.concatenate([steady(300), steady(600, level=68.8, seed=1)])
-    off = standstill.Channel(freeze=0)
-    on = standstill.Channel(freeze=1, stuck_timeout=400, absorb=0)  # no tremor: absorb would take it
+    off = chan(freeze=0)
+    on = chan(freeze=1, stuck_timeout=400, absorb=0)  # no tremor: absorb would take it
     r_off, r_on = run(off, hand), run(on, hand)
     base_off_pf = off.c_pf(r_off[-1][0])
     assert abs(base_off_pf - 68.8) < 0.02 and r_off[-1][1] == 0  # paper: the hand became the reference
@@ -194,7 +198,7 @@ def test_freeze_keeps_a_still_hand_out_of_the_reference():
 
 
 def test_debounce_and_hysteresis():
-    ch = standstill.Channel(debounce=3, hysteresis_ff=200, freeze=1)
+    ch = chan(debounce=3, hysteresis_ff=200, freeze=1)
     run(ch, steady(150))
     base_pf = ch.c_pf(ch.base)
     seq = [base_pf + d for d in (1.1, 1.1, 0.2, 1.1, 1.1, 1.1, 0.9, 0.85, 0.79, 0.5)]
@@ -203,7 +207,7 @@ def test_debounce_and_hysteresis():
 
 
 def test_stale_and_saturated_do_not_enter_the_window():
-    ch = standstill.Channel()
+    ch = chan()
     run(ch, steady(150))
     base, count_in = ch.base, ch.count_in
     _, _, f = ch.update(0)
@@ -226,7 +230,7 @@ def _block_and_hand(seed: int, noise_ff: int, rise_ff: int) -> tuple[bool, bool]
     """One trial: (block absorbed with DEGRADED and EV_ABSORB first, hand kept out and FROZEN)."""
     rng = np.random.default_rng(seed)
     noise = noise_ff / 1000.0
-    block, hand = standstill.Channel(), standstill.Channel()
+    block, hand = chan(), chan()
     for ch in (block, hand):
         _run_level(ch, rng, 68.0, 300, noise)
         assert ch.floor > 0 and ch.base
@@ -262,13 +266,13 @@ def test_a_still_block_is_absorbed_after_degraded_a_trembling_hand_is_not(rise_f
 
 def test_contact_is_never_absorbed_and_drift_is_followed_without_lag():
     rng = np.random.default_rng(5)
-    ch = standstill.Channel()
+    ch = chan()
     _run_level(ch, rng, 68.0, 300, 0.01)
     base0 = ch.base
     flags = _run_level(ch, rng, 69.5, 3000, 0.005)  # a still, noise-free-ish contact for 30 s
     assert ch.base == base0 and all(f & standstill.CONTACT for f in flags[10:])
     # drift_large's steepest part: 15 fF/sample... here 2.5 pF over 1500 samples (1.7 fF/sample)
-    ch = standstill.Channel()
+    ch = chan()
     _run_level(ch, rng, 68.0, 300, 0.01)
     lag = []
     for i in range(1500):
@@ -281,7 +285,7 @@ def test_contact_is_never_absorbed_and_drift_is_followed_without_lag():
 
 def test_moving_holds_updates_and_restarts_the_window():
     rng = np.random.default_rng(1)
-    ch = standstill.Channel()
+    ch = chan()
     _run_level(ch, rng, 68.0, 200, 0.01)
     base0, updates = ch.base, ch.updates
     ch.set_moving(True)
@@ -295,7 +299,7 @@ def test_moving_holds_updates_and_restarts_the_window():
 
 
 def test_reference_update_events_are_rate_limited():
-    ch = standstill.Channel(report_ff=20)
+    ch = chan(report_ff=20)
     events = []
     for i in range(3000):  # 1 pF over 3000 samples: 0.33 fF per sample
         ch.step(int(round(ch.count(68.0 + i / 3000))))

@@ -36,6 +36,7 @@ PARAM_RANGES: dict[str, tuple[int, int]] = {
     "absorb_pct": (100, 300),
     "drift_ff": (0, 100_000),
     "report_ff": (1, 100_000),
+    "window_step_us": (1000, 10_000_000),
 }
 
 

@@ -43,6 +43,7 @@ from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.fusion import DeviceResult, Fusion
 from capskin.outputs.base import Fanout
+from capskin.paths import import_firmware_module
 from capskin.protocol import (
     Flag,
     Hello,
@@ -273,8 +274,11 @@ class Pipeline:
         assert self.joints is not None
         model, fusion = configs_from_mapping(self.cfg.model)
         period_s = params["period_us"] * 1e-6
-        if "settle_s" not in self.cfg.model:
-            fusion = dataclasses.replace(fusion, settle_s=params.get("n", 100) * period_s + 0.5)
+        if "settle_s" not in self.cfg.model:  # the window spans n entries, every k-th sample
+            step = import_firmware_module("standstill").window_step(
+                params.get("window_step_us", 150000), params["period_us"]
+            )
+            fusion = dataclasses.replace(fusion, settle_s=params.get("n", 100) * step * period_s + 0.5)
         try:
             fusion = fusion.with_device_params(params)
         except ValueError as exc:  # e.g. the board's hysteresis is not below the host's touch offset

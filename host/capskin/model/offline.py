@@ -59,16 +59,16 @@ class OfflinePipeline:
         self.sensor_names, self.joint_names = list(sensor_names), list(joint_names)
         self.channels = list(channels)
         self.ss = import_firmware_module("standstill")
-        params = dict(standstill_params or {})
+        params = {"period_us": int(round(period_s * 1e6)), **(standstill_params or {})}  # window step k
         self.trackers = [
             self.ss.Channel(
                 l_nh=ch.l_nh, c_tank_ff=ch.c_tank_ff, f_ref_hz=ch.f_ref_hz, fin_sel=ch.fin_sel, **params
             )
             for ch in self.channels
         ]
-        window = self.trackers[0].n
+        span = self.trackers[0].n * self.trackers[0].wstep  # samples: n entries, every k-th sample
         if fusion is None:  # the device's window must refill after a stop before its reference counts
-            fusion = FusionConfig(settle_s=window * period_s + 0.5)
+            fusion = FusionConfig(settle_s=span * period_s + 0.5)
         fusion = fusion.with_device_params(self.trackers[0].params())  # same debounce as the board
         bank_kw.setdefault("period_s", period_s)  # gamma_s / epsilon_s in seconds
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)

@@ -95,6 +95,7 @@ class Param(IntEnum):
     ABSORB_PCT = 11
     DRIFT_FF = 12
     REPORT_FF = 13
+    WINDOW_STEP_US = 14
 
 
 class ErrorCode(IntEnum):

@@ -62,7 +62,7 @@ def _run(seconds: float, flags_of=lambda t: 0):
 
 
 def test_motion_mode_follows_the_arm_and_recalibrate_is_rate_limited():
-    pipe, cmds, out = _run(20.0)
+    pipe, cmds, out = _run(35.0)  # the device window refills for 15 s after the stop (n * k samples)
     modes = [(t, f["mode"]) for t, n, f in cmds.sent if n == "set_motion_mode"]
     still, moving = int(MotionMode.STILL), int(MotionMode.MOVING)
     assert [m for _, m in modes] == [still, moving, still]  # told at the first frame, then on change only

@@ -34,7 +34,8 @@ def trajectory(t: np.ndarray, moves: list[tuple[float, float]], rate: float, pha
 @settings(max_examples=3, deadline=None, phases=[Phase.explicit, Phase.reuse, Phase.generate])
 @given(rate=st.floats(0.8, 2.0), phase=st.floats(0.0, 1.0), seed=st.integers(0, 1000))
 def test_no_false_alarms_at_start_stop_and_while_moving(rate, phase, seed):
-    t = np.arange(0, 40, PERIOD_S)
+    # after the last stop the device's window refills (n entries every 0.15 s: 15 s) before "still"
+    t = np.arange(0, 55, PERIOD_S)
     moves = [(3.0, 20.0), (25.0, 35.0)]
     q = trajectory(t, moves, rate, phase)
     noise = np.random.default_rng(seed).normal(0, 0.005, (t.size, 2))
