@@ -96,6 +96,9 @@ class FusionConfig:
     # `hysteresis_ff` (hello / standstill parameters, see `with_device_params`), else 3 and 0.15 pF
     debounce: int | None = None  # samples above touch before contact
     hysteresis_pf: float | None = None  # contact clears below touch - this
+    # eqs. (23)-(24) offsets from the device's `max_offset_ff`/`touch_offset_ff` (so host and board
+    # judge one electrode by one threshold); False keeps max_offset_pf/touch_offset_pf above
+    thresholds_from_device: bool = True
 
     def __post_init__(self) -> None:
         _positive("motion_threshold_rad_s", self.motion_threshold_rad_s)
@@ -130,6 +133,10 @@ class FusionConfig:
             kw["debounce"] = int(params["debounce"])
         if self.hysteresis_pf is None and params.get("hysteresis_ff") is not None:
             kw["hysteresis_pf"] = int(params["hysteresis_ff"]) * 1e-3
+        if self.thresholds_from_device:
+            for name in ("max_offset", "touch_offset"):
+                if params.get(name + "_ff") is not None:
+                    kw[name + "_pf"] = int(params[name + "_ff"]) * 1e-3
         return replace(self, **kw) if kw else self
 
 

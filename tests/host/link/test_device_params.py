@@ -109,3 +109,15 @@ def test_moving_flag_is_device_moving_in_the_output():
             assert d is not None
             assert d["sensors"]["s0"]["device_moving"] is bool(extra)
             assert d["sensors"]["s1"]["device_moving"] is False
+
+
+def test_host_thresholds_are_the_boards():
+    fb = _board({"max_offset_ff": 400, "touch_offset_ff": 800})
+    pipe = _pipe(sent={})
+    pipe.on_device(DeviceMessage("board0", b"", fb.hello(), T0_NS))
+    fusion = pipe.boards["board0"].fusion
+    assert fusion is not None
+    assert (fusion.config.max_offset_pf, fusion.config.touch_offset_pf) == (
+        pytest.approx(0.4),
+        pytest.approx(0.8),
+    )

@@ -104,3 +104,14 @@ def test_pipeline_takes_the_device_debounce_and_bad_values_are_named():
         FusionConfig(debounce=0)
     with pytest.raises(ValueError, match="hysteresis_pf"):
         FusionConfig(hysteresis_pf=1.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(max_ff=st.integers(100, 5000), extra_ff=st.integers(1, 5000))
+def test_thresholds_follow_the_device_unless_told_otherwise(max_ff, extra_ff):
+    params = {"max_offset_ff": max_ff, "touch_offset_ff": max_ff + extra_ff, "hysteresis_ff": 0}
+    cfg = FusionConfig().with_device_params(params)
+    assert cfg.max_offset_pf == pytest.approx(max_ff * 1e-3)
+    assert cfg.touch_offset_pf == pytest.approx((max_ff + extra_ff) * 1e-3)
+    own = FusionConfig(thresholds_from_device=False, touch_offset_pf=2.0).with_device_params(params)
+    assert (own.max_offset_pf, own.touch_offset_pf) == (0.5, 2.0)
