@@ -5,17 +5,13 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
+from support.daemon_process import CLI, read_lines, stop, touch_pf
 
-CLI = [sys.executable, "-m", "capskin"]
-
-
-def _c(t: float):
-    return (20.0 + (2.0 if (t % 1.0) > 0.5 else 0.0), 20.0, 20.5, 20.0)
+LINES_TIMEOUT_S = 30.0
 
 
 def _start(fb: FakeBoard, tmp_path, *extra: str) -> subprocess.Popen:
@@ -27,36 +23,12 @@ def _start(fb: FakeBoard, tmp_path, *extra: str) -> subprocess.Popen:
     )
 
 
-def _wait_lines(p: subprocess.Popen, n: int, timeout_s: float = 30.0) -> list[str]:
-    lines, end = [], time.monotonic() + timeout_s
-    while len(lines) < n and time.monotonic() < end:
-        line = p.stdout.readline()
-        if not line:
-            break
-        lines.append(line)
-    return lines
-
-
-def _finish(p: subprocess.Popen, sig: int) -> tuple[str, str]:
-    p.send_signal(sig)
-    try:
-        p.wait(timeout=20)  # logs on stderr are a few lines: the pipe cannot fill
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(timeout=10)
-    out, err = p.stdout.read(), p.stderr.read()  # read() also returns what readline() buffered
-    p.stdout.close()
-    p.stderr.close()
-    return out, err
-
-
 def test_record_sigterm_then_replay_equals_live(tmp_path):
     rec = tmp_path / "live.mcap"
-    with FakeBoard(_c) as fb:
+    with FakeBoard(touch_pf) as fb:
         p = _start(fb, tmp_path, "--record", str(rec))
-        first = _wait_lines(p, 150)
-        out, err = _finish(p, signal.SIGTERM)
+        first = read_lines(p, 150, LINES_TIMEOUT_S)
+        out, err = stop(p, signal.SIGTERM)
     assert p.returncode == 0, err
     live = [json.loads(x) for x in first + out.splitlines()]
     assert len(live) >= 150 and any(m["sensors"]["s0"]["contact"] for m in live)
@@ -78,11 +50,11 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     from capskin.config import EXAMPLE_TOML
 
     cfg.write_text(EXAMPLE_TOML.replace("flush_s = 1.0", "flush_s = 0.1"))
-    with FakeBoard(_c) as fb:
+    with FakeBoard(touch_pf) as fb:
         p = _start(fb, tmp_path, "--config", str(cfg), "--record", str(rec))
-        lines = _wait_lines(p, 100)
+        lines = read_lines(p, 100, LINES_TIMEOUT_S)
         time.sleep(0.3)  # > flush_s
-        _finish(p, signal.SIGKILL)
+        stop(p, signal.SIGKILL)
     assert len(lines) == 100
     info, msgs = read_recording(rec)
     assert info.truncated

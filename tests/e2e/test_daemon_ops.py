@@ -5,18 +5,13 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
-import time
 
 from capskin.config import EXAMPLE_TOML
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
+from support.daemon_process import CLI, read_lines, stop, touch_pf
 
-CLI = [sys.executable, "-m", "capskin"]
-
-
-def _touch(t: float):
-    return (20.0 + (2.0 if (t % 1.0) > 0.5 else 0.0), 20.0, 20.5, 20.0)
+LINES_TIMEOUT_S = 40.0
 
 
 def _run(cfg_path, *args: str) -> subprocess.Popen:
@@ -28,38 +23,14 @@ def _run(cfg_path, *args: str) -> subprocess.Popen:
     )
 
 
-def _lines(p: subprocess.Popen, n: int, timeout_s: float = 40.0) -> list[str]:
-    out, end = [], time.monotonic() + timeout_s
-    while len(out) < n and time.monotonic() < end:
-        line = p.stdout.readline()
-        if not line:
-            break
-        out.append(line)
-    return out
-
-
-def _stop(p: subprocess.Popen, sig: int) -> tuple[str, str]:
-    p.send_signal(sig)
-    try:
-        p.wait(timeout=20)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait(timeout=10)
-    out, err = p.stdout.read(), p.stderr.read()
-    p.stdout.close()
-    p.stderr.close()
-    return out, err
-
-
 def test_sigint_closes_the_recording_cleanly(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text(EXAMPLE_TOML)
     rec = tmp_path / "int.mcap"
-    with FakeBoard(_touch) as fb:
+    with FakeBoard(touch_pf) as fb:
         p = _run(cfg, "--port", fb.url, "--record", str(rec))
-        first = _lines(p, 60)
-        out, err = _stop(p, signal.SIGINT)
+        first = read_lines(p, 60, LINES_TIMEOUT_S)
+        out, err = stop(p, signal.SIGINT)
     assert p.returncode == 0, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     info, msgs = read_recording(rec)
@@ -73,7 +44,7 @@ def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text(EXAMPLE_TOML.replace("rotate_s = 0 ", "rotate_s = 1 "))
     rec = tmp_path / "rot.mcap"
-    with FakeBoard(_touch) as fb:
+    with FakeBoard(touch_pf) as fb:
         p = _run(cfg, "--port", fb.url, "--record", str(rec), "--seconds", "3.5")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
@@ -119,7 +90,7 @@ def test_two_boards_at_once(tmp_path):
     cfg.write_text(TWO_BOARDS)
     rec = tmp_path / "two.mcap"
     right_c = lambda t: (20.0, 20.0, 20.0, 22.0 if t > 0.5 else 20.0)  # noqa: E731
-    with FakeBoard(_touch) as left, FakeBoard(right_c) as right:
+    with FakeBoard(touch_pf) as left, FakeBoard(right_c) as right:
         p = _run(cfg, "--port", left.url, "--port", right.url, "--record", str(rec), "--seconds", "3")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err

@@ -1,0 +1,40 @@
+"""`capskin` as a real process in e2e tests: start it, read its JSON lines, stop it by signal."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+CLI = [sys.executable, "-m", "capskin"]
+
+
+def touch_pf(t: float) -> tuple[float, ...]:
+    """A fake board's four channels (pF): channel 0 touched for the second half of every second."""
+    return (20.0 + (2.0 if (t % 1.0) > 0.5 else 0.0), 20.0, 20.5, 20.0)
+
+
+def read_lines(p: subprocess.Popen, n: int, timeout_s: float) -> list[str]:
+    """Up to n lines of the process's stdout, until EOF or the timeout."""
+    lines, end = [], time.monotonic() + timeout_s
+    while len(lines) < n and time.monotonic() < end:
+        line = p.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+    return lines
+
+
+def stop(p: subprocess.Popen, sig: int) -> tuple[str, str]:
+    """Send `sig`, wait (kill after 20 s), and return the rest of stdout and stderr."""
+    p.send_signal(sig)
+    try:
+        p.wait(timeout=20)  # logs on stderr are a few lines: the pipe cannot fill
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+    out, err = p.stdout.read(), p.stderr.read()  # read() also returns what readline() buffered
+    p.stdout.close()
+    p.stderr.close()
+    return out, err
