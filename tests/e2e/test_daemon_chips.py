@@ -7,15 +7,14 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 
 import pytest
 from capskin.link.fake_board import FakeBoard
 from capskin.protocol import ReferenceUpdate, decode, encode
 from capskin.record.mcap_reader import read_recording
-from test_daemon_ops import _lines  # tests/e2e is on sys.path (pytest rootdir-less modules)
+from support.daemon_process import CLI, read_lines
 
-CLI = [sys.executable, "-m", "capskin"]
+LINES_TIMEOUT_S = 40.0
 TOUCHED = 6  # a channel of the second chip
 
 
@@ -54,9 +53,9 @@ def test_two_chip_board_reference_updates_and_chip_ids(tmp_path):
             text=True,
         )
         try:
-            live = _lines(p, 80)
+            live = read_lines(p, 80, LINES_TIMEOUT_S)
             sent = fb.move_reference(5, 20.3)
-            live += _lines(p, 80)
+            live += read_lines(p, 80, LINES_TIMEOUT_S)
             p.send_signal(signal.SIGTERM)
             p.wait(timeout=20)
         finally:
