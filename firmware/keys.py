@@ -61,6 +61,7 @@ K_CMD = 31
 K_N_JOINTS = 32
 K_CHIP_MFRS = 33
 K_CHIP_DEVS = 34
+K_REASON = 35
 
 # [flag]
 CONTACT = 1
@@ -129,6 +130,12 @@ MOTION_MOVING = 2
 JOINTS_ENCODER = 1
 JOINTS_HOST = 2
 JOINTS_SIM = 3
+
+# [ref_reason]
+REASON_FIRST = 1
+REASON_ABSORB = 2
+REASON_RECALIBRATE = 3
+REASON_MOVED = 4
 
 # parameter names, indexed by parameter key
 PARAM_NAMES = (

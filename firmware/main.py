@@ -288,9 +288,10 @@ class App:
     def _reference_update(self, i, now):
         """A `reference_update` frame for a tracker's pending event (allocates; rare, see DESIGN.md)."""
         t = self.trackers[i]
+        body = messages.reference_update(i, t, now)
         t.event = 0
         self.ref_updates += 1
-        self.send(K.MSG_REFERENCE_UPDATE, messages.reference_update(i, t, now))
+        self.send(K.MSG_REFERENCE_UPDATE, body)
 
     def _report_changes(self):
         """A fault frame when a channel turns DEGRADED, ERR_WD or ERR_AW (edges only)."""

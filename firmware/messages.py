@@ -75,4 +75,5 @@ def reference_update(ch, tracker, t_us):
         K.K_NEW: tracker.ev_new,
         K.K_WINDOW: tracker.n,
         K.K_T_US: t_us,
+        K.K_REASON: tracker.event,
     }

@@ -354,6 +354,7 @@ _SCHEMA = {
         (K.K_NEW, _U, 1, _R28),
         (K.K_WINDOW, _U, 1, None),
         (K.K_T_US, _U, 1, _T30),
+        (K.K_REASON, _U, 0, None),
     ),
     K.MSG_FAULT: (
         (K.K_SOURCE, _U, 1, None),

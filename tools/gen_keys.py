@@ -38,6 +38,7 @@ SECTIONS = {
     "fault": ("FAULT_", "FaultCode", "IntEnum"),
     "motion": ("MOTION_", "MotionMode", "IntEnum"),
     "joint_source": ("JOINTS_", "JointSource", "IntEnum"),
+    "ref_reason": ("REASON_", "RefReason", "IntEnum"),
 }
 
 

@@ -294,7 +294,8 @@ out = []
 def log(tag):
     for t, body in decoded():
         if t == keys.MSG_REFERENCE_UPDATE:
-            out.append([tag, "R", body[keys.K_CH], body[keys.K_OLD], body[keys.K_NEW], body[keys.K_WINDOW]])
+            r = [body[k] for k in (keys.K_CH, keys.K_OLD, keys.K_NEW, keys.K_WINDOW, keys.K_REASON)]
+            out.append([tag, "R"] + r)
         elif t == keys.MSG_SAMPLE:
             out.append([tag, "S", body[keys.K_FLAGS][0], body[keys.K_BASE][0]])
         elif t == keys.MSG_FAULT:
@@ -332,19 +333,21 @@ print(json.dumps(out))
     hello = by("boot", "H")[0]
     assert hello[2] == [0x5449] and hello[3] == [0x3055] and hello[4] == 100
     first = by("first", "R")
-    assert [(r[2], r[3], r[5]) for r in first] == [(c, 0, 100) for c in range(4)]  # every channel, old 0
+    assert [(r[2], r[3], r[5], r[6]) for r in first] == [(c, 0, 100, keys.REASON_FIRST) for c in range(4)]
     assert all(s[2] & keys.MOVING for s in by("moving", "S")[1:])
     still = by("still", "S")
     assert not still[-1][2] & keys.MOVING
     # the window restarted: no reference update until it refilled with still data, then the new level
     ups = by("still", "R")
     assert len(ups) == 1 and ups[0][2] == 0 and abs(ups[0][4] - 12550150) < 200
+    assert ups[0][6] == keys.REASON_MOVED
     block = by("block", "S")
     first_deg = next(i for i, s in enumerate(block) if s[2] & keys.DEGRADED)
     absorbed = by("block", "R")
     assert absorbed and abs(absorbed[0][4] - 12500150) < 200 and abs(absorbed[0][3] - ups[0][4]) < 200
+    assert absorbed[0][6] == keys.REASON_ABSORB
     assert [r[2] for r in by("block", "F")] == [keys.FAULT_STUCK]  # DEGRADED shown (and told) first
     assert first_deg < next(i for i, s in enumerate(block) if s[3] == absorbed[0][4])
-    assert [r[2] for r in by("recal", "R")] == [0]
+    assert [(r[2], r[6]) for r in by("recal", "R")] == [(0, keys.REASON_RECALIBRATE)]
     overrun = [r[0] for r in out if r[1] == "F" and r[2] == keys.FAULT_OVERRUN]
     assert overrun.count("later") == 1 and 1 <= len(overrun) <= 2  # at most one per 10 s

@@ -128,6 +128,11 @@ def messages() -> list[tuple[str, str, Any]]:
             ReferenceUpdate(3, 38391000, 38390500, 100, 5_000_000),
         ),
         (
+            "reference_update_absorb",
+            "ch 1 took in a held level stiller than a hand (reason 2, absorb)",
+            ReferenceUpdate(1, 38391000, 38300000, 100, 7_000_000, reason=2),
+        ),
+        (
             "fault",
             "chip watchdog on ch 0",
             Fault(FaultSource.CHANNEL, FaultCode.WATCHDOG, detail="ERR_WD", ch=0),

@@ -13,6 +13,7 @@ from capskin.protocol.keys import (
     MotionMode,
     MsgType,
     Param,
+    RefReason,
 )
 from capskin.protocol.messages import (
     COMMANDS,
@@ -54,6 +55,7 @@ __all__ = [
     "Key",
     "Message",
     "MotionMode",
+    "RefReason",
     "MsgType",
     "Nack",
     "Param",

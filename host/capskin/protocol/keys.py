@@ -65,6 +65,7 @@ class Key(IntEnum):
     N_JOINTS = 32
     CHIP_MFRS = 33
     CHIP_DEVS = 34
+    REASON = 35
 
 
 class Flag(IntFlag):
@@ -140,3 +141,10 @@ class JointSource(IntEnum):
     ENCODER = 1
     HOST = 2
     SIM = 3
+
+
+class RefReason(IntEnum):
+    FIRST = 1
+    ABSORB = 2
+    RECALIBRATE = 3
+    MOVED = 4

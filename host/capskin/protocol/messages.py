@@ -110,6 +110,7 @@ class ReferenceUpdate:
     new: int
     window: int
     t_us: int
+    reason: int | None = None  # RefReason; None from a minor-0 device that does not send it
 
     TYPE: ClassVar[MsgType] = MsgType.REFERENCE_UPDATE
     FIELDS: ClassVar[tuple[Field, ...]] = (
@@ -118,6 +119,7 @@ class ReferenceUpdate:
         ("new", Key.NEW, "u", True, (1 << 28) - 1),
         ("window", Key.WINDOW, "u", True, None),
         ("t_us", Key.T_US, "u", True, (1 << 30) - 1),
+        ("reason", Key.REASON, "u", False, None),
     )
 
 
