@@ -48,6 +48,10 @@ from keys import (  # noqa: F401 - re-exported for the host
     MOVING,
     PROX_SCALE,
     PROXIMITY,
+    REASON_ABSORB,
+    REASON_FIRST,
+    REASON_MOVED,
+    REASON_RECALIBRATE,
     SATURATED,
     STALE,
 )
@@ -60,8 +64,8 @@ _SMALL = 1 << 30  # not itself a small int: never use it on the per-sample path
 _SMALL_MAX = 0x3FFFFFFF
 FINE_FF = 300  # the fine (detrended) window sums cover this far around their anchor
 RAMP_PCT = 200  # a window extrapolates its trend only if its detrended std is within this % of the floor
-# reference_update reasons (Channel.event; main.py sends the frame)
-EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = 1, 2, 3, 4
+# reference_update reasons (Channel.event; main.py sends the frame with it as `reason`)
+EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = REASON_FIRST, REASON_ABSORB, REASON_RECALIBRATE, REASON_MOVED
 
 # name: (default, low, high); defaults of the beyond-the-paper features from DESIGN.md
 PARAMS = {
@@ -74,7 +78,7 @@ PARAMS = {
     "debounce": (3, 1, 1000),
     "hysteresis_ff": (150, 0, 1000000),
     "stuck_timeout": (1000, 0, _SMALL_MAX),
-    "absorb": (50, 0, 100000),
+    "absorb": (40, 0, 100000),
     "absorb_pct": (115, 100, 300),
     "drift_ff": (400, 0, 100000),
     "report_ff": (100, 1, 100000),

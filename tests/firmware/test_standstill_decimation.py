@@ -98,7 +98,7 @@ def lcg(x):
     return (x * 1103 + 12345) & 0x3FFFF
 PARAMS = %r
 new = standstill.Channel(window_step_us=PERIOD, period_us=PERIOD, **PARAMS)
-old = standstill_old.Channel(**PARAMS)
+old = standstill_old.Channel(**dict({"absorb": standstill.PARAMS["absorb"][0]}, **PARAMS))  # today's default
 x = SEED
 level = 12500000
 diff = 0
