@@ -53,6 +53,7 @@ from capskin.protocol import (
     Param,
     Recalibrate,
     ReferenceUpdate,
+    RefReason,
     Sample,
     SetMotionMode,
     counts_to_pf,
@@ -83,6 +84,7 @@ class _Board:
     sent_params: dict[str, int] = field(default_factory=dict)  # [boards.params], sent after each hello
     params_refused: bool = False  # the board nacked set_params: its hello's values stand
     fusion_params: dict[str, int] | None = None  # the parameters the Fusion was built with
+    justified: set[int] = field(default_factory=set)  # channels with an absorb/recalibrate update pending
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -99,6 +101,14 @@ def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[s
     out["period_us"] = hello.period_us
     out.update(sent or {})
     return out
+
+
+def _reason_name(reason: int) -> str:
+    """reference_update reason as its name ("absorb"), or the number a newer firmware sent."""
+    try:
+        return RefReason(reason).name.lower()
+    except ValueError:
+        return str(reason)
 
 
 def _finite(x: float) -> float | None:
@@ -231,7 +241,10 @@ class Pipeline:
             "new_pf": new_pf,
             "window": ru.window,
             "t_us": ru.t_us,
+            "reason": None if ru.reason is None else _reason_name(ru.reason),
         }
+        if ru.reason in (RefReason.ABSORB, RefReason.RECALIBRATE):
+            board.justified.add(ru.ch)  # Fusion takes it as the device's justified reference (next sample)
         log.debug("%s: reference_update %s", board.name, detail)
         self.out.send(schemas.LINK_TOPIC.format(board=board.name), msg, arrival_ns)
 
@@ -302,7 +315,9 @@ class Pipeline:
             contact=(flags & int(Flag.CONTACT)) != 0,
             degraded=(flags & HARDWARE_FAULTS) != 0,
             ref_degraded=(flags & int(Flag.DEGRADED)) != 0,  # stuck reference: matters only where in charge
+            justified=np.array([s.channel in board.justified for s in board.sensors], dtype=bool),
         )
+        board.justified.clear()
         c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)

@@ -92,6 +92,11 @@ class FusionConfig:
     touch_offset_pf: float = 1.0  # eq. (24): c_touch = base + this
     disagree_proximity: float = 0.5  # device and host proximity further apart than this: disagreement
     recal_max_proximity: float = 0.2  # after a stop, ask the device to recalibrate if the model sees less
+    # Second opinion at standstill (fusion.py): the pose model's reference follows the device's by at
+    # most this rate (the device's own eq. (9) updates move at most freeze_ff + drift_ff per 15 s
+    # window, ~0.033 pF/s at the defaults), and at once on a reference_update the device justified
+    # (absorbed a tremor-free held level, or the host's recalibrate)
+    follow_pf_s: float = 0.05
     # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce` and
     # `hysteresis_ff` (hello / standstill parameters, see `with_device_params`), else 3 and 0.15 pF
     debounce: int | None = None  # samples above touch before contact
@@ -108,6 +113,7 @@ class FusionConfig:
         _positive("touch_offset_pf", self.touch_offset_pf)
         _positive("disagree_proximity", self.disagree_proximity)
         _non_negative("recal_max_proximity", self.recal_max_proximity)
+        _non_negative("follow_pf_s", self.follow_pf_s)
         if self.debounce is not None:
             _int_at_least("debounce", self.debounce, 1)
         if self.hysteresis_pf is not None:

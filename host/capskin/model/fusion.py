@@ -5,6 +5,13 @@ Which reference is in charge (`mode`):
 * "still": the arm stands still and has been still for `settle_s`, and the device has a valid
   standstill reference (paper eqs. 7-9): that reference is used. A trusted pose model is a second
   opinion: the safe answer (proximity max, contact or) wins and `disagree` shows any difference.
+  The second opinion is the model's reference plus an offset that follows the device's reference
+  at this pose: at most `follow_pf_s` (the device's own eq. (9) updates cannot move faster, so a
+  drift it tracks is followed) and at once on a reference_update the device justified
+  (`DeviceResult.justified`: a tremor-free held level absorbed, or the host's recalibrate). So a
+  block the device has taken in stops reading as proximity, while a reference that jumped without
+  a reason (a board rebooted with a hand on the skin) is still caught. The offset is dropped when
+  the arm moves: it belongs to this pose, and the pose model is in charge then.
 * "moving": the arm moves, or stopped less than `settle_s` ago (the device's window still holds
   motion), or the device's reference is not fresh (it has not accepted a new reference since the
   window refilled after the stop: its freeze may hold a reference from another pose), or the
@@ -58,6 +65,7 @@ class DeviceResult:
     contact: np.ndarray
     degraded: np.ndarray  # STALE, SATURATED, ERR_WD or ERR_AW: the sample itself is not to be trusted
     ref_degraded: np.ndarray | None = None  # DEGRADED (stuck timeout): only the device's reference is
+    justified: np.ndarray | None = None  # a reference_update since the last frame: absorb or recalibrate
 
     @property
     def trusted(self) -> np.ndarray:
@@ -140,6 +148,38 @@ class Fusion:
         self._m_contact = ContactDebouncer(n_sensors, self.config)  # on the pose model (second opinion)
         self._learning = np.ones(n_sensors, dtype=bool)  # "learning" on the last frame
         self._held_run = np.zeros(n_sensors, dtype=np.int64)  # consecutive samples held out of learning
+        self._offset = np.zeros(n_sensors)  # second opinion: device minus model reference accepted here
+        self._justified = np.zeros(n_sensors, dtype=bool)  # a justified device update not yet applied
+        self._last_t_s = math.nan
+
+    def _follow(
+        self,
+        t_s: float,
+        settled: bool,
+        both: np.ndarray,
+        dev_base: np.ndarray,
+        model_ref: np.ndarray,
+        device: DeviceResult | None,
+    ) -> np.ndarray:
+        """The second opinion's offset at this pose (module docstring, "still"), per sensor."""
+        both = np.asarray(both, dtype=bool)
+        dt = t_s - self._last_t_s if math.isfinite(t_s) and t_s > self._last_t_s else 0.0
+        if math.isfinite(t_s):
+            self._last_t_s = t_s
+        if device is not None and device.justified is not None:
+            self._justified |= np.asarray(device.justified, dtype=bool)
+        if not settled:  # the arm moves or re-settles: the offset belonged to the last pose
+            self._offset[:] = 0.0
+            self._justified[:] = False
+            return self._offset
+        with np.errstate(invalid="ignore"):
+            gap = np.where(both, dev_base - model_ref, self._offset)
+        gap = np.where(np.isfinite(gap), gap, self._offset)
+        jump = both & self._justified
+        step = self.config.follow_pf_s * dt
+        self._offset = np.where(jump, gap, self._offset + np.clip(gap - self._offset, -step, step))
+        self._justified &= ~both
+        return self._offset
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
         cfg, k = self.config, self.n_sensors
@@ -185,14 +225,15 @@ class Fusion:
         contact = self._contact.update(c_eval, base, ms.valid)  # eq. (3), debounced as on the device
         prox = np.where(contact, 1.0, prox)
         disagree = np.zeros(k, dtype=bool)
-        _, m_prox = proximity_contact(c_eval, ms.ref_pf, cfg)
-        m_contact = self._m_contact.update(c_eval, ms.ref_pf, ms.valid & model_ok)
+        both = use_dev & model_ok
+        second = ms.ref_pf + self._follow(float(t_s), settled, both, dev_base, ms.ref_pf, device)
+        _, m_prox = proximity_contact(c_eval, second, cfg)
+        m_contact = self._m_contact.update(c_eval, second, ms.valid & model_ok)
         m_prox = np.where(m_contact, 1.0, m_prox)
         recal = np.zeros(k, dtype=bool)
         if device is not None:
             clear = model_ok & ~m_contact & (m_prox <= cfg.recal_max_proximity)
             recal = settled & ~self._fresh & ~device.degraded & clear  # also frees a stuck reference
-            both = use_dev & model_ok
             disagree = both & (
                 (m_contact != device.contact) | (np.abs(m_prox - device.proximity) > cfg.disagree_proximity)
             )

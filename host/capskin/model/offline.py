@@ -90,6 +90,7 @@ class OfflinePipeline:
         contact = np.zeros(k, dtype=bool)
         degraded = np.zeros(k, dtype=bool)
         stuck = np.zeros(k, dtype=bool)
+        justified = np.zeros(k, dtype=bool)
         ss = self.ss
         for j, (tracker, channel) in enumerate(zip(self.trackers, self.channels, strict=True)):
             in_flags = 0
@@ -108,7 +109,10 @@ class OfflinePipeline:
             contact[j] = bool(flags & ss.CONTACT)
             degraded[j] = bool(flags & self._bad_mask)
             stuck[j] = bool(flags & ss.DEGRADED)
-        device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck)
+            if tracker.event:  # main.py sends it as a reference_update frame and clears it
+                justified[j] = tracker.event in (ss.EV_ABSORB, ss.EV_RECAL)
+                tracker.event = 0
+        device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck, justified=justified)
         d = self.fusion.step(t_s, seen_pf, angles_rad, device)
         self._act(t_s, d, angles_rad)
         return d

@@ -78,6 +78,10 @@ LINK_SCHEMA = {
         "new_pf": {"type": ["number", "null"], "description": "reference_update: the new reference, pF"},
         "window": {"type": "integer", "description": "reference_update: samples of the still window"},
         "t_us": {"type": "integer", "description": "reference_update: device time at the window's end"},
+        "reason": {
+            "type": ["string", "null"],
+            "description": "reference_update: first, absorb, recalibrate, moved (null: not sent)",
+        },
     },
     "required": ["timestamp", "event"],
 }

@@ -126,3 +126,50 @@ def test_the_fake_board_receives_the_commands_over_the_link():
     got = [m.mode for m in fb.received if isinstance(m, SetMotionMode)]
     assert got[-1] == int(MotionMode.MOVING) and len(got) <= 2  # (still at the first frame,) moving
     assert not [m for m in fb.received if isinstance(m, Recalibrate)]  # moving: nothing to recalibrate
+
+
+def test_an_absorb_reference_update_reaches_fusion_as_justified_on_the_next_sample(monkeypatch):
+    """reference_update reason absorb/recalibrate -> DeviceResult.justified for that channel's sensor,
+    once, on the next sample; reason moved (or none, a minor-0 device) is not justified."""
+    from capskin.model.fusion import Fusion
+    from capskin.protocol import ReferenceUpdate, RefReason
+
+    seen: list[list[bool]] = []
+    step = Fusion.step
+
+    def spy(self, t_s, c_pf, angles_rad, device=None):
+        seen.append([bool(x) for x in device.justified])
+        return step(self, t_s, c_pf, angles_rad, device)
+
+    monkeypatch.setattr(Fusion, "step", spy)
+    fb = FakeBoard(joints=lambda t: (0.0,))
+    fb.close()
+    pipe = Pipeline(_cfg(), Fanout(), JointInput(("j1",), 0.1), command=Commands())
+    t0_ns = 1_000_000_000_000
+    pipe.on_device(DeviceMessage("board0", b"", fb.hello(), t0_ns))
+
+    def sample(k: int) -> None:
+        fb.seq = k
+        s = fb.sample(k * fb.period_s)
+        pipe.on_device(DeviceMessage("board0", encode(s), s, t0_ns + int(k * fb.period_s * 1e9)))
+
+    def update(ch: int, reason: int | None) -> None:
+        ru = ReferenceUpdate(ch, 12_500_000, 12_400_000, 100, 10_000, reason)
+        pipe.on_device(DeviceMessage("board0", encode(ru), ru, t0_ns))
+
+    sample(0)
+    update(2, int(RefReason.ABSORB))
+    sample(1)
+    sample(2)
+    update(1, int(RefReason.MOVED))
+    update(3, None)
+    sample(3)
+    update(0, int(RefReason.RECALIBRATE))
+    sample(4)
+    assert seen == [
+        [False] * 4,
+        [False, False, True, False],
+        [False] * 4,
+        [False] * 4,
+        [True, False, False, False],
+    ]

@@ -193,3 +193,75 @@ def test_a_level_that_stays_while_learning_is_learnt_after_gamma():
     assert 0.8 < t[first] < 0.9 and all(contact[first : first + gamma - 5])  # held out: contact
     back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step (arbitration)
     assert not any(contact[first + gamma + 5 : back])
+
+
+def _settled_fusion(follow_pf_s: float | None = None) -> tuple[Fusion, np.ndarray]:
+    """One sensor at one pose, the model trusted at 68 pF there (the device quiet at 68)."""
+    cfg = (
+        FusionConfig(settle_s=0.0)
+        if follow_pf_s is None
+        else FusionConfig(settle_s=0.0, follow_pf_s=follow_pf_s)
+    )
+    fusion = Fusion(1, 1, config=cfg)
+    q = np.array([0.2])
+    quiet = DeviceResult(np.array([68.0]), np.zeros(1), np.zeros(1, bool), np.zeros(1, bool))
+    for i in range(300):
+        fusion.step(i * PERIOD_S, [68.0], q, quiet)
+    return fusion, q
+
+
+def _device(base_pf: float, justified: bool = False) -> DeviceResult:
+    return DeviceResult(
+        np.array([base_pf]),
+        np.zeros(1),
+        np.zeros(1, bool),
+        np.zeros(1, bool),
+        justified=np.array([justified]),
+    )
+
+
+def test_second_opinion_follows_a_drift_the_device_tracks():
+    """The device's eq. (9) reference drifts 1.5 pF over 100 s (0.015 pF/s, as drift_large) at a
+    fixed pose: the pose model's second opinion follows it and reports nothing; with the follow
+    switched off (follow_pf_s 0) the same run reports proximity (the old behaviour)."""
+    for follow, expect_alarm in ((None, False), (0.0, True)):
+        fusion, q = _settled_fusion(follow)
+        worst = 0.0
+        for i in range(1000):  # 100 s at 0.1 s
+            t = 3.0 + 0.1 * i
+            base = 68.0 + 0.015 * (t - 3.0)
+            d = fusion.step(t, [base], q, _device(base))
+            assert d.mode == (MODE_STILL,)
+            worst = max(worst, float(d.proximity[0]))
+        assert (worst >= 0.5) == expect_alarm, (follow, worst)
+
+
+def test_a_justified_jump_is_taken_at_once_an_unexplained_one_is_not():
+    """The device absorbed a block (+0.8 pF, reason absorb): the second opinion takes the new
+    reference from the next frame. The same jump without a reason (a board that rebooted with a
+    hand on the skin) keeps proximity: the offset moves at follow_pf_s only, so it lasts until the
+    pose model's own split and score (epsilon + gamma samples) have adopted the level."""
+    fusion, q = _settled_fusion()
+    d = fusion.step(3.0, [68.8], q, _device(68.8, justified=True))
+    for i in range(1, 50):
+        d = fusion.step(3.0 + 0.01 * i, [68.8], q, _device(68.8))
+        assert d.proximity[0] == 0.0 and not d.contact[0] and d.all_clear[0]
+    fusion, q = _settled_fusion()
+    proximity = []
+    for i in range(40):  # until the pose model's own arbitration (eq. 11, > beta) adopts the level
+        d = fusion.step(3.0 + 0.01 * i, [68.8], q, _device(68.8))
+        proximity.append(float(d.proximity[0]))
+        assert not d.all_clear[0]
+    assert min(proximity) >= 0.5
+
+
+def test_the_follow_offset_belongs_to_the_pose_it_was_taken_at():
+    """After an absorbed jump the arm moves and stops again: the offset is dropped at the motion, so
+    the second opinion is again the pose model's own (which has not learnt the jump: proximity)."""
+    fusion, q = _settled_fusion()
+    fusion.step(3.0, [68.8], q, _device(68.8, justified=True))
+    d = fusion.step(3.01, [68.8], q, _device(68.8))
+    assert d.proximity[0] == 0.0
+    fusion.step(3.02, [68.8], q + 0.5, _device(68.8))  # a fast jump of the joint: moving
+    d = fusion.step(3.03, [68.8], q, _device(68.8))
+    assert d.moving and d.proximity[0] > 0.5
