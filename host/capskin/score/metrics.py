@@ -32,6 +32,12 @@ summed or pooled over the electrodes of the scenario; docs/scores.md repeats the
   SETTLED_ALLOW_S to the next change or the end (trusted-reference samples only). SETTLED_ALLOW_S
   is the paper's ~14 s update plus a margin: a method that updates as the paper's does is
   measured on its updated reference.
+- **outside the change allowance** (scenarios with scripted environment changes,
+  `SkinSource.env_changes_s`): the proximity false rate and the reference error over the samples
+  outside every allowance [change start, change complete + SETTLED_ALLOW_S]. Inside it the object
+  being carried in reads as something near the link, and a method that holds its reference there
+  (the paper's window, a freeze) reports proximity and a reference error by design; what is judged
+  is that the update comes within the allowance (update delay) and that nothing is left after it.
 """
 
 from __future__ import annotations
@@ -75,6 +81,8 @@ class Score:
     unsure_frac: float = 0.0
     update_delays_s: tuple[float, ...] = ()  # one per (change, electrode) that needed an update
     settled_rms_pf: float = math.nan  # NaN without environment changes (or no trusted samples)
+    prox_false_outside: float = math.nan  # outside the change allowances; NaN without changes
+    ref_rms_outside_pf: float = math.nan
 
     @property
     def contact_recall(self) -> float:
@@ -127,7 +135,18 @@ def settled_rms(t_s: np.ndarray, err_pf: np.ndarray, settled_s: Sequence[float])
     ends = [*settled_s[1:], math.inf]
     for t_set, t_next in zip(settled_s, ends, strict=True):
         mask |= (t_s >= t_set + SETTLED_ALLOW_S) & (t_s < t_next)
-    e = err_pf[mask]
+    return _rms(err_pf[mask])
+
+
+def allowance_mask(t_s: np.ndarray, changes_s: Sequence[tuple[float, float]]) -> np.ndarray:
+    """Samples inside some change's allowance [start, complete + SETTLED_ALLOW_S]."""
+    inside = np.zeros(len(t_s), dtype=bool)
+    for start, done in changes_s:
+        inside |= (t_s >= start) & (t_s < done + SETTLED_ALLOW_S)
+    return inside
+
+
+def _rms(e: np.ndarray) -> float:
     e = e[np.isfinite(e)]
     return float(np.sqrt(np.mean(e**2))) if e.size else math.nan
 
@@ -143,11 +162,13 @@ def score(
     *,
     unsure: np.ndarray | None = None,
     settled_s: Sequence[float] = (),
+    changes_s: Sequence[tuple[float, float]] = (),
 ) -> Score:
     """Score decisions (T x K arrays) against the truth (T x K); see the module docstring.
 
     `unsure` (T x K bool) marks samples the method is unsure of besides those without a reference
-    (NaN base_pf); `settled_s` are the times scripted environment changes are complete."""
+    (NaN base_pf); `settled_s` are the times scripted environment changes are complete, `changes_s`
+    their (start, complete) for the allowance (default: none)."""
     t_s = np.asarray(t_s, dtype=float)
     contact = np.asarray(contact, dtype=bool)
     base_pf = np.asarray(base_pf, dtype=float)
@@ -176,6 +197,12 @@ def score(
     signed = np.where(unsure_all, np.nan, base_pf - ref_pf)
     err = signed[np.isfinite(signed)]
     settled = tuple(sorted(settled_s))
+    pf_out = rms_out = math.nan
+    if changes_s:
+        outside = ~allowance_mask(t_s, changes_s)
+        none_out = none_mask & outside[:, None]
+        pf_out = float(reported[none_out].mean()) if none_out.any() else math.nan
+        rms_out = _rms(signed[outside])
     return Score(
         contact_events=events,
         contact_detected=detected,
@@ -188,13 +215,16 @@ def score(
         unsure_frac=float(unsure_all.mean()) if unsure_all.size else 0.0,
         update_delays_s=update_delays(t_s, np.abs(signed), settled) if settled else (),
         settled_rms_pf=settled_rms(t_s, signed, settled) if settled else math.nan,
+        prox_false_outside=pf_out,
+        ref_rms_outside_pf=rms_out,
     )
 
 
 @dataclass(frozen=True)
 class Bounds:
     """What capskin must achieve on a scenario (the tests and `capskin score --check` use it).
-    The update bounds apply only where the scenario has environment changes."""
+    The update bounds apply only where the scenario has environment changes; there the proximity
+    false rate and reference error bounds apply outside the change allowances (module docstring)."""
 
     contact_recall_min: float = 1.0
     latency_max_s: float = 0.5
@@ -216,10 +246,13 @@ class Bounds:
             out.append(f"{s.false_contacts} false contacts")
         if not math.isnan(s.prox_recall) and s.prox_recall < self.prox_recall_min:
             out.append(f"prox recall {s.prox_recall:.2f} < {self.prox_recall_min:.2f}")
-        if not math.isnan(s.prox_false_rate) and s.prox_false_rate > self.prox_false_rate_max:
-            out.append(f"prox false {s.prox_false_rate:.3f} > {self.prox_false_rate_max:.3f}")
-        if math.isnan(s.ref_rms_pf) or s.ref_rms_pf > self.ref_rms_max_pf:
-            out.append(f"ref RMS {s.ref_rms_pf:.3f} pF > {self.ref_rms_max_pf:.2f}")
+        changes = not math.isnan(s.prox_false_outside) or not math.isnan(s.ref_rms_outside_pf)
+        pf, where = (s.prox_false_outside, " outside changes") if changes else (s.prox_false_rate, "")
+        if not math.isnan(pf) and pf > self.prox_false_rate_max:
+            out.append(f"prox false{where} {pf:.3f} > {self.prox_false_rate_max:.3f}")
+        rms = s.ref_rms_outside_pf if changes else s.ref_rms_pf
+        if math.isnan(rms) or rms > self.ref_rms_max_pf:
+            out.append(f"ref RMS{where} {rms:.3f} pF > {self.ref_rms_max_pf:.2f}")
         if s.update_delays_s and s.update_delay_max_s > self.update_delay_max_s:
             d = s.update_delay_max_s
             out.append("reference never updated" if math.isinf(d) else f"update delay {d:.1f} s")

@@ -25,13 +25,10 @@ def bounds_for(source: SkinSource) -> Bounds:
     """What capskin must meet on a scenario (the tests assert these on the paper scenarios; the
     harder ones use the same bounds and the table shows where capskin misses them). Latency:
     0.5 s or 4 sample periods (a debounce of a few samples), whichever is longer. Scenarios with
-    a scripted environment change (`env_settled_s`, a block placed): proximity false rate up to
-    0.2, because the paper's method itself reports proximity while the block comes in and until
-    its window (n samples, 15 s at 0.15 s) or its arbitration (gamma samples) has taken it in."""
-    lat = max(0.5, 4 * source.period_s)
-    if source.env_settled_s:
-        return Bounds(latency_max_s=lat, prox_false_rate_max=0.2)
-    return Bounds(latency_max_s=lat)
+    scripted environment changes are held to the same proximity false rate and reference error
+    outside the change allowances (`metrics`: the block being carried in, and SETTLED_ALLOW_S after
+    it is set down for the update), plus the update delay and the settled reference error."""
+    return Bounds(latency_max_s=max(0.5, 4 * source.period_s))
 
 
 @dataclass(frozen=True)
@@ -76,7 +73,12 @@ def run_method(method: Method, source: SkinSource, trace: Trace) -> DecisionStre
     )
 
 
-def score_stream(stream: DecisionStream, human_pf: np.ndarray, settled_s: Sequence[float] = ()) -> Score:
+def score_stream(
+    stream: DecisionStream,
+    human_pf: np.ndarray,
+    settled_s: Sequence[float] = (),
+    changes_s: Sequence[tuple[float, float]] = (),
+) -> Score:
     assert stream.state is not None and stream.ref_pf is not None
     return score(
         stream.t_s,
@@ -88,6 +90,7 @@ def score_stream(stream: DecisionStream, human_pf: np.ndarray, settled_s: Sequen
         stream.contact,
         unsure=stream.unsure(),
         settled_s=settled_s,
+        changes_s=changes_s,
     )
 
 
@@ -106,7 +109,7 @@ def run_scenario(
             rows.append(Row(name, m, seed, None, error=f"not run: {type(exc).__name__}: {exc}"))
             continue
         stream = run_method(method, source, trace)
-        s = score_stream(stream, trace.human_pf, source.env_settled_s)
+        s = score_stream(stream, trace.human_pf, source.env_settled_s, source.env_changes_s)
         fails = tuple(bounds_for(source).failures(s)) if m == "capskin" else ()
         paper = scenarios.SCENARIOS[name].paper_update_delay_s
         rows.append(Row(name, m, seed, s, failures=fails, paper_delay_s=paper))
@@ -116,6 +119,11 @@ def run_scenario(
 
 def _f(x: float, fmt: str) -> str:
     return "-" if math.isnan(x) else format(x, fmt)
+
+
+def _both(overall: float, outside: float) -> str:
+    """A value over the whole run, and outside the change allowances where the scenario has changes."""
+    return _f(overall, ".3f") + ("" if math.isnan(outside) else f" ({outside:.3f})")
 
 
 def _delay(s: Score, paper_s: float) -> str:
@@ -128,7 +136,8 @@ def _delay(s: Score, paper_s: float) -> str:
 
 HEADER = (
     "| scenario | method | contact recall | latency median / max (s) | false contacts | prox recall "
-    "| prox false rate | unsure | ref RMS (pF) | update delay (s) [paper] | settled ref RMS (pF) | bounds |"
+    "| prox false rate (outside changes) | unsure | ref RMS (pF) (outside changes) "
+    "| update delay (s) [paper] | settled ref RMS (pF) | bounds |"
 )
 
 
@@ -146,8 +155,9 @@ def table(rows: Sequence[Row]) -> str:
         check = ("FAIL: " + "; ".join(r.failures) if r.failures else "ok") if r.method == "capskin" else ""
         lines.append(
             f"| {r.scenario} | {r.method} | {recall} | {lat} | {s.false_contacts} | "
-            f"{_f(s.prox_recall, '.2f')} | {_f(s.prox_false_rate, '.3f')} | {s.unsure_frac:.3f} | "
-            f"{_f(s.ref_rms_pf, '.3f')} | {_delay(s, r.paper_delay_s)} | {_f(s.settled_rms_pf, '.3f')} | "
+            f"{_f(s.prox_recall, '.2f')} | {_both(s.prox_false_rate, s.prox_false_outside)} | "
+            f"{s.unsure_frac:.3f} | {_both(s.ref_rms_pf, s.ref_rms_outside_pf)} | "
+            f"{_delay(s, r.paper_delay_s)} | {_f(s.settled_rms_pf, '.3f')} | "
             f"{check} |"
         )
     return "\n".join(lines)

@@ -109,14 +109,19 @@ class SkinSource:
         return tuple(self.arm.links[e.link].name for e in self.arm.electrodes)
 
     @property
-    def env_settled_s(self) -> tuple[float, ...]:
-        """When each scripted environment change (a block set down or taken away) is complete:
-        the scorer measures the reference update delay and the settled reference error from here."""
-        out = []
+    def env_changes_s(self) -> tuple[tuple[float, float], ...]:
+        """(start, complete) of each scripted environment change (a block set down or taken away)."""
+        out = set()
         for obj in self.world:
             if isinstance(obj, Block):
-                out += [t + obj.ramp_s for t in (obj.t_on_s, obj.t_off_s) if 0.0 < t < math.inf]
-        return tuple(sorted(set(out)))
+                out |= {(t, t + obj.ramp_s) for t in (obj.t_on_s, obj.t_off_s) if 0.0 < t < math.inf}
+        return tuple(sorted(out))
+
+    @property
+    def env_settled_s(self) -> tuple[float, ...]:
+        """When each scripted environment change is complete: the scorer measures the reference
+        update delay and the settled reference error from here."""
+        return tuple(sorted({done for _, done in self.env_changes_s}))
 
     def angles_rad(self, t_s: float) -> np.ndarray:
         return np.array([j.at(t_s) for j in self.joints], dtype=float)

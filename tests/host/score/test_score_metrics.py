@@ -172,3 +172,34 @@ def test_unsure_samples_are_counted_apart_and_not_scored_as_reference_or_alarm()
     prox[40:60] = 1.0  # unsure AND reporting proximity: that is an alarm
     s2 = score(t, state, human, ref, base, prox, np.zeros((100, 1), dtype=bool), unsure=unsure)
     assert s2.prox_false_rate == 0.2 and s2.unsure_frac == 0.3
+
+
+def test_a_change_allowance_excuses_the_hold_and_nothing_after_it() -> None:
+    """A block carried in over 5-10 s (+0.8 pF): a method that holds its old reference and reports
+    proximity until 25 s (within the allowance, settled + SETTLED_ALLOW_S = 30 s) meets the bounds
+    outside the change; one that is still wrong after the allowance does not."""
+    n = 500
+    t, state, human, ref = _case(n)
+    ref[50:100, 0] += np.linspace(0.0, 0.8, 50)
+    ref[100:] += 0.8
+    changes = [(t[50], t[100])]
+
+    def held_until(t_update_s: float):
+        """The old reference (68 pF, so proximity) until t_update_s, then the true one."""
+        base = np.where(t[:, None] < t_update_s, 68.0, ref)
+        prox = (base < ref - 0.2).astype(float)
+        contact = np.zeros((n, 1), dtype=bool)
+        return score(t, state, human, ref, base, prox, contact, settled_s=[t[100]], changes_s=changes)
+
+    s = held_until(25.0)  # updated 15 s after the block is set down
+    assert s.prox_false_rate > 0.2 and s.prox_false_outside == 0.0 and s.ref_rms_outside_pf == 0.0
+    assert s.update_delays_s == (pytest.approx(15.0),)
+    assert Bounds().failures(s) == []
+    s = held_until(10.0 + SETTLED_ALLOW_S + 5.0)  # 5 s after the allowance
+    assert s.prox_false_outside == pytest.approx(5.0 / (n * DT - 25.0), abs=0.01)
+    fails = Bounds().failures(s)
+    assert any(f.startswith("prox false outside changes") for f in fails) and any(
+        "update delay" in f for f in fails
+    )
+    no_changes = score(t, state, human, ref, ref.copy(), np.zeros((n, 1)), np.zeros((n, 1), dtype=bool))
+    assert math.isnan(no_changes.prox_false_outside) and math.isnan(no_changes.ref_rms_outside_pf)

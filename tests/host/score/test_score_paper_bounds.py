@@ -15,13 +15,7 @@ from capskin.score.metrics import Bounds
 from capskin.score.runner import run_scenario
 from capskin.sim import scenarios
 
-KNOWN_FAILURES = {
-    # The block raises the link by ~0.8 pF (proximity level 1): with the firmware's freeze=1 the
-    # standstill reference is held while proximity is reported, so the paper's update (~14 s after
-    # the block is fixed) never comes; the firmware room is redesigning that rule (issue 7 notes).
-    "fig12b": "freeze=1 holds the reference under a block that reads as proximity",
-    "fig12d": "freeze=1 holds the reference under a block that reads as proximity",
-}
+KNOWN_FAILURES: dict[str, str] = {}  # name -> reason: a strict xfail, so a fix elsewhere shows up
 
 
 @pytest.mark.parametrize(
