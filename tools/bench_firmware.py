@@ -354,7 +354,7 @@ def bench_stuck(ss, traces) -> None:
     print("| source | absorb | stuck_timeout | absorbed | DEGRADED after | absorbed after | ref at end % |")
     print("|---|---|---|---|---|---|---|")
     for j in (0, 1):
-        for absorb in (50, 0):
+        for absorb in (ss.PARAMS["absorb"][0], 0):  # the default, and off
             for to in (0, 500, 1000, 2000):
                 res = [_outcome(tr[j], {"stuck_timeout": to, "absorb": absorb}, ss) for tr in traces]
                 deg, took = _span([r.t_degraded_s for r in res]), _span([r.t_absorbed_s for r in res])
