@@ -28,6 +28,9 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
     assert len(live) > 300, r.stderr[-2000:]  # 100 frames/s simulated, roughly wall time here
     seqs = [m["seq"] for m in live]
     assert all((b - a) % 65536 == 1 for a, b in zip(seqs, seqs[1:], strict=False)), "frames lost"
+    # the simulated board's own time (clock "device"): 10 ms per frame however fast the run went
+    steps = [b["t"] - a["t"] for a, b in zip(live, live[1:], strict=False)]
+    assert max(abs(s - 0.01) for s in steps) < 1e-6, (min(steps), max(steps))
     assert set(live[-1]["sensors"]) == {"link1", "link2"}  # the scenario's electrodes
     assert not any(m["joints_stale"] for m in live[50:])  # the simulated arm feeds the joints
     touched = [m for m in live if m["sensors"]["link1"]["contact"]]

@@ -57,6 +57,7 @@ def dumps_config(cfg: Config) -> str:
                 "reconnect_s": b.reconnect_s,
                 "handshake_timeout_s": b.handshake_timeout_s,
                 "chips": b.chips,
+                "clock": b.clock,
             },
         )
         _table(lines, "[boards.params]", dict(b.params))

@@ -15,6 +15,10 @@ port = ""
 baudrate = 115200             # ignored by USB CDC, used by real UARTs
 reconnect_s = 1.0             # wait between reconnect attempts after an unplug
 handshake_timeout_s = 3.0     # hello must arrive within this
+# clock: "host" maps the board's time onto this PC's (a real board; joints from the robot by host
+# time), "device" takes the board's own time from its first frame (the simulated board, which in
+# --fast runs ahead of the wall clock). Default: "device" for the simulated board, else "host".
+# clock = "host"
 chips = 1                     # FDC2214 chips on the board (1..16; firmware board file `chips`):
                               # its channels are the chips' channels in order, 4 per chip
 

@@ -60,6 +60,9 @@ class SensorConfig:
     fin_sel: int = 2
 
 
+BOARD_CLOCKS = ("host", "device")
+
+
 @dataclass(frozen=True)
 class BoardConfig:
     name: str
@@ -70,6 +73,10 @@ class BoardConfig:
     params: dict[str, int] = field(default_factory=dict)
     sensors: tuple[SensorConfig, ...] = ()
     chips: int = 1  # FDC2214s on the board: sensor channels 0 .. 4 * chips - 1 (hello has the truth)
+    # "host": device time mapped onto host time (a real board, joints from the robot by host time);
+    # "device": the board's own time from its first frame (the simulated board, which in --fast runs
+    # ahead of the wall clock); default "device" for port "" / "sim", else "host"
+    clock: str = "host"
 
 
 @dataclass(frozen=True)
@@ -240,19 +247,21 @@ def _board(t: _Table, index: int) -> BoardConfig:
     params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
     pt.done()
     chips = t.integer("chips", 1, 1, MAX_CHIPS)
+    port = t.get("port", str, "")
     sensors = tuple(_sensor(st, chips, t.where) for st in t.tables("sensors"))
     if not sensors:
         raise t.fail("sensors", "a board needs at least one [[boards.sensors]]")
     _unique(t, "sensors", [s.channel for s in sensors], "channel")
     b = BoardConfig(
         name=t.name("name", f"board{index}"),
-        port=t.get("port", str, ""),
+        port=port,
         baudrate=t.integer("baudrate", 115200, 300, 12_000_000),
         reconnect_s=t.number("reconnect_s", 1.0, 0.01, 3600.0),
         handshake_timeout_s=t.number("handshake_timeout_s", 3.0, 0.05, 120.0),
         params=params,
         sensors=sensors,
         chips=chips,
+        clock=t.choice("clock", "device" if port in ("", "sim") else "host", BOARD_CLOCKS),
     )
     t.done()
     return b

@@ -54,9 +54,15 @@ class TickUnwrapper:
 
 
 class DeviceClock:
-    """Maps one board's device ticks onto host seconds; `reset()` after the board restarts."""
+    """Maps one board's device ticks onto host seconds; `reset()` after the board restarts.
 
-    def __init__(self, window: int = 256, refit_every: int = 16, wrap: int = T_WRAP_US) -> None:
+    `own_time` True: the board's own time, anchored at its first frame's arrival, without the fit
+    (a simulated board whose time is the simulation's, e.g. faster than the wall clock)."""
+
+    def __init__(
+        self, window: int = 256, refit_every: int = 16, wrap: int = T_WRAP_US, own_time: bool = False
+    ) -> None:
+        self.own_time = own_time
         self.unwrapper = TickUnwrapper(wrap)
         self._pairs: deque[tuple[float, float]] = deque(maxlen=window)
         self._refit_every = refit_every
@@ -78,6 +84,12 @@ class DeviceClock:
     def update(self, t_us: int, t_host_s: float) -> float:
         """Record one arrival and return the frame's time in host seconds."""
         dev_s = self.unwrapper.unwrap(t_us) * 1e-6
+        if self.own_time:
+            if not self.n_updates:  # anchored once (and again after reset): no drift, no fit
+                self._dev0_s, self.offset_s, self.drift = dev_s, t_host_s, 0.0
+            self.n_updates += 1
+            self._last_total = self.unwrapper.total_us
+            return self.map_us(self._last_total)
         if not self._pairs:
             self._dev0_s = dev_s
         self._pairs.append((dev_s - self._dev0_s, t_host_s))

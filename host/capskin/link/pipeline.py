@@ -148,7 +148,12 @@ class Pipeline:
         self.device_joints = dict(device_joints or {})
         self.command = command
         self.commands_sent: dict[str, int] = {}  # command name -> count
-        self.boards = {b.name: _Board(b.name, b.sensors, sent_params=dict(b.params)) for b in cfg.boards}
+        self.boards = {
+            b.name: _Board(
+                b.name, b.sensors, DeviceClock(own_time=b.clock == "device"), sent_params=dict(b.params)
+            )
+            for b in cfg.boards
+        }
         self.latest: dict[str, dict[str, Any]] = {}  # sensor name -> last decision (status line)
         self.joints_stale: bool | None = None
         self.n_decisions = 0

@@ -93,7 +93,7 @@ def plan_sim(cfg: Config, scenario: str | None, seed: int, own_config: bool) -> 
 
 def with_port(cfg: Config, index: int, port: str) -> Config:
     boards = list(cfg.boards)
-    boards[index] = dataclasses.replace(boards[index], port=port)
+    boards[index] = dataclasses.replace(boards[index], port=port, clock="device")  # simulated time
     return dataclasses.replace(cfg, boards=tuple(boards))
 
 

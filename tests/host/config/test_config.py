@@ -152,3 +152,16 @@ def test_sensor_names_round_trip(names):
     doc = copy.deepcopy(BASE)
     doc["boards"][0]["sensors"] = [{"name": n, "channel": i} for i, n in enumerate(names)]
     assert parse_config(doc).sensor_names() == names
+
+
+def test_board_clock_defaults_to_device_time_for_the_simulated_board_only():
+    def clock(port: str, extra: str = "") -> str:
+        text = f'[[boards]]\nport = "{port}"\n{extra}[[boards.sensors]]\nname = "s0"\nchannel = 0\n'
+        return loads_config(text, "t.toml").boards[0].clock
+
+    assert clock("") == "device" and clock("sim") == "device"
+    assert clock("/dev/ttyACM0") == "host" and clock("socket://127.0.0.1:5000") == "host"
+    assert clock("/dev/ttyACM0", 'clock = "device"\n') == "device"
+    with pytest.raises(ConfigError, match="clock") as err:
+        clock("", 'clock = "wall"\n')
+    assert "'wall' is not one of host, device" in str(err.value)

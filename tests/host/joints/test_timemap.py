@@ -65,3 +65,29 @@ def test_reset_forgets_the_old_board():
     clock.reset()  # board restarted: device time begins at 0 again
     t = clock.update(0, 2000.0)
     assert t == pytest.approx(2000.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    speed=st.floats(0.5, 20.0),
+    start_us=st.integers(0, T_WRAP_US - 1),
+    arrival0_s=st.floats(0.0, 1e6),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_own_time_is_the_boards_time_from_its_first_frame(speed, start_us, arrival0_s, seed):
+    """own_time (a simulated board, --fast): frames 10 ms apart in device time are 10 ms apart on
+    the output, through the 2^30 µs wrap, whatever the arrival times (here `speed` x the wall clock,
+    with jitter); the host-time fit instead follows the arrivals, so at speed 5 it compresses."""
+    rng = np.random.default_rng(seed)
+    own, host = DeviceClock(own_time=True), DeviceClock()
+    out_own, out_host = [], []
+    for i in range(2000):
+        dev_us = start_us + i * 10_000
+        arrival = arrival0_s + i * 0.01 / speed + rng.uniform(0, 2e-3)
+        out_own.append(own.update(dev_us % T_WRAP_US, arrival))
+        out_host.append(host.update(dev_us % T_WRAP_US, arrival))
+    assert out_own[0] == pytest.approx(arrival0_s, abs=3e-3)
+    assert np.allclose(np.diff(out_own), 0.01, atol=1e-6)
+    span_host = out_host[-1] - out_host[0]
+    if speed > 5.0:
+        assert span_host < 0.5 * (out_own[-1] - out_own[0])  # what the demo figures showed before
