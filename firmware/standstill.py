@@ -19,6 +19,9 @@ takes `period_us`, default 10000, though it is the board's parameter and not in 
 once-per-window rate limits; in samples: debounce, stuck_timeout. window_step_us <= period_us * 1.5
 gives k = 1, every sample in the window (the behaviour before decimation).
 
+Drift through a hold (DESIGN.md (a')): while held, the reference moves along the drift slope of the
+last clear ramp window (at most 2n entries), and such a hold ends only with a window wholly after it.
+
 `in_flags` may carry STALE / ERR_WD / ERR_AW from the chip; STALE, ERR_WD and SATURATED samples do
 not enter the window. Defaults: paper Table I (n = 100, alpha = 0.5 pF, max = base + 0.5 pF
 (eq. 23), touch = base + 1.0 pF (eq. 24)); the beyond-the-paper defaults are from DESIGN.md.
@@ -64,6 +67,7 @@ _SMALL = 1 << 30  # not itself a small int: never use it on the per-sample path
 _SMALL_MAX = 0x3FFFFFFF
 FINE_FF = 300  # the fine (detrended) window sums cover this far around their anchor
 RAMP_PCT = 200  # a window extrapolates its trend only if its detrended std is within this % of the floor
+SLOPE_BITS = 8  # fractional bits of the drift slope carried through a hold (counts per window entry)
 # reference_update reasons (Channel.event; main.py sends the frame with it as `reason`)
 EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = REASON_FIRST, REASON_ABSORB, REASON_RECALIBRATE, REASON_MOVED
 
@@ -141,6 +145,11 @@ class Channel(Window):
         self.resid = 0  # detrended n*SS of the current window (fine quanta^2), set when still
         self.trend = 0  # fitted line's end minus the window mean (counts), set when still
         self._quiet = 0  # consecutive held samples with a quiet, level window
+        self.slope = 0  # drift of the last clear ramp window, counts per entry << SLOPE_BITS (0: none)
+        self._carry = 0  # fractional counts of the slope not yet applied
+        self._walk = 0  # window entries the reference has followed the slope in this hold
+        self._clear = 0  # entries accepted in a row since the last hold (slope learnt at >= n only)
+        self._calm = 0  # entries in a row not above the reference by freeze_ff (a walked hold ends at n)
         self._unsure = False  # DEGRADED latched from the first quiet held sample until the hold ends
         self.event = 0  # pending reference_update reason (EV_*); main.py sends and clears it
         self.ev_old = 0
@@ -262,6 +271,7 @@ class Channel(Window):
         self._stuck = 0
         self._quiet = 0
         self._unsure = False
+        self.slope = self._walk = self._clear = 0
         if m:
             self._accept(m, EV_RECAL, old)
 
@@ -276,6 +286,7 @@ class Channel(Window):
             self._stuck = 0
             self._quiet = 0
             self._unsure = False
+            self.slope = self._walk = self._clear = 0  # the drift seen before the motion is not this pose's
         self.moving = moving
 
     def _event(self, reason, old, new):
@@ -326,10 +337,18 @@ class Channel(Window):
         else:
             self._skip = self.wstep - 1  # every k-th sample (a point sample) enters the window
             self._push(raw)
+            if self._held and self.slope and self._walk < self._span_entries():
+                base = self._follow_drift()
+            if base - raw > self.k_freeze:
+                self._calm = 0
+            elif self._calm < self.n:
+                self._calm += 1
             if self.f_far and self.f_age >= self.n:
                 self._rebuild_fine(raw)  # fine sums re-anchored at most once per window
             if self.still():
                 base = self._standstill(raw, base)
+            else:
+                self._clear = 0  # not a standstill window: no drift slope from what follows it
         if not base:
             self.prox = 0
             self.flags = flags
@@ -369,6 +388,19 @@ class Channel(Window):
         self.flags = flags
         return flags
 
+    def _span_entries(self):
+        """Window entries a hold may carry the drift for: two windows (a touch, then its window clearing)."""
+        return self.n << 1
+
+    def _follow_drift(self):
+        """Held: move the reference along the drift measured before the hold (one window entry)."""
+        self._walk += 1
+        acc = self._carry + self.slope
+        d = acc >> SLOPE_BITS
+        self._carry = acc - (d << SLOPE_BITS)
+        self.base += d
+        return self.base
+
     def _standstill(self, raw, base):
         """Eq. (9) holds: update the reference, hold it (freeze), or absorb a held level (DESIGN.md)."""
         m = self.window_mean()
@@ -378,8 +410,12 @@ class Channel(Window):
         if clean and resid <= self.rlim and -self.k_drift <= trend <= self.k_drift:
             m += trend  # a clean ramp (drift): the reference is the line's end, not the lagging mean
         k = self.k_freeze
-        if base and self.freeze and (self._contact or base - m > k or base - raw > k):
+        # a hold whose reference walked along the drift ends only when the window is wholly after
+        # the hand: its mean, with the hand's samples in it, would otherwise become the reference
+        walked = self._walk and self._calm < self.n
+        if base and self.freeze and (self._contact or base - m > k or base - raw > k or walked):
             self._held = True  # (a): a still hand/body is not taken as the reference
+            self._clear = 0
             kd = self.k_drift if self.k_drift > k else k
             level = -kd <= trend <= kd  # level, or a ramp no steeper than drift
             if clean and not self._contact and level and resid <= self.qlim:
@@ -393,6 +429,7 @@ class Channel(Window):
                 self._stuck = 0
                 self._quiet = 0
                 self._unsure = False
+                self._walk = 0
                 self._accept(m, EV_ABSORB, base)
                 return m
             return base
@@ -400,10 +437,20 @@ class Channel(Window):
             f = self.floor  # clear and accepted: learn the channel's quiet floor
             self.floor = resid if not f else f + ((resid - f) >> 4)
             self._limits()
+            # the drift a hold carries on: a clean ramp steeper than noise (trend = slope * (n-1)/2)
+            # and only from a window wholly after the last hold (a hand leaving the window is a ramp too)
+            if self._clear < self.n:
+                self._clear += 1
+            ramp = clean and resid <= self.rlim and -self.k_drift <= trend <= self.k_drift
+            if self._clear >= self.n and ramp and (trend > self.k_freeze >> 2 or -trend > self.k_freeze >> 2):
+                self.slope = (trend << (SLOPE_BITS + 1)) // (self.n - 1)
+            else:
+                self.slope = 0
         self._held = False
         self._stuck = 0
         self._quiet = 0
         self._unsure = False
+        self._walk = 0
         self._accept(m, 0, base)
         return m
 

@@ -310,3 +310,98 @@ def test_reference_update_events_are_rate_limited():
     gaps = [b[0] - a[0] for a, b in zip(events, events[1:], strict=False)]
     assert all(e == standstill.EV_MOVED for _, e in events[1:]) and len(events) > 5
     assert min(gaps) >= ch.n  # at most one per window
+
+
+def _drift_then_touch(
+    ch, rng, hold: int, rate_pf: float, forget_slope: bool = False
+) -> list[tuple[int, int, int]]:
+    """A clean drift (rate_pf per sample) for 400 samples, a contact (+1.5 pF) for `hold` samples,
+    then the drift alone again for 150 samples; (base, prox, flags) per sample from the contact on."""
+
+    def c_at(i: int) -> float:
+        return 68.0 + rate_pf * i + rng.normal(0, 0.005)
+
+    for i in range(400):
+        ch.step(int(round(ch.count(c_at(i)))))
+    slope = ch.slope
+    if forget_slope:
+        ch.slope = 0  # what the tracker did before it carried the drift through a hold
+    out = []
+    for i in range(400, 400 + hold + 150):
+        touch = 1.5 if i < 400 + hold else 0.0
+        out.append(ch.update(int(round(ch.count(c_at(i) + touch)))))
+    return slope, out
+
+
+def test_a_hold_carries_the_drift_measured_before_it():
+    """drift_large after a touch: the reference is held under the hand (FROZEN) but moves on along
+    the drift the clear windows before it measured, so when the hand leaves there is no false
+    proximity; without that (slope forgotten) the reference is 60 samples of drift behind."""
+    rate = 0.0025  # pF per sample: 0.017 pF/s at 0.15 s, drift_large's steepest
+    ch = chan(period_us=150000, window_step_us=150000)
+    slope, res = _drift_then_touch(ch, np.random.default_rng(3), 60, rate)
+    assert slope < 0  # capacitance up: counts down
+    assert all(f & standstill.FROZEN and f & standstill.CONTACT for _, _, f in res[5:60])
+    after = [p for _, p, _ in res[65:]]
+    assert max(after) < 0.2 * standstill.PROX_SCALE, max(after)  # below the scorer's detection level
+    old = chan(period_us=150000, window_step_us=150000)
+    _, res_old = _drift_then_touch(old, np.random.default_rng(3), 60, rate, forget_slope=True)
+    assert min(p for _, p, _ in res_old[65:80]) > 0.2 * standstill.PROX_SCALE  # the old lag shows
+
+
+def test_the_drift_walk_is_bounded_and_learnt_only_from_windows_after_a_hold():
+    rate = 0.0025
+    ch = chan(period_us=150000, window_step_us=150000)
+    _, res = _drift_then_touch(ch, np.random.default_rng(4), 3 * ch.n, rate)  # a hold of three windows
+    bases = [b for b, _, _ in res[: 3 * ch.n]]
+    walk = 2 * ch.n
+    assert bases[walk - 10] != bases[0] and len(set(bases[walk + 5 : 3 * ch.n])) == 1  # stops after 2n
+    # no drift; a contact leaves; the windows holding its departure are a ramp: no slope from them
+    rng = np.random.default_rng(5)
+    ch = chan(period_us=150000, window_step_us=150000)
+    _run_level(ch, rng, 68.0, 300, 0.005)
+    _run_level(ch, rng, 69.5, 60, 0.005)
+    _run_level(ch, rng, 68.0, ch.n // 2, 0.005)  # half a window after the hand left
+    assert ch.slope == 0
+    base = ch.base
+    flags = _run_level(ch, rng, 69.5, 60, 0.005)  # a second touch: held where it was
+    assert ch.base == base and all(f & standstill.FROZEN for f in flags[5:])
+
+
+DRIFT_HOLD_MP = """
+import micropython
+import standstill
+ch = standstill.Channel(period_us=150000, window_step_us=150000)
+x = 7
+def noisy(c):
+    global x
+    x = (x * 1103 + 12345) & 0x3FFFF
+    return c + (x & 0x3FF) - 512  # +-8 fF
+for i in range(400):  # a clean drift: the count falls 155 per sample (~2.5 fF)
+    ch.step(noisy(12500000 - 155 * i))
+slope = ch.slope
+def run(a, b, worst):
+    for i in range(a, b):
+        touch = 93000 if i < 460 else 0  # ~ +1.5 pF for 60 samples
+        ch.step(noisy(12500000 - 155 * i - touch))
+        if i >= 465 and ch.prox > worst:
+            worst = ch.prox
+    return worst
+worst = walked = 0  # globals exist before the lock (a new global would allocate)
+micropython.heap_lock()  # the hold, walked along the drift (a reference update may refresh floats)
+try:
+    worst = run(400, 540, 0)
+    walked = ch._walk
+finally:
+    micropython.heap_unlock()
+worst = run(540, 610, worst)
+print(slope, worst, walked)
+"""
+
+
+def test_the_drift_walk_runs_on_micropython_without_allocating(micropython):
+    """The hold that carries the drift, on the board's interpreter, under heap_lock while held (the
+    update after it may re-linearise in floats, as any reference move past REFRESH_FF does): a slope
+    was learnt, the reference walked, and after the hand no sample reads as proximity level 0.2."""
+    slope, worst, walked = micropython.run(DRIFT_HOLD_MP, timeout=120).text.split()
+    assert int(slope) < 0 and int(worst) < 200 and int(walked) > 100
