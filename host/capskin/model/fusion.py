@@ -110,7 +110,8 @@ class MotionDetector:
         if not np.all(np.isfinite(angles_rad)) or not math.isfinite(t_s):
             return self.moving  # unknown: keep the last decision (the frame is degraded anyway)
         if self._prev is not None and t_s > self._prev[0]:
-            speed = np.max(np.abs(angles_rad - self._prev[1])) / (t_s - self._prev[0])
+            with np.errstate(over="ignore", invalid="ignore"):  # absurd angles (1e300): inf is "fast"
+                speed = np.max(np.abs(angles_rad - self._prev[1])) / (t_s - self._prev[0])
             if speed > self.cfg.motion_threshold_rad_s:
                 self._last_fast_s = t_s
                 self.moving = True

@@ -9,6 +9,8 @@ from capskin.model.fusion import MODE_LEARNING, Fusion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # bad input: no numpy overflow noise either
+
 values = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(-1e300, 1e300),
@@ -110,3 +112,11 @@ def test_wrong_shapes_and_masks_are_named():
         PoseModelBank(2, 2, joint_range_rad=[[0, 1], [1, 0]])
     with pytest.raises(ValueError, match="velocity_terms needs t_s"):
         PoseModelBank(1, 1, ModelConfig(velocity_terms=True)).update([1.0], [0.0])
+
+
+def test_absurd_joint_angles_read_as_fast_without_overflow_warnings():
+    from capskin.model.fusion import MotionDetector
+
+    det = MotionDetector(FusionConfig())
+    det.update(0.0, np.array([1.5e308]))
+    assert det.update(0.01, np.array([-1.5e308]))  # the difference overflows to inf: fast, so moving
