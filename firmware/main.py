@@ -96,6 +96,7 @@ class App:
         self._overruns_told = 0
         self._overrun_next = 0
         self.ref_updates = 0
+        self.config_faults = []  # standing: sent again after every hello (a host connecting later sees them)
         self.commands = commands.Commands(self)
         self._deframer = self.commands.deframer  # its bad_crc/bad_cobs counters
         self._bus_list = self._buses(bus)
@@ -117,7 +118,7 @@ class App:
         self.wdt = self._watchdog(config["watchdog_ms"])
         self._next_us = self.clock.ticks_us()
         for msg in errors:
-            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, msg)
+            self.config_faults.append(msg)
         for chip in self.chips:
             self._try_init(chip)
         self.trackers = []
@@ -136,7 +137,7 @@ class App:
         try:
             self.set_params(config["params"])
         except ValueError as e:
-            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, "params: " + str(e))
+            self.config_faults.append("params: " + str(e))
         self.send_hello()
 
     # ---- construction helpers ----------------------------------------------------------------
@@ -170,7 +171,7 @@ class App:
 
             return machine.Pin(num, machine.Pin.OUT, value=0 if self.config["contact_active_high"] else 1)
         except (ImportError, AttributeError, ValueError, OSError) as e:
-            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, "contact_pin: %r (%s)" % (num, e))
+            self.config_faults.append("contact_pin: %r (%s)" % (num, e))
             return None
 
     def _watchdog(self, ms):
@@ -211,6 +212,8 @@ class App:
             drv = chip.drv
             ids.append((drv.manufacturer_id, drv.device_id) if drv else (0, 0))
         self.send(K.MSG_HELLO, messages.hello(self.config, self.trackers, ids, self.period_us))
+        for msg in self.config_faults:  # the board file's problems: defaults are in use until fixed
+            self.fault(K.SRC_CONFIG, K.FAULT_CONFIG, msg)
 
     def set_params(self, by_name):
         """Apply parameters by name to every tracker (period_us too: it sets their window step k) and

@@ -110,6 +110,22 @@ def test_a_board_with_old_sources_gets_them_replaced_not_shadowed():
         assert "firmware 0.1.0" in r.stdout  # the old .py would have shadowed the new .mpy
 
 
+def test_a_bad_board_file_on_the_board_fails_the_flash_naming_the_field():
+    """The firmware flashes and runs, but the board file already on the board has a bad field: the
+    firmware uses the default and reports it after every hello; flash says so and exits 1."""
+    files = firmware_files()
+    files["/capskin_board.json"] = json.dumps({"period_us": "fast"}).encode()
+    with VirtualBoard(files=files, fast=True) as board:
+        board.wait_for_mode("app")
+        check = install.read_hello(board.port, 60)  # a host connecting after the boot sees it too
+        assert any("period_us" in p for p in check.problems()), check.problems()
+        r = capskin("flash", "--port", board.port)
+        assert r.returncode == 1, r.stdout + r.stderr
+        assert "board says hello: firmware 0.1.0" in r.stdout
+        assert "installed and running, but the board reports: fault config/config" in r.stderr
+        assert "period_us" in r.stderr
+
+
 def test_dry_run_restarts_the_firmware_it_stopped():
     with VirtualBoard(fast=True) as board:
         board.wait_for_mode("app")

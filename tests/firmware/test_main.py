@@ -225,19 +225,34 @@ print(json.dumps(res), app.running, app.trackers[2].alpha_ff, app._deframer.bad_
     ],
 )
 def test_bad_board_file_gives_a_fault_naming_the_field(micropython, board, field):
+    """The fault follows the hello, and every later hello (request_hello: a host that connects
+    after the boot) is followed by it again: the problem stands until the board file is fixed."""
+    ask = wire.encode_frame(keys.MSG_REQUEST_HELLO, {keys.K_SEQ: 5})
     code = (
         SETUP
+        + f"ASK = {ask!r}\n"
         + """
 app = main.App(bus=chip, serial=ser, clock=clk)
-for t, body in decoded():
-    if t == keys.MSG_FAULT:
-        print(body[keys.K_DETAIL])
+def show():
+    for t, body in decoded():
+        if t == keys.MSG_FAULT:
+            print("fault", body[keys.K_CODE], body[keys.K_DETAIL])
+        elif t == keys.MSG_HELLO:
+            print("hello")
+    ser.out = []
+show()
+ser.inbox = bytearray(ASK)
+app.poll_commands()
+show()
 print("period", app.period_us, "channels", app.n, "alpha", app.trackers[0].alpha_ff)
 """
     )
-    out = micropython.run(code, files={"/capskin_board.json": json.dumps(board).encode()}).text
-    assert field in out.splitlines()[0]
-    assert out.splitlines()[-1] == "period 10000 channels 4 alpha 500"
+    out = micropython.run(code, files={"/capskin_board.json": json.dumps(board).encode()}).text.splitlines()
+    faults = [i for i, line in enumerate(out) if line.startswith(f"fault {keys.FAULT_CONFIG} ")]
+    hellos = [i for i, line in enumerate(out) if line == "hello"]
+    assert len(hellos) == 2 and len(faults) == 2, out
+    assert hellos[0] < faults[0] < hellos[1] < faults[1] and all(field in out[i] for i in faults)
+    assert out[-1] == "period 10000 channels 4 alpha 500"
 
 
 def test_hello_decodes_on_the_host():

@@ -75,6 +75,13 @@ def flash(
         f"board says hello: firmware {check.hello.fw_version}, board {check.hello.board!r}, "
         f"{len(check.hello.channels)} channels ({check.seconds:.1f} s after reset)"
     )
+    problems = check.problems()
+    if problems:  # installed and running, but not as configured: a bring-up must not pass silently
+        raise FlashError(
+            f"firmware {check.hello.fw_version} is installed and running, but the board reports: "
+            + "; ".join(problems)
+            + " (fix the board file or the wiring, then `capskin flash --config-only`)"
+        )
     return FlashResult(port, info, items, check.hello.fw_version, time.monotonic() - t0)
 
 

@@ -18,7 +18,17 @@ from mpremote.transport_serial import SerialTransport
 
 from capskin.flash.board import FlashError
 from capskin.flash.build import CONFIG_PATH, MANIFEST, Item
-from capskin.protocol import Deframer, Hello, ProtocolError, RequestHello, decode, encode_frame
+from capskin.protocol import (
+    Deframer,
+    Fault,
+    FaultCode,
+    FaultSource,
+    Hello,
+    ProtocolError,
+    RequestHello,
+    decode,
+    encode_frame,
+)
 from capskin.protocol.keys import PROTOCOL_MAJOR
 
 STAGE = "/.capskin_stage"
@@ -47,10 +57,34 @@ print('switched', len(names))
 """
 
 
+FAULTS_AFTER_HELLO_S = 0.5  # the firmware sends its standing (board file) faults right after hello
+
+
 @dataclass(frozen=True)
 class HelloCheck:
     hello: Hello
     seconds: float
+    faults: tuple[Fault, ...] = ()  # what the board reported in FAULTS_AFTER_HELLO_S after its hello
+
+    def problems(self) -> list[str]:
+        """What is wrong with the running board: faults it reported, chips that do not answer."""
+        out = []
+        for f in self.faults:
+            where = f" (channel {f.ch})" if f.ch is not None else ""
+            out.append(
+                f"fault {_name(FaultSource, f.source)}/{_name(FaultCode, f.code)}{where}: {f.detail or ''}"
+            )
+        for i, (m, d) in enumerate(zip(self.hello.chip_mfrs or (), self.hello.chip_devs or (), strict=False)):
+            if m == 0 or d == 0:
+                out.append(f"chip {i} does not answer (ids 0): check its wiring and address")
+        return out
+
+
+def _name(enum, value: int) -> str:
+    try:
+        return enum(value).name.lower()
+    except ValueError:
+        return str(value)
 
 
 def _exec(transport: SerialTransport, code: str, what: str) -> str:
@@ -136,6 +170,8 @@ def read_hello(port: str, timeout_s: float = 10.0) -> HelloCheck:
         raise FlashError(f"cannot reopen {port} after the reset: {exc}") from exc
     with ser:
         next_ask = t0 + 1.0
+        hello: Hello | None = None
+        faults: list[Fault] = []
         while time.monotonic() - t0 < timeout_s:
             for payload in deframer.feed(ser.read(ser.in_waiting or 1)):
                 try:
@@ -144,8 +180,13 @@ def read_hello(port: str, timeout_s: float = 10.0) -> HelloCheck:
                     if "major version" in str(exc):
                         raise FlashError(f"the board speaks another protocol: {exc}") from exc
                     continue
-                if isinstance(msg, Hello):
-                    return HelloCheck(msg, time.monotonic() - t0)
+                if isinstance(msg, Hello) and hello is None:
+                    hello, seconds = msg, time.monotonic() - t0
+                elif isinstance(msg, Fault) and hello is not None:
+                    faults.append(msg)  # the same read as the hello: its standing faults follow it
+            if hello is not None:
+                faults += _faults_after(ser, deframer, FAULTS_AFTER_HELLO_S)
+                return HelloCheck(hello, seconds, tuple(faults))
             if time.monotonic() > next_ask:
                 seq += 1
                 ser.write(b"\x00" + encode_frame(RequestHello(seq=seq)))
@@ -154,6 +195,21 @@ def read_hello(port: str, timeout_s: float = 10.0) -> HelloCheck:
         f"no hello from the firmware within {timeout_s} s after the reset: connect with "
         f"`mpremote connect {port} repl` to see its error"
     )
+
+
+def _faults_after(ser, deframer: Deframer, seconds: float) -> tuple[Fault, ...]:
+    """Fault frames arriving within `seconds` (the rest of the stream is not needed here)."""
+    faults = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for payload in deframer.feed(ser.read(ser.in_waiting or 1)):
+            try:
+                msg = decode(payload)
+            except ProtocolError:
+                continue
+            if isinstance(msg, Fault):
+                faults.append(msg)
+    return tuple(faults)
 
 
 def check_hello(check: HelloCheck, version: str) -> None:
