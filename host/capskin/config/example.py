@@ -82,6 +82,8 @@ offset_rad = 0.0
 [model]
 # gamma_s = 7.5               # arbitration score in seconds (paper: 50 samples at 0.15 s); the
 # epsilon_s = 1.5             # board's period_us converts them to samples
+# prox_debounce = 2           # reported proximity = min of the last N samples (1 = off): a one-
+                              # conversion spike is no alarm; also without joints (device path)
 
 [outputs]
 status = true                 # live status line on stderr (frames/s, drops, CRC errors, states)

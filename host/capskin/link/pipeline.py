@@ -41,6 +41,7 @@ from capskin.joints.timemap import DeviceClock
 from capskin.link.device_view import DeviceView, device_view
 from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
+from capskin.model.contact import ProximityDebouncer
 from capskin.model.fusion import DeviceResult, Fusion
 from capskin.outputs.base import Fanout
 from capskin.paths import import_firmware_module
@@ -85,6 +86,7 @@ class _Board:
     params_refused: bool = False  # the board nacked set_params: its hello's values stand
     fusion_params: dict[str, int] | None = None  # the parameters the Fusion was built with
     justified: set[int] = field(default_factory=set)  # channels with an absorb/recalibrate update pending
+    prox_debounce: ProximityDebouncer | None = None  # the device-only path's (Fusion has its own)
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -275,7 +277,7 @@ class Pipeline:
         if board.fusion is not None and not joints_stale and angles is not None:
             sensors = self._fuse(board, view, t_s, angles)
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
-            sensors = self._decide(view, board.sensors, joints_stale)
+            sensors = self._decide(board, view, joints_stale)
             if board.fusion is not None:
                 self._tell_motion(board, MotionMode.UNKNOWN)
         self.latest.update(sensors)
@@ -367,20 +369,25 @@ class Pipeline:
             self.commands_sent[name] = self.commands_sent.get(name, 0) + 1
         return seq
 
-    def _decide(self, v: dict[str, np.ndarray], sensors: Sequence[SensorConfig], joints_stale: bool):
+    def _decide(self, board: _Board, v: dict[str, np.ndarray], joints_stale: bool):
         """Device decisions with the safe reading winning: untrusted flags or stale joints -> degraded.
 
         While joints are stale the pose model is paused (not stepped, not learning) and the device's
         standstill reference stands, marked degraded ("paused"); without joints it is "device".
         """
-        flags = v["flags"]
+        flags, sensors = v["flags"], board.sensors
         valid = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
+        if board.prox_debounce is None:
+            _, fusion = configs_from_mapping(self.cfg.model)
+            board.prox_debounce = ProximityDebouncer(len(sensors), fusion.prox_debounce)
+        contact = (flags & CONTACT) != 0
+        prox = np.where(contact, 1.0, board.prox_debounce.update(np.asarray(v["prox"], dtype=float)))
         return _rows(
             sensors,
             c=_finite_list(v["c_pf"]),
             base=_finite_list(v["base_pf"]),
-            proximity=v["prox"].tolist(),
-            contact=((flags & CONTACT) != 0).tolist(),
+            proximity=prox.tolist(),
+            contact=contact.tolist(),
             mode=["paused" if joints_stale else "device"] * len(sensors),
             degraded=(~valid | joints_stale).tolist(),
             flags=flags.tolist(),

@@ -99,6 +99,7 @@ class FusionConfig:
     follow_pf_s: float = 0.05
     # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce` and
     # `hysteresis_ff` (hello / standstill parameters, see `with_device_params`), else 3 and 0.15 pF
+    prox_debounce: int = 2  # proximity level = min of the last this many samples (1: none); contact.py
     debounce: int | None = None  # samples above touch before contact
     hysteresis_pf: float | None = None  # contact clears below touch - this
     # eqs. (23)-(24) offsets from the device's `max_offset_ff`/`touch_offset_ff` (so host and board
@@ -114,6 +115,7 @@ class FusionConfig:
         _positive("disagree_proximity", self.disagree_proximity)
         _non_negative("recal_max_proximity", self.recal_max_proximity)
         _non_negative("follow_pf_s", self.follow_pf_s)
+        _int_at_least("prox_debounce", self.prox_debounce, 1)
         if self.debounce is not None:
             _int_at_least("debounce", self.debounce, 1)
         if self.hysteresis_pf is not None:

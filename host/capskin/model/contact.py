@@ -25,6 +25,26 @@ def proximity_contact(
     return contact, np.where(contact, 1.0, prox)
 
 
+class ProximityDebouncer:
+    """Proximity entry debounce (the field's "prox debounce in" / detect integration, 1-2 samples in
+    CapTIvate, 2 in the STM32 touch library and ESP's proximity component): the reported level is
+    the smallest of the last `samples` levels, so a one-conversion spike reads as nothing and a real
+    rise is reported one sample later; a fall is reported at once."""
+
+    def __init__(self, n_sensors: int, samples: int) -> None:
+        self.samples = samples
+        self._last = np.zeros((max(samples - 1, 0), n_sensors))  # the previous samples' levels
+        self._pos = 0
+
+    def update(self, prox: np.ndarray) -> np.ndarray:
+        if not self._last.shape[0]:
+            return prox
+        out = np.minimum(prox, self._last.min(axis=0))
+        self._last[self._pos] = prox
+        self._pos = (self._pos + 1) % self._last.shape[0]
+        return out
+
+
 class ContactDebouncer:
     """Contact state per sensor with the device's debounce (samples) and hysteresis (pF)."""
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from capskin.model.bank import ModelStep, PoseModelBank
 from capskin.model.config import FusionConfig, ModelConfig
-from capskin.model.contact import ContactDebouncer, proximity_contact
+from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
 
@@ -147,6 +147,7 @@ class Fusion:
         self._was_settled = True
         self._contact = ContactDebouncer(n_sensors, self.config)  # on the reference in use
         self._m_contact = ContactDebouncer(n_sensors, self.config)  # on the pose model (second opinion)
+        self._prox = ProximityDebouncer(n_sensors, self.config.prox_debounce)  # on what is reported
         self._learning = np.ones(n_sensors, dtype=bool)  # "learning" on the last frame
         self._held_run = np.zeros(n_sensors, dtype=np.int64)  # consecutive samples held out of learning
         self._offset = np.zeros(n_sensors)  # second opinion: device minus model reference accepted here
@@ -243,7 +244,8 @@ class Fusion:
             prox = np.where(
                 use_dev, np.maximum(np.maximum(device.proximity, prox), np.where(both, m_prox, 0)), prox
             )
-            prox = np.where(contact, 1.0, prox)
+        # entry debounce of the reported level (a spike is no alarm); debounced contact is 1.0 at once
+        prox = np.where(contact, 1.0, self._prox.update(prox))
         mode = tuple(
             MODE_STILL if d else (MODE_MOVING if m else MODE_LEARNING)
             for d, m in zip(use_dev, use_model, strict=True)

@@ -51,7 +51,9 @@ def test_debouncer_rules(debounce, hysteresis_pf, dc, usable):
     height_pf=st.floats(1.2, 5.0),
 )
 def test_short_spikes_while_moving_are_not_contact(spikes, width, height_pf):
-    """While moving the host decides; spikes shorter than `debounce` are proximity only."""
+    """While moving the host decides; spikes shorter than `debounce` are never contact; one that
+    lasts `prox_debounce` (2) samples is proximity from its second sample, a one-sample spike is
+    not reported at all (entry debounce)."""
     fusion = Fusion(1, 1, ModelConfig(), FusionConfig(debounce=3))
     t = np.arange(2000) * PERIOD_S
     q = 2.0 * np.sin(1.3 * t)
@@ -64,10 +66,12 @@ def test_short_spikes_while_moving_are_not_contact(spikes, width, height_pf):
         d = fusion.step(t[i], [c[i]], [q[i]])
         if i >= 600:
             assert d.moving  # the host decides (pose model, or learning after a local candidate won)
-            spike_now = any(s <= i < e for s, e in zip(starts, ends, strict=True))
+            into = [i - s for s, e in zip(starts, ends, strict=True) if s <= i < e]  # samples into a spike
             assert not d.contact[0], f"spike at {i} became a contact"
-            if spike_now:
+            if into and into[0] >= 1:
                 assert d.proximity[0] > 0.5 and not d.all_clear[0]
+            elif into:
+                assert d.proximity[0] < 0.5, "a spike's first sample is debounced"
 
 
 def test_held_touch_while_moving_is_contact_after_debounce():
@@ -115,3 +119,44 @@ def test_thresholds_follow_the_device_unless_told_otherwise(max_ff, extra_ff):
     assert cfg.touch_offset_pf == pytest.approx((max_ff + extra_ff) * 1e-3)
     own = FusionConfig(thresholds_from_device=False, touch_offset_pf=2.0).with_device_params(params)
     assert (own.max_offset_pf, own.touch_offset_pf) == (0.5, 2.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    levels=st.lists(st.lists(st.floats(0.0, 1.0), min_size=2, max_size=2), min_size=1, max_size=40),
+    samples=st.integers(1, 4),
+)
+def test_proximity_debounce_reports_the_smallest_of_the_last_samples(levels, samples):
+    """Invariant: the reported level is min(level[t - samples + 1 .. t]) per sensor (fewer at the
+    start), so it is never above the sample's own level and stays in [0, 1]."""
+    from capskin.model.contact import ProximityDebouncer
+
+    deb = ProximityDebouncer(2, samples)
+    x = np.array(levels)
+    for t in range(len(x)):
+        out = deb.update(x[t])
+        expect = x[max(0, t - samples + 1) : t + 1].min(axis=0)
+        if t < samples - 1:  # the levels before the first sample count as 0 (nothing reported yet)
+            expect = np.zeros(2)
+        assert np.array_equal(out, expect) and np.all((0.0 <= out) & (out <= x[t]))
+
+
+def test_a_one_sample_spike_is_no_proximity_a_real_rise_is_one_sample_late():
+    fusion = Fusion(1, 1, config=FusionConfig(settle_s=0.0))
+    q = np.array([0.2])
+    quiet = DeviceResult(np.array([68.0]), np.zeros(1), np.zeros(1, bool), np.zeros(1, bool))
+    for i in range(300):
+        fusion.step(i * 0.01, [68.0], q, quiet)
+    spiky = DeviceResult(np.array([68.0]), np.ones(1), np.zeros(1, bool), np.zeros(1, bool))
+    d = fusion.step(3.00, [70.5], q, spiky)  # one conversion hit: 2.5 pF (the device says prox 1)
+    assert d.proximity[0] == 0.0 and not d.contact[0]
+    d = fusion.step(3.01, [68.0], q, quiet)
+    assert d.proximity[0] == 0.0
+    near = DeviceResult(np.array([68.0]), np.array([0.6]), np.zeros(1, bool), np.zeros(1, bool))
+    first = fusion.step(3.02, [68.3], q, near)
+    second = fusion.step(3.03, [68.3], q, near)
+    assert first.proximity[0] == 0.0 and second.proximity[0] == pytest.approx(0.6)
+    plain = Fusion(1, 1, config=FusionConfig(settle_s=0.0, prox_debounce=1))  # off: the spike shows
+    for i in range(300):
+        plain.step(i * 0.01, [68.0], q, quiet)
+    assert plain.step(3.00, [70.5], q, spiky).proximity[0] == 1.0

@@ -90,10 +90,11 @@ def test_safe_answer_wins_and_disagreement_is_visible():
         fusion.step(i * PERIOD_S, base, q, quiet)
     # the device's reference has crept up under a slow hand; the pose model still knows 68/70 here
     dev = DeviceResult(base + [1.4, 0.0], np.zeros(2), np.zeros(2, bool), np.zeros(2, bool))
-    for j in range(3):  # the model's contact is debounced like the device's (3 samples)
+    for j in range(3):  # the model's contact is debounced like the device's (3 samples), proximity 2
         d = fusion.step(3.0 + 0.01 * j, base + [1.5, 0.0], q, dev)
         assert d.mode == (MODE_STILL, MODE_STILL)
-        assert d.contact[0] == (j == 2) and d.proximity[0] == 1.0 and not d.all_clear[0]
+        assert d.contact[0] == (j == 2) and d.proximity[0] == (1.0 if j else 0.0)
+        assert d.all_clear[0] == (j == 0)
     assert d.contact[0] and d.disagree[0] and not d.all_clear[0]
     assert not d.contact[1] and not d.disagree[1] and d.all_clear[1]
     broken = DeviceResult(base, np.zeros(2), np.zeros(2, bool), np.array([False, True]))
@@ -251,8 +252,8 @@ def test_a_justified_jump_is_taken_at_once_an_unexplained_one_is_not():
     for i in range(40):  # until the pose model's own arbitration (eq. 11, > beta) adopts the level
         d = fusion.step(3.0 + 0.01 * i, [68.8], q, _device(68.8))
         proximity.append(float(d.proximity[0]))
-        assert not d.all_clear[0]
-    assert min(proximity) >= 0.5
+        assert not d.all_clear[0] or i == 0  # the first sample is the proximity entry debounce's
+    assert min(proximity[1:]) >= 0.5
 
 
 def test_the_follow_offset_belongs_to_the_pose_it_was_taken_at():
