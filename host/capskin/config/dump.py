@@ -85,6 +85,7 @@ def dumps_config(cfg: Config) -> str:
             "udp_host": j.udp_host,
             "udp_port": j.udp_port,
             "file": j.file,
+            **({"range_rad": [list(r) for r in j.range_rad]} if j.range_rad else {}),
         },
     )
     for m in j.mapping:

@@ -6,6 +6,7 @@ start-up with one clear line instead of half-way through a run.
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -98,6 +99,9 @@ class JointsConfig:
     udp_port: int = 9871
     file: str = ""
     mapping: tuple[JointMap, ...] = ()
+    # (lo, hi) per joint in names order: the pose basis is scaled to these (the arm's working range
+    # gives the polynomial its full order; empty = -pi..pi for every joint, capskin.model.basis)
+    range_rad: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -301,6 +305,7 @@ def _joints(t: _Table) -> JointsConfig:
         )
         jt.done()
     mt.done()
+    ranges = _joint_ranges(t, names)
     j = JointsConfig(
         source=source,
         names=tuple(names),
@@ -309,9 +314,29 @@ def _joints(t: _Table) -> JointsConfig:
         udp_port=t.integer("udp_port", 9871, 1, 65535),
         file=path,
         mapping=tuple(mapping),
+        range_rad=ranges,
     )
     t.done()
     return j
+
+
+def _joint_ranges(t: _Table, names: list[str]) -> tuple[tuple[float, float], ...]:
+    raw = t.get("range_rad", list, [])
+    if raw and len(raw) != len(names):
+        raise t.fail(
+            "range_rad", f"{len(raw)} ranges for {len(names)} joints (one [lo, hi] per joints.names)"
+        )
+    out = []
+    for i, r in enumerate(raw):
+        ok = (
+            isinstance(r, list)
+            and len(r) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r)
+        )
+        if not ok or not (math.isfinite(r[0]) and math.isfinite(r[1]) and r[0] < r[1]):
+            raise t.fail(f"range_rad[{i}]", f"{r!r} is not [lo, hi] with finite lo < hi (radians)")
+        out.append((float(r[0]), float(r[1])))
+    return tuple(out)
 
 
 def _outputs(t: _Table) -> OutputsConfig:

@@ -310,7 +310,8 @@ class Pipeline:
                 fusion.debounce_samples,
                 fusion.hysteresis_pf_used,
             )
-        return Fusion(k, len(self.joints.names), model, fusion, period_s=period_s)
+        ranges = np.array(self.cfg.joints.range_rad) if self.cfg.joints.range_rad else None
+        return Fusion(k, len(self.joints.names), model, fusion, period_s=period_s, joint_range_rad=ranges)
 
     def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
         """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""

@@ -141,8 +141,10 @@ def replay_csv_file(
         period_s,
         channels=channels,
         model=model,
-        fusion=fusion if "settle_s" in cfg.model else None,
+        fusion=fusion,
+        window_settle="settle_s" not in cfg.model,  # else the device's window refill time, as live
         standstill_params=params,
+        joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     bar = ProgressLine(os.path.getsize(path)) if progress else None
     try:

@@ -15,6 +15,7 @@ joint angles are not finite: the daemon then pauses the model and says "unknown"
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -45,8 +46,11 @@ class OfflinePipeline:
         model: ModelConfig | None = None,
         fusion: FusionConfig | None = None,
         standstill_params: Mapping[str, int] | None = None,
+        window_settle: bool | None = None,
         **bank_kw,
     ) -> None:
+        """`window_settle` (default: when `fusion` is None) sets the fusion's settle_s to the device
+        window's refill time (n * k samples + 0.5 s), as the daemon does unless [model] settle_s."""
         k, n_joints = len(sensor_names), len(joint_names)
         if k < 1 or n_joints < 1:
             raise ValueError(f"need >= 1 sensor and >= 1 joint, got {k} sensors and {n_joints} joints")
@@ -67,8 +71,11 @@ class OfflinePipeline:
             for ch in self.channels
         ]
         span = self.trackers[0].n * self.trackers[0].wstep  # samples: n entries, every k-th sample
-        if fusion is None:  # the device's window must refill after a stop before its reference counts
-            fusion = FusionConfig(settle_s=span * period_s + 0.5)
+        if window_settle is None:
+            window_settle = fusion is None
+        if window_settle:  # the device's window must refill after a stop before its reference counts
+            fusion = dataclasses.replace(fusion or FusionConfig(), settle_s=span * period_s + 0.5)
+        fusion = fusion or FusionConfig()
         fusion = fusion.with_device_params(self.trackers[0].params())  # same debounce as the board
         bank_kw.setdefault("period_s", period_s)  # gamma_s / epsilon_s in seconds
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 import subprocess
 import sys
 import tomllib
@@ -165,3 +166,40 @@ def test_board_clock_defaults_to_device_time_for_the_simulated_board_only():
     with pytest.raises(ConfigError, match="clock") as err:
         clock("", 'clock = "wall"\n')
     assert "'wall' is not one of host, device" in str(err.value)
+
+
+def test_joint_ranges_are_checked_and_reach_the_pose_model():
+    import dataclasses
+
+    import numpy as np
+    from capskin.config import dumps_config
+    from capskin.joints.sources import JointInput
+    from capskin.link.fake_board import FakeBoard
+    from capskin.link.pipeline import Pipeline
+    from capskin.link.session import DeviceMessage
+    from capskin.outputs.base import Fanout
+
+    def joints(extra: str) -> str:
+        return (
+            '[[boards]]\nport = "sim"\n[[boards.sensors]]\nname = "s0"\nchannel = 0\n'
+            f'[joints]\nsource = "board"\nnames = ["j1", "j2"]\n{extra}'
+        )
+
+    cfg = loads_config(joints("range_rad = [[-0.5, 0.5], [-1, 2]]\n"), "t.toml")
+    assert cfg.joints.range_rad == ((-0.5, 0.5), (-1.0, 2.0))
+    assert loads_config(dumps_config(cfg), "again").joints.range_rad == cfg.joints.range_rad
+    for bad, where in (
+        ("[[-0.5, 0.5]]", "range_rad: 1 ranges for 2 joints"),
+        ("[[0.5, -0.5], [0, 1]]", "range_rad[0]"),
+        ('[[0, 1], [0, "x"]]', "range_rad[1]"),
+        ("[[0, 1], [0, inf]]", "range_rad[1]"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(where)):
+            loads_config(joints(f"range_rad = {bad}\n"), "t.toml")
+    fb = FakeBoard(joints=lambda t: (0.0, 0.0))
+    fb.close()
+    cfg = dataclasses.replace(cfg, boards=(dataclasses.replace(cfg.boards[0], name="board0"),))
+    pipe = Pipeline(cfg, Fanout(), JointInput(("j1", "j2"), 0.1))
+    pipe.on_device(DeviceMessage("board0", b"", fb.hello(), 0))
+    basis = pipe.boards["board0"].fusion.bank.basis
+    assert np.allclose(basis.lo_rad, [-0.5, -1.0]) and np.allclose(basis.span_rad, [1.0, 3.0])

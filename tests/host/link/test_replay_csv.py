@@ -62,3 +62,32 @@ def test_malformed_row_is_reported_and_skipped_with_continue(tmp_path, capsys):
     assert f"{f}:53: column cap_s1: 'abc' is not a number" in err
     assert len(out) == 399  # all rows but the bad one
     assert any(m["sensors"]["s0"]["contact"] for m in out)
+
+
+def test_csv_replay_uses_the_configured_joint_ranges_and_model_settings(tmp_path, capsys, monkeypatch):
+    """[joints] range_rad and every [model] field reach the offline pipeline (prox_debounce here),
+    while settle_s still follows the device window unless set."""
+    from capskin.config import default_config, dumps_config
+    from capskin.model import offline
+
+    seen = {}
+    real = offline.OfflinePipeline
+
+    class Spy(real):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            seen["lo"] = self.fusion.bank.basis.lo_rad.tolist()
+            seen["prox_debounce"] = self.fusion.config.prox_debounce
+            seen["settle_s"] = self.fusion.config.settle_s
+
+    monkeypatch.setattr(offline, "OfflinePipeline", Spy)
+    text = dumps_config(default_config()).replace("names = []", 'names = ["j1", "j2"]')
+    text = text.replace("[model]", "[model]\nprox_debounce = 3")
+    text = text.replace('file = ""', 'file = ""\nrange_rad = [[-1.0, 1.0], [-2.0, 2.0]]')
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    f = tmp_path / "touch.csv"
+    _csv(f)
+    rc, out, err = _replay(capsys, f, "--config", str(cfg))
+    assert rc == 0, err
+    assert seen == {"lo": [-1.0, -2.0], "prox_debounce": 3, "settle_s": pytest.approx(15.5)}
