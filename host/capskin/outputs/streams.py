@@ -2,7 +2,9 @@
 
 PlotJuggler's UDP server (port 9870, protocol json or cbor, "use field as timestamp" =
 `timestamp`) flattens each datagram into series such as `/sensors/s0/c`. Only host topics are
-sent (device payloads use integer keys that mean nothing to a plotter).
+sent (device payloads use integer keys that mean nothing to a plotter). A device `reference_update`
+(link topic) goes out as `{"timestamp", "reference_update": {sensor: {old_pf, new_pf}}}`, so the
+plot shows `/reference_update/s0/new_pf` next to `/sensors/s0/base`.
 """
 
 from __future__ import annotations
@@ -41,8 +43,12 @@ class UdpSink:
         return json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
 
     def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        if topic not in self.topics or isinstance(msg, bytes):
+        if isinstance(msg, bytes):
             return
+        if topic not in self.topics:
+            if not (topic.endswith("/link") and msg.get("event") == "reference_update"):
+                return
+            msg = _reference_series(msg)
         data = self.encode(msg)
         if len(data) > MAX_UDP:
             self.n_dropped += 1
@@ -55,6 +61,13 @@ class UdpSink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def _reference_series(ev: dict[str, Any]) -> dict[str, Any]:
+    """A reference_update link event as per-sensor series (an unconfigured channel as ch<N>)."""
+    name = ev.get("sensor") or f"ch{ev.get('ch')}"
+    values = {k: ev[k] for k in ("old_pf", "new_pf") if ev.get(k) is not None}
+    return {"timestamp": ev["timestamp"], "reference_update": {name: values}}
 
 
 class JsonlSink:

@@ -36,9 +36,14 @@ def test_udp_datagrams_for_plotjuggler(encoding):
         sink.send(DECISIONS_TOPIC, DECISION, 1, 1)
         sink.send("/capskin/b0/device", b"\x00", 1, 1)  # device bytes are not for plotters
         sink.send(JOINTS_TOPIC, {"timestamp": 1.0}, 1, 1)  # not subscribed by default
-        data = rx.recv(65536)
-        msg = json.loads(data) if encoding == "json" else cbor2.loads(data)
+        sink.send("/capskin/b0/link", {"timestamp": 2.0, "event": "gap", "detail": "lost 3"}, 1, 1)
+        ref = {"timestamp": 3.0, "event": "reference_update", "sensor": "s0", "ch": 0, "old_pf": None}
+        sink.send("/capskin/b0/link", {**ref, "new_pf": 20.3, "detail": "s0: - -> 20.300 pF"}, 1, 1)
+        decode = json.loads if encoding == "json" else cbor2.loads
+        msg = decode(rx.recv(65536))
         assert msg == DECISION and isinstance(msg["timestamp"], float)
+        msg = decode(rx.recv(65536))  # the gap event is not sent; the reference update is, as series
+        assert msg == {"timestamp": 3.0, "reference_update": {"s0": {"new_pf": 20.3}}}
         rx.settimeout(0.2)
         with pytest.raises(TimeoutError):
             rx.recv(65536)
