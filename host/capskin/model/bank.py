@@ -139,6 +139,7 @@ class PoseModelBank:
         learn: bool | np.ndarray = True,
         hold_above_pf: float | np.ndarray | None = None,
         release: np.ndarray | None = None,
+        hold_candidate: np.ndarray | None = None,
     ) -> ModelStep:
         """Evaluate and learn one frame: capacitance per sensor (pF) and joint angles (rad).
 
@@ -149,6 +150,11 @@ class PoseModelBank:
         environment unchanged while it learns, and a hand arriving then must not become the reference.
         `release` True for a sensor: such samples are still reported `above` but learnt (Fusion: a
         level that stays is the environment).
+        `hold_candidate` True for a sensor (None: the paper): its arbitration scores nothing this
+        frame (eqs. 16-22: no points for the old fit, the candidate or a draw), so the candidate
+        cannot be adopted; Fusion holds it while it reports contact, so a hand resting on a moving
+        link is not taken into the reference after gamma samples, and when it leaves the old fit
+        (which the candidate, having learnt the hand, now misses by far) is kept.
         """
         cfg, b = self.config, self.basis
         c = np.asarray(c_pf, dtype=np.float64)
@@ -198,6 +204,8 @@ class PoseModelBank:
             above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
         # eqs. (14)-(22): score old fit, candidate, or draw
         scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
+        if hold_candidate is not None:  # the arbitration waits: no points for old, candidate or draw
+            scoring = scoring & ~np.asarray(hold_candidate, dtype=bool)
         d_old = np.abs(pred_o - c_safe)  # |delta_{k;i_s,i_e^-}|, eq. (14)
         d_new = np.abs(pred_g - c_safe)  # |delta_{k;i_e^+,i}|, eq. (15)
         inc_o = scoring & (d_new > d_old) & (cfg.beta_pf > d_old)  # eqs. (16)-(18)

@@ -21,7 +21,9 @@ class ModelConfig:
     gamma and epsilon are in samples, as in Table I. The paper sampled every 0.15 s, so its 50 and
     10 samples were 7.5 s and 1.5 s; at this system's 100 Hz the same numbers are 0.5 s and 0.1 s: an
     object that stays still for more than about (epsilon + gamma) samples = 0.6 s while the arm
-    moves is adopted into the reference, and a trigger discards only 0.1 s either side. To keep the
+    moves is adopted into the reference (Fusion excepts a contact: while it reports one, the
+    arbitration waits, so a resting hand stays a contact), and a trigger discards only 0.1 s either
+    side. To keep the
     paper's times instead, set `gamma_s`/`epsilon_s` (seconds); `in_samples(period_s)` converts them
     with the sample period (PoseModelBank does so when given `period_s`), rounding to >= 1 sample.
     """

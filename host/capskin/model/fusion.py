@@ -153,6 +153,7 @@ class Fusion:
         self._offset = np.zeros(n_sensors)  # second opinion: device minus model reference accepted here
         self._justified = np.zeros(n_sensors, dtype=bool)  # a justified device update not yet applied
         self._last_t_s = math.nan
+        self._knew_pose = np.zeros(n_sensors, dtype=bool)  # the fit in charge was trusted last frame
 
     def _follow(
         self,
@@ -202,7 +203,19 @@ class Fusion:
         mcfg = self.bank.config
         release = self._held_run >= mcfg.gamma
         learn = learn & ~(self._contact.state & self._learning & ~release)
-        ms = self.bank.update(c, q, t_s, learn=learn, hold_above_pf=mcfg.beta_pf, release=release)
+        # a contact (last frame's, on the reference in use) where the fit in charge knows the pose is
+        # never scored into a new environment fit; where it does not ("learning": an extrapolating
+        # fit may read as contact) the arbitration goes on, or a wrong fit would hold a false contact
+        ms = self.bank.update(
+            c,
+            q,
+            t_s,
+            learn=learn,
+            hold_above_pf=mcfg.beta_pf,
+            release=release,
+            hold_candidate=self._contact.state & self._knew_pose,
+        )
+        self._knew_pose = ms.ok.copy()
         held = ms.above if ms.above is not None else np.zeros(k, dtype=bool)
         held = ms.valid & (held | (self._contact.state & self._learning))
         self._held_run = np.where(held, np.minimum(self._held_run + 1, mcfg.gamma), 0)

@@ -6,6 +6,9 @@ summed or pooled over the electrodes of the scenario; docs/scores.md repeats the
   **Contact recall** = detected events / events.
 - **latency**: time of the first such report minus the onset (first truth-contact sample), for
   detected events; the table gives the median and the maximum over all events of the scenario.
+- **contact time**: over the truth-contact samples from each event's onset + CONTACT_GRACE_S to its
+  end, the fraction where the method reports contact: a contact must last as long as the touch (a
+  reference that takes the resting hand in reads "clear" while it is still there).
 - **false contact event**: a maximal run of reported contact that overlaps no truth event's
   window [onset - CONTACT_GRACE_S, end + RELEASE_GRACE_S] on the same electrode.
 - **proximity recall**: over samples whose truth state is PROXIMITY and whose hand share is at
@@ -82,6 +85,7 @@ class Score:
     update_delays_s: tuple[float, ...] = ()  # one per (change, electrode) that needed an update
     settled_rms_pf: float = math.nan  # NaN without environment changes (or no trusted samples)
     prox_false_outside: float = math.nan  # outside the change allowances; NaN without changes
+    contact_time: float = math.nan  # NaN without contact events
     ref_rms_outside_pf: float = math.nan
 
     @property
@@ -174,6 +178,7 @@ def score(
     base_pf = np.asarray(base_pf, dtype=float)
     reported = contact | (np.asarray(proximity) >= DETECT_LEVEL)
     events = detected = false = 0
+    held = held_of = 0
     latencies: list[float] = []
     for k in range(state.shape[1]):
         truth_runs = runs(state[:, k] == CONTACT)
@@ -186,6 +191,10 @@ def score(
                 detected += 1
                 latencies.append(float(t_s[inside[0]] - t_on))
             windows.append((t_on - CONTACT_GRACE_S, t_end + RELEASE_GRACE_S))
+            lasting = np.arange(a, b + 1)
+            lasting = lasting[t_s[lasting] >= t_on + CONTACT_GRACE_S]
+            held += int(contact[lasting, k].sum())
+            held_of += lasting.size
         for a, b in runs(contact[:, k]):
             if not any(t_s[a] <= hi and t_s[b] >= lo for lo, hi in windows):
                 false += 1
@@ -216,6 +225,7 @@ def score(
         update_delays_s=update_delays(t_s, np.abs(signed), settled) if settled else (),
         settled_rms_pf=settled_rms(t_s, signed, settled) if settled else math.nan,
         prox_false_outside=pf_out,
+        contact_time=held / held_of if held_of else math.nan,
         ref_rms_outside_pf=rms_out,
     )
 
@@ -227,6 +237,7 @@ class Bounds:
     false rate and reference error bounds apply outside the change allowances (module docstring)."""
 
     contact_recall_min: float = 1.0
+    contact_time_min: float = 0.9
     latency_max_s: float = 0.5
     false_contacts_max: int = 0
     prox_recall_min: float = 0.8
@@ -240,6 +251,8 @@ class Bounds:
         out = []
         if s.contact_events and s.contact_recall < self.contact_recall_min:
             out.append(f"contact recall {s.contact_recall:.2f} < {self.contact_recall_min:.2f}")
+        if not math.isnan(s.contact_time) and s.contact_time < self.contact_time_min:
+            out.append(f"contact time {s.contact_time:.2f} < {self.contact_time_min:.2f}")
         if s.latencies_s and s.latency_max_s > self.latency_max_s:
             out.append(f"latency {s.latency_max_s:.2f} s > {self.latency_max_s:.2f} s")
         if s.false_contacts > self.false_contacts_max:

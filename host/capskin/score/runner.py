@@ -135,7 +135,8 @@ def _delay(s: Score, paper_s: float) -> str:
 
 
 HEADER = (
-    "| scenario | method | contact recall | latency median / max (s) | false contacts | prox recall "
+    "| scenario | method | contact recall | contact time | latency median / max (s) | false contacts "
+    "| prox recall "
     "| prox false rate (outside changes) | unsure | ref RMS (pF) (outside changes) "
     "| update delay (s) [paper] | settled ref RMS (pF) | bounds |"
 )
@@ -154,7 +155,8 @@ def table(rows: Sequence[Row]) -> str:
         lat = f"{_f(s.latency_median_s, '.2f')} / {_f(s.latency_max_s, '.2f')}" if s.latencies_s else "-"
         check = ("FAIL: " + "; ".join(r.failures) if r.failures else "ok") if r.method == "capskin" else ""
         lines.append(
-            f"| {r.scenario} | {r.method} | {recall} | {lat} | {s.false_contacts} | "
+            f"| {r.scenario} | {r.method} | {recall} | {_f(s.contact_time, '.2f')} | {lat} | "
+            f"{s.false_contacts} | "
             f"{_f(s.prox_recall, '.2f')} | {_both(s.prox_false_rate, s.prox_false_outside)} | "
             f"{s.unsure_frac:.3f} | {_both(s.ref_rms_pf, s.ref_rms_outside_pf)} | "
             f"{_delay(s, r.paper_delay_s)} | {_f(s.settled_rms_pf, '.3f')} | "

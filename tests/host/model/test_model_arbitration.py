@@ -160,3 +160,25 @@ def test_gamma_and_epsilon_in_seconds_follow_the_sample_period():
         PoseModelBank(1, 1, cfg)
     with pytest.raises(ValueError, match="gamma_s"):
         ModelConfig(gamma_s=-1.0)
+
+
+def test_a_held_candidate_is_not_adopted_and_the_old_fit_is_kept_after():
+    """hold_candidate (Fusion: while it reports contact): a hand resting on the moving link for
+    400 samples is never adopted (without the hold it is, after epsilon + gamma), and when the hand
+    leaves the old fit wins back."""
+    n0, hold, n = 900, 400, 1700
+    angles = sweep(n, 0.3)
+    truth = env_pf(angles)
+    c = truth + np.random.default_rng(2).normal(0, 0.005, n)
+    c[n0 : n0 + hold] += 1.8
+    bank = PoseModelBank(1, 1, CFG)
+    held = [
+        bank.update([ci], q, hold_candidate=np.array([n0 <= i < n0 + hold]))
+        for i, (q, ci) in enumerate(zip(angles, c, strict=True))
+    ]
+    events = [int(s.event[0]) for s in held if s.event[0]]
+    assert EVENT_ADOPTED not in events and events[:2] == [EVENT_TRIGGER, EVENT_KEPT], events
+    after = np.array([s.ref_pf[0] for s in held[n0 + hold + 2 * CFG.gamma :]])
+    assert np.max(np.abs(after - truth[n0 + hold + 2 * CFG.gamma :])) < 0.05
+    _, plain = learnt_bank(angles, c)
+    assert EVENT_ADOPTED in [int(s.event[0]) for s in plain]  # the paper's rule takes the hand in

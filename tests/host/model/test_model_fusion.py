@@ -266,3 +266,22 @@ def test_the_follow_offset_belongs_to_the_pose_it_was_taken_at():
     fusion.step(3.02, [68.8], q + 0.5, _device(68.8))  # a fast jump of the joint: moving
     d = fusion.step(3.03, [68.8], q, _device(68.8))
     assert d.moving and d.proximity[0] > 0.5
+
+
+def test_a_hand_resting_on_the_moving_link_stays_a_contact():
+    """At 100 Hz gamma = 50 samples is 0.5 s: the paper's arbitration would take a hand resting on
+    the moving link into the reference after ~0.6 s and report clear while it is still there.
+    Fusion holds the arbitration while it reports contact: 3 s of touch are 3 s of contact."""
+    fusion = Fusion(1, 1)
+    t = np.arange(0, 30, PERIOD_S)
+    q = 2.0 * np.sin(1.3 * t)
+    touching = (t >= 20.0) & (t < 23.0)
+    contact = []
+    for i in range(t.size):
+        d = fusion.step(t[i], [68 + 0.6 * np.sin(q[i]) + (1.8 if touching[i] else 0.0)], [q[i]])
+        if touching[i]:
+            assert d.moving
+            contact.append(bool(d.contact[0]))
+        elif t[i] > 24.5:
+            assert not d.contact[0] and d.proximity[0] < 0.2, t[i]  # the old fit is back in charge
+    assert all(contact[5:]), f"contact lost after {contact.index(False, 5) * PERIOD_S:.2f} s"

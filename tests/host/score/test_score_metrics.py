@@ -203,3 +203,16 @@ def test_a_change_allowance_excuses_the_hold_and_nothing_after_it() -> None:
     )
     no_changes = score(t, state, human, ref, ref.copy(), np.zeros((n, 1)), np.zeros((n, 1), dtype=bool))
     assert math.isnan(no_changes.prox_false_outside) and math.isnan(no_changes.ref_rms_outside_pf)
+
+
+def test_contact_time_is_the_share_of_each_touch_reported_as_contact() -> None:
+    t, state, human, ref = _case(400)
+    state[100:300, 0] = CONTACT  # a 20 s touch
+    contact = np.zeros((400, 1), dtype=bool)
+    contact[101:200, 0] = True  # reported for its first half only (the reference took the hand in)
+    s = score(t, state, human, ref, ref.copy(), np.zeros((400, 1)), contact)
+    lasting = 300 - (100 + int(CONTACT_GRACE_S / DT))
+    assert s.contact_recall == 1.0 and s.contact_time == pytest.approx((200 - 105) / lasting)
+    assert any(f.startswith("contact time 0.49 < 0.90") for f in Bounds().failures(s))
+    contact[101:300, 0] = True
+    assert score(t, state, human, ref, ref.copy(), np.zeros((400, 1)), contact).contact_time == 1.0
