@@ -18,7 +18,9 @@ Which reference is in charge (`mode`):
   device has no valid reference: the pose model (eq. 10) is used where it is
   trusted (enough samples, pose seen). While the arm moves the device's reference belongs to another
   pose, so its proximity/contact are not used (the device is told the arm moves; its faults still
-  count).
+  count). While the host reports contact at a pose the fit in charge knows, the bank's arbitration
+  waits (`hold_candidate`): a hand resting on the moving link stays a contact instead of being
+  adopted as the environment after gamma samples (0.5 s at 100 Hz).
 * "learning": neither reference is trusted. The paper assumes the environment stays as it was for
   the first seconds of motion, so that the pose model can learn it; that is exactly the time it is in
   "learning". A learning sensor is never "all clear": proximity and contact are still computed
