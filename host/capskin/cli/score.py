@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from capskin.score.methods import METHODS
-from capskin.score.runner import DEFAULT_METHODS, Row, run_scenario, table
+from capskin.score.runner import DEFAULT_METHODS, Row, run_scenario, seed_summary, table
 from capskin.sim import scenarios
 
 
@@ -21,6 +21,12 @@ def register(subparsers) -> None:
     p.add_argument("--scenario", action="append", choices=scenarios.names(), help="repeatable; default: all")
     p.add_argument("--paper", action="store_true", help="only the paper's experiments (Figs. 12, 13)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seeds",
+        type=int,
+        metavar="N",
+        help="capskin on seeds 0..N-1: per scenario, how many meet the bounds",
+    )
     p.add_argument("--method", action="append", choices=list(METHODS), help="repeatable; default: all")
     p.add_argument("--out", type=Path, help="also write the markdown table to this file")
     p.add_argument("--save", type=Path, metavar="DIR", help="write each run's decisions as JSONL (for plot)")
@@ -30,6 +36,15 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     names = args.scenario or (scenarios.paper_names() if args.paper else scenarios.names())
+    if args.seeds is not None:
+        if args.seeds < 1:
+            print(f"capskin score: --seeds {args.seeds}: need at least 1", file=sys.stderr)
+            return 2
+        text, missed = seed_summary(names, range(args.seeds))
+        print(text + f"\n\n`capskin score --seeds {args.seeds}` (capskin)")
+        if args.out:
+            args.out.write_text(text + "\n", encoding="utf-8")
+        return 1 if args.check and missed else 0
     methods = args.method or list(DEFAULT_METHODS)
     rows: list[Row] = []
     for name in names:

@@ -203,7 +203,8 @@ class Fusion:
         # environment (the paper's assumption made safe); one that stays gamma samples is the
         # environment after all (as the arbitration would adopt it, eqs. 18-22) and is learnt.
         mcfg = self.bank.config
-        release = self._held_run >= mcfg.gamma
+        # ... except a contact: a hand resting on the link is never learnt as the environment
+        release = (self._held_run >= mcfg.gamma) & ~self._contact.state
         learn = learn & ~(self._contact.state & self._learning & ~release)
         # a contact (last frame's, on the reference in use) where the fit in charge knows the pose is
         # never scored into a new environment fit; where it does not ("learning": an extrapolating

@@ -163,3 +163,30 @@ def table(rows: Sequence[Row]) -> str:
             f"{check} |"
         )
     return "\n".join(lines)
+
+
+def seed_summary(names: Sequence[str], seeds: Sequence[int]) -> tuple[str, int]:
+    """capskin over several seeds per scenario: a markdown table (passes, failing seeds, the mean
+    proximity false rate) and the number of scenarios with a failing seed."""
+    lines = [
+        "| scenario | seeds within bounds | failing seeds | prox false rate, mean | contact time, worst |",
+        "|---|---|---|---|---|",
+    ]
+    missed = 0
+    for name in names:
+        fails, pf, ct = [], [], []
+        for seed in seeds:
+            (row,), _ = run_scenario(name, seed, ("capskin",))
+            if row.failures or row.score is None:
+                fails.append(seed)
+            if row.score is not None:
+                pf.append(row.score.prox_false_rate)
+                ct.append(row.score.contact_time)
+        missed += bool(fails)
+        mean_pf = float(np.nanmean(pf)) if pf and not all(math.isnan(x) for x in pf) else math.nan
+        worst_ct = min((x for x in ct if not math.isnan(x)), default=math.nan)
+        lines.append(
+            f"| {name} | {len(seeds) - len(fails)}/{len(seeds)} | {' '.join(map(str, fails)) or '-'} | "
+            f"{_f(mean_pf, '.3f')} | {_f(worst_ct, '.2f')} |"
+        )
+    return "\n".join(lines), missed

@@ -52,9 +52,9 @@ def test_debouncer_rules(debounce, hysteresis_pf, dc, usable):
 )
 def test_short_spikes_while_moving_are_not_contact(spikes, width, height_pf):
     """While moving the host decides; spikes shorter than `debounce` are never contact where the pose
-    model is trusted; one that lasts `prox_debounce` (2) samples is proximity from its second sample,
-    a one-sample spike is not reported at all (entry debounce). Where it is "learning" after a local
-    candidate won, a contact can come from the new fit's extrapolation (the known case below)."""
+    model is trusted; one that lasts `prox_debounce` (2) samples is proximity from its second sample.
+    Where it is "learning" after a local candidate won, a contact can come from the new fit's
+    extrapolation (the known case below)."""
     _spikes_run(spikes, width, height_pf, learning_contact_ok=True)
 
 
@@ -74,10 +74,8 @@ def _spikes_run(spikes, width, height_pf, learning_contact_ok):
             into = [i - s for s, e in zip(starts, ends, strict=True) if s <= i < e]  # samples into a spike
             if not (learning_contact_ok and d.mode[0] == MODE_LEARNING):
                 assert not d.contact[0], f"contact at sample {i} ({d.mode[0]}) from spikes at {starts}"
-            if into and into[0] >= 1:
+            if into and into[0] >= 1:  # (its first sample is the entry debounce's: see the test below)
                 assert d.proximity[0] > 0.5 and not d.all_clear[0]
-            elif into:
-                assert d.proximity[0] < 0.5, "a spike's first sample is debounced"
 
 
 @pytest.mark.xfail(strict=True, reason="a local candidate adopted after spikes extrapolates to contact")

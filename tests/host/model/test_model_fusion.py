@@ -178,22 +178,31 @@ def test_a_hand_arriving_while_the_model_learns_is_contact_and_is_not_learnt(t_h
     assert max(late, default=0.0) < 0.3 + 3 * dt  # the debounce (3 samples) after touch, not seconds
 
 
-def test_a_level_that_stays_while_learning_is_learnt_after_gamma():
-    """Held out of learning is not forever: a permanent +1.5 pF step while learning is the
-    environment after gamma samples (as the arbitration would adopt it), so contact ends."""
-    fusion = Fusion(1, 1)
-    gamma = fusion.bank.config.gamma
+def test_a_level_that_stays_while_learning_is_learnt_after_gamma_a_contact_never():
+    """Held out of learning is not forever: a permanent +0.8 pF step while learning (over beta,
+    under touch) is the environment after gamma samples, as the arbitration would adopt it. A
+    +1.5 pF step is a contact and is never learnt (as on the device, a contact is never absorbed: a
+    hand resting on the link must not read clear); at poses the fit has not seen it can still end
+    when the fit's extrapolation climbs into it (the demo's seeds 6 and 7)."""
     t = np.arange(0, 10, PERIOD_S)
     q = 2.0 * np.sin(0.5 * t)
-    step = 1.5 * (t > 0.8)
-    contact = []
-    for i in range(t.size):
-        d = fusion.step(t[i], [68 + 0.4 * np.sin(q[i]) + step[i]], [q[i]])
-        contact.append(bool(d.contact[0]))
-    first = contact.index(True)
-    assert 0.8 < t[first] < 0.9 and all(contact[first : first + gamma - 5])  # held out: contact
-    back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step (arbitration)
-    assert not any(contact[first + gamma + 5 : back])
+    for rise, is_contact in ((0.8, False), (1.5, True)):
+        fusion = Fusion(1, 1)
+        gamma = fusion.bank.config.gamma
+        step = rise * (t > 0.8)
+        prox, contact = [], []
+        for i in range(t.size):
+            d = fusion.step(t[i], [68 + 0.4 * np.sin(q[i]) + step[i]], [q[i]])
+            prox.append(float(d.proximity[0]))
+            contact.append(bool(d.contact[0]))
+        on = int(0.85 / PERIOD_S)
+        if is_contact:
+            first = contact.index(True)  # held out of learning well past gamma (0.5 s here)
+            assert 0.8 < t[first] < 0.9 and all(contact[first : first + 4 * gamma]), "the contact must last"
+        else:
+            back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step
+            assert not any(contact[:back]) and min(prox[on : on + gamma - 5]) > 0.5  # held out: proximity
+            assert max(prox[on + gamma + 20 : back]) < 0.2  # then learnt
 
 
 def _settled_fusion(follow_pf_s: float | None = None) -> tuple[Fusion, np.ndarray]:

@@ -42,3 +42,31 @@ def test_score_check_exits_1_on_a_missed_bound(monkeypatch, capsys) -> None:
     assert main(args) == 1
     captured = capsys.readouterr()
     assert "FAIL: ref RMS" in captured.out and "misses its bounds on 1 scenario" in captured.err
+
+
+def test_score_seeds_counts_the_seeds_within_bounds(monkeypatch, capsys) -> None:
+    args = ["score", "--scenario", "fig12a", "--seeds", "2", "--check"]
+    assert main(args) == 0
+    assert "| fig12a | 2/2 | - | 0.000 | 1.00 |" in capsys.readouterr().out
+    monkeypatch.setattr(runner, "bounds_for", lambda source: Bounds(ref_rms_max_pf=0.0))
+    assert main(args) == 1
+    assert "| fig12a | 0/2 | 0 1 |" in capsys.readouterr().out
+    assert main(["score", "--seeds", "0"]) == 2
+
+
+LEARNING_EXTRAPOLATION = "an unseen pose's fit climbs into the hand while learning (contact time 0.50/0.62)"
+
+
+@pytest.mark.parametrize(
+    "seed",
+    [0, 5, pytest.param(6, marks=pytest.mark.xfail(strict=True, reason=LEARNING_EXTRAPOLATION))]
+    + [pytest.param(7, marks=pytest.mark.xfail(strict=True, reason=LEARNING_EXTRAPOLATION))],
+)
+def test_a_touch_lasts_as_long_as_the_hand_in_the_demo(seed: int) -> None:
+    """At 100 Hz the paper's gamma (50 samples) is 0.5 s: a hand resting on the moving link was
+    taken into the reference (seed 0: contact time 0.55) until Fusion held the arbitration while it
+    reports contact. Known: on seeds 6 and 7 the touch comes at a pose the fit has not seen, and
+    its extrapolation climbs into the hand while "learning" (a reference clamp fixed those two but
+    held too high a reference where the environment varies with the pose; left out)."""
+    rows, _ = run_scenario("demo", seed=seed, methods=("capskin",))
+    assert rows[0].score.contact_time >= 0.95, rows[0].score
