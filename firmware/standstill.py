@@ -267,13 +267,20 @@ class Channel(Window):
         m = self.window_mean()
         old = self.base
         self.base = m
+        self._release(True)
+        if m:
+            self._accept(m, EV_RECAL, old)
+
+    def _release(self, forget_drift):
+        """End a hold (and its quiet run, DEGRADED latch, drift walk); `forget_drift` also drops
+        the drift slope and the run of clear entries it is learnt from (recalibrate, motion)."""
         self._held = False
         self._stuck = 0
         self._quiet = 0
         self._unsure = False
-        self.slope = self._walk = self._clear = 0
-        if m:
-            self._accept(m, EV_RECAL, old)
+        self._walk = 0
+        if forget_drift:
+            self.slope = self._clear = 0
 
     def set_moving(self, moving):
         """Host motion mode: while moving the window is not a standstill window (the pose changes
@@ -282,11 +289,7 @@ class Channel(Window):
         if self.moving and not moving:
             self._reset_window(0)
             self._skip = 0
-            self._held = False
-            self._stuck = 0
-            self._quiet = 0
-            self._unsure = False
-            self.slope = self._walk = self._clear = 0  # the drift seen before the motion is not this pose's
+            self._release(True)  # the drift seen before the motion is not this pose's
         self.moving = moving
 
     def _event(self, reason, old, new):
@@ -425,11 +428,7 @@ class Channel(Window):
             else:
                 self._quiet = 0
             if self.absorb and self._quiet >= self.absorb:
-                self._held = False
-                self._stuck = 0
-                self._quiet = 0
-                self._unsure = False
-                self._walk = 0
+                self._release(False)
                 self._accept(m, EV_ABSORB, base)
                 return m
             return base
@@ -446,11 +445,7 @@ class Channel(Window):
                 self.slope = (trend << (SLOPE_BITS + 1)) // (self.n - 1)
             else:
                 self.slope = 0
-        self._held = False
-        self._stuck = 0
-        self._quiet = 0
-        self._unsure = False
-        self._walk = 0
+        self._release(False)
         self._accept(m, 0, base)
         return m
 

@@ -28,6 +28,7 @@ from capskin.protocol import (
     RequestHello,
     decode,
     encode_frame,
+    enum_name,
 )
 from capskin.protocol.keys import PROTOCOL_MAJOR
 
@@ -71,20 +72,12 @@ class HelloCheck:
         out = []
         for f in self.faults:
             where = f" (channel {f.ch})" if f.ch is not None else ""
-            out.append(
-                f"fault {_name(FaultSource, f.source)}/{_name(FaultCode, f.code)}{where}: {f.detail or ''}"
-            )
+            source, code = enum_name(FaultSource, f.source), enum_name(FaultCode, f.code)
+            out.append(f"fault {source}/{code}{where}: {f.detail or ''}")
         for i, (m, d) in enumerate(zip(self.hello.chip_mfrs or (), self.hello.chip_devs or (), strict=False)):
             if m == 0 or d == 0:
                 out.append(f"chip {i} does not answer (ids 0): check its wiring and address")
         return out
-
-
-def _name(enum, value: int) -> str:
-    try:
-        return enum(value).name.lower()
-    except ValueError:
-        return str(value)
 
 
 def _exec(transport: SerialTransport, code: str, what: str) -> str:
@@ -173,13 +166,7 @@ def read_hello(port: str, timeout_s: float = 10.0) -> HelloCheck:
         hello: Hello | None = None
         faults: list[Fault] = []
         while time.monotonic() - t0 < timeout_s:
-            for payload in deframer.feed(ser.read(ser.in_waiting or 1)):
-                try:
-                    msg = decode(payload)
-                except ProtocolError as exc:
-                    if "major version" in str(exc):
-                        raise FlashError(f"the board speaks another protocol: {exc}") from exc
-                    continue
+            for msg in _read_messages(ser, deframer):
                 if isinstance(msg, Hello) and hello is None:
                     hello, seconds = msg, time.monotonic() - t0
                 elif isinstance(msg, Fault) and hello is not None:
@@ -197,19 +184,26 @@ def read_hello(port: str, timeout_s: float = 10.0) -> HelloCheck:
     )
 
 
-def _faults_after(ser, deframer: Deframer, seconds: float) -> tuple[Fault, ...]:
+def _read_messages(ser, deframer: Deframer) -> list:
+    """The messages one read of the port completes; undecodable frames are skipped, another protocol
+    major version is a FlashError."""
+    out = []
+    for payload in deframer.feed(ser.read(ser.in_waiting or 1)):
+        try:
+            out.append(decode(payload))
+        except ProtocolError as exc:
+            if "major version" in str(exc):
+                raise FlashError(f"the board speaks another protocol: {exc}") from exc
+    return out
+
+
+def _faults_after(ser, deframer: Deframer, seconds: float) -> list[Fault]:
     """Fault frames arriving within `seconds` (the rest of the stream is not needed here)."""
-    faults = []
+    faults: list[Fault] = []
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        for payload in deframer.feed(ser.read(ser.in_waiting or 1)):
-            try:
-                msg = decode(payload)
-            except ProtocolError:
-                continue
-            if isinstance(msg, Fault):
-                faults.append(msg)
-    return tuple(faults)
+        faults += [m for m in _read_messages(ser, deframer) if isinstance(m, Fault)]
+    return faults
 
 
 def check_hello(check: HelloCheck, version: str) -> None:

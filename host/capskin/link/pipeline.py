@@ -42,7 +42,7 @@ from capskin.link.device_view import DeviceView, device_view
 from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.contact import ProximityDebouncer
-from capskin.model.fusion import DeviceResult, Fusion
+from capskin.model.fusion import JUSTIFIED_REASONS, DeviceResult, Fusion
 from capskin.outputs.base import Fanout
 from capskin.paths import import_firmware_module
 from capskin.protocol import (
@@ -58,6 +58,7 @@ from capskin.protocol import (
     Sample,
     SetMotionMode,
     counts_to_pf,
+    enum_name,
 )
 from capskin.record import schemas
 
@@ -103,14 +104,6 @@ def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[s
     out["period_us"] = hello.period_us
     out.update(sent or {})
     return out
-
-
-def _reason_name(reason: int) -> str:
-    """reference_update reason as its name ("absorb"), or the number a newer firmware sent."""
-    try:
-        return RefReason(reason).name.lower()
-    except ValueError:
-        return str(reason)
 
 
 def _finite(x: float) -> float | None:
@@ -248,9 +241,9 @@ class Pipeline:
             "new_pf": new_pf,
             "window": ru.window,
             "t_us": ru.t_us,
-            "reason": None if ru.reason is None else _reason_name(ru.reason),
+            "reason": None if ru.reason is None else enum_name(RefReason, ru.reason),
         }
-        if ru.reason in (RefReason.ABSORB, RefReason.RECALIBRATE):
+        if ru.reason in JUSTIFIED_REASONS:
             board.justified.add(ru.ch)  # Fusion takes it as the device's justified reference (next sample)
         log.debug("%s: reference_update %s", board.name, detail)
         self.out.send(schemas.LINK_TOPIC.format(board=board.name), msg, arrival_ns)

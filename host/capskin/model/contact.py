@@ -32,7 +32,6 @@ class ProximityDebouncer:
     rise is reported one sample later; a fall is reported at once."""
 
     def __init__(self, n_sensors: int, samples: int) -> None:
-        self.samples = samples
         self._last = np.zeros((max(samples - 1, 0), n_sensors))  # the previous samples' levels
         self._pos = 0
 

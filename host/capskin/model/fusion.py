@@ -52,10 +52,13 @@ import numpy as np
 from capskin.model.bank import ModelStep, PoseModelBank
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
+from capskin.protocol.keys import RefReason
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
 
 MODE_STILL, MODE_MOVING, MODE_LEARNING = "still", "moving", "learning"
+# reference_update reasons the device justified: its new reference is the environment at this pose
+JUSTIFIED_REASONS = (RefReason.ABSORB, RefReason.RECALIBRATE)
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,7 @@ class DeviceResult:
     contact: np.ndarray
     degraded: np.ndarray  # STALE, SATURATED, ERR_WD or ERR_AW: the sample itself is not to be trusted
     ref_degraded: np.ndarray | None = None  # DEGRADED (stuck timeout): only the device's reference is
-    justified: np.ndarray | None = None  # a reference_update since the last frame: absorb or recalibrate
+    justified: np.ndarray | None = None  # a reference_update since the last frame, JUSTIFIED_REASONS
 
     @property
     def trusted(self) -> np.ndarray:

@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from capskin.model.config import FusionConfig, ModelConfig
-from capskin.model.fusion import Decisions, DeviceResult, Fusion
+from capskin.model.fusion import JUSTIFIED_REASONS, Decisions, DeviceResult, Fusion
 from capskin.paths import import_firmware_module
 from capskin.protocol.keys import MotionMode
 from capskin.protocol.messages import ChannelConfig
@@ -117,7 +117,7 @@ class OfflinePipeline:
             degraded[j] = bool(flags & self._bad_mask)
             stuck[j] = bool(flags & ss.DEGRADED)
             if tracker.event:  # main.py sends it as a reference_update frame and clears it
-                justified[j] = tracker.event in (ss.EV_ABSORB, ss.EV_RECAL)
+                justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
                 tracker.event = 0
         device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck, justified=justified)
         d = self.fusion.step(t_s, seen_pf, angles_rad, device)

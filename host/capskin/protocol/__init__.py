@@ -33,6 +33,7 @@ from capskin.protocol.messages import (
     SetMotionMode,
     SetParams,
     Stop,
+    enum_name,
 )
 from capskin.protocol.units import counts_to_pf, pf_to_counts
 
@@ -70,6 +71,7 @@ __all__ = [
     "Stop",
     "VersionError",
     "counts_to_pf",
+    "enum_name",
     "decode",
     "encode",
     "encode_frame",

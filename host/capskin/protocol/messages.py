@@ -7,6 +7,7 @@ derived properties. Optional fields are None when the key is absent, so decode/e
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import ClassVar
 
 from capskin.protocol.keys import Key, MsgType, Param
@@ -14,6 +15,15 @@ from capskin.protocol.keys import Key, MsgType, Param
 # Field kinds on the wire: u uint, i int, s text, d {uint: int}, U [uint], I [int], C [channel map].
 # FIELDS rows: (attribute, key, kind, required, largest value or None).
 Field = tuple[str, Key, str, bool, int | None]
+
+
+def enum_name(enum: type[IntEnum], value: int) -> str:
+    """A wire number's name in lower case ("absorb"), or the number itself when this host does not
+    know it (a newer firmware's addition)."""
+    try:
+        return enum(value).name.lower()
+    except ValueError:
+        return str(value)
 
 
 @dataclass(frozen=True)

@@ -204,7 +204,6 @@ def score(
     if unsure is not None:
         unsure_all = unsure_all | np.asarray(unsure, dtype=bool)
     signed = np.where(unsure_all, np.nan, base_pf - ref_pf)
-    err = signed[np.isfinite(signed)]
     settled = tuple(sorted(settled_s))
     pf_out = rms_out = math.nan
     if changes_s:
@@ -219,7 +218,7 @@ def score(
         false_contacts=false,
         prox_recall=float(reported[prox_mask].mean()) if prox_mask.any() else math.nan,
         prox_false_rate=float(reported[none_mask].mean()) if none_mask.any() else math.nan,
-        ref_rms_pf=float(np.sqrt(np.mean(err**2))) if err.size else math.nan,
+        ref_rms_pf=_rms(signed),
         duration_s=float(t_s[-1] - t_s[0]) if t_s.size else 0.0,
         unsure_frac=float(unsure_all.mean()) if unsure_all.size else 0.0,
         update_delays_s=update_delays(t_s, np.abs(signed), settled) if settled else (),
