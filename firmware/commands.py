@@ -32,8 +32,8 @@ class Commands:
         app = self.app
         try:
             msg_type, body = wire.decode_message(payload)
-        except ValueError as e:
-            text = str(e)
+        except Exception as e:  # noqa: BLE001 - any bad command gets its nack, never a fault
+            text = _text(e)
             code = K.E_UNKNOWN_TYPE if "unknown message type" in text else K.E_BAD_MESSAGE
             app.send(K.MSG_NACK, messages.nack(0, 0, code, text))
             return
@@ -41,11 +41,14 @@ class Commands:
         try:
             self.apply(msg_type, body)
         except ValueError as e:
-            text = str(e)
+            text = _text(e)
             code = K.E_UNKNOWN_PARAM if "unknown parameter" in text else K.E_OUT_OF_RANGE
             if text.startswith("channel"):
                 code = K.E_BAD_CHANNEL
             app.send(K.MSG_NACK, messages.nack(seq, msg_type, code, text))
+            return
+        except Exception as e:  # noqa: BLE001 - e.g. OverflowError of a 64-bit value: still one answer
+            app.send(K.MSG_NACK, messages.nack(seq, msg_type, K.E_INTERNAL, _text(e)))
             return
         app.send(K.MSG_ACK, messages.ack(seq, msg_type, app.clock.ticks_us()))
         if msg_type == K.MSG_REQUEST_HELLO:
@@ -80,3 +83,9 @@ class Commands:
             pass
         else:
             raise ValueError("message type %d is not a command" % msg_type)
+
+
+def _text(e):
+    """The exception's text, cut to what a nack can carry (max_payload)."""
+    text = str(e)
+    return text[:120] if text else type(e).__name__

@@ -286,6 +286,8 @@ def _dec(b, p, depth):
             k, p = _dec(b, p, depth + 1)
             if not isinstance(k, (int, str)):
                 raise ValueError("CBOR map key must be an integer or text")
+            if k in m:  # SPEC: deterministic CBOR has no duplicate keys (last-wins would hide one)
+                raise ValueError("duplicate map key %s" % _short(k))
             x, p = _dec(b, p, depth + 1)
             m[k] = x
         return m, p
@@ -381,6 +383,12 @@ _CHANNEL = (
 )
 
 
+def _short(v):
+    """A received value for an error text, cut short (a nack must fit max_payload)."""
+    text = "%r" % (v,)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
@@ -439,14 +447,14 @@ def decode_message(payload):
     v = m.get(K.K_V)
     if v is None:
         raise ValueError("no protocol major version (key 0); this firmware speaks %d" % K.PROTOCOL_MAJOR)
-    if v != K.PROTOCOL_MAJOR:
+    if not _is_int(v) or v != K.PROTOCOL_MAJOR:  # 1.0 and true equal 1 but are not the literal
         raise ValueError(
-            "protocol major version %r not supported (this firmware speaks %d)" % (v, K.PROTOCOL_MAJOR)
+            "protocol major version %s not supported (this firmware speaks %d)" % (_short(v), K.PROTOCOL_MAJOR)
         )
     msg_type = m.get(K.K_TYPE)
-    schema = _SCHEMA.get(msg_type)
+    schema = _SCHEMA.get(msg_type) if _is_int(msg_type) else None
     if schema is None:
-        raise ValueError("unknown message type %r" % (msg_type,))
+        raise ValueError("unknown message type %s" % _short(msg_type))
     m = _check(m, schema, "message type %d" % msg_type)
     if msg_type == K.MSG_SAMPLE:
         n = len(m[K.K_RAW])

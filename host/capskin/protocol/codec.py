@@ -2,6 +2,9 @@
 
 Envelope: key 0 = protocol major (a literal 1), key 1 = message type; the rest as in each class's
 FIELDS. Unknown keys are ignored (extension point); another major version is refused by name.
+What SPEC forbids is refused with ProtocolError: duplicate map keys, a key of the wrong major type
+(`v` as 1.0 or true), an integer outside its field's range (any integer beyond CBOR's 64-bit
+forms can only be a bignum tag). Error texts never format a huge value (`_show`).
 """
 
 from __future__ import annotations
@@ -59,15 +62,37 @@ def encode_frame(msg: Message) -> bytes:
     return frame(encode(msg))
 
 
+U64_MAX = (1 << 64) - 1  # CBOR's largest unsigned head; beyond it only a bignum tag
+I64_MIN = -(1 << 64)  # CBOR's most negative head (major 1, argument 2^64 - 1)
+
+
 def _is_int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
+def _show(value: Any) -> str:
+    """A short, always-safe description of a received value (repr of a 5000-digit int raises)."""
+    if _is_int(value):
+        return str(value) if value.bit_length() <= 64 else f"an integer of {value.bit_length()} bits"
+    if isinstance(value, (bool, float)) or value is None:
+        return repr(value)
+    if isinstance(value, (str, bytes)):
+        return repr(value[:40]) + ("..." if len(value) > 40 else "")
+    return f"a {type(value).__name__}"
+
+
 def _uint(value: Any, largest: int | None, where: str) -> int:
     if not _is_int(value) or value < 0:
-        raise ProtocolError(f"{where}: expected an unsigned integer, got {value!r}")
-    if largest is not None and value > largest:
-        raise ProtocolError(f"{where}: {value} exceeds {largest}")
+        raise ProtocolError(f"{where}: expected an unsigned integer, got {_show(value)}")
+    top = U64_MAX if largest is None else largest
+    if value > top:
+        raise ProtocolError(f"{where}: {_show(value)} exceeds {top}")
+    return value
+
+
+def _int(value: Any, where: str) -> int:
+    if not _is_int(value) or not I64_MIN <= value <= U64_MAX:
+        raise ProtocolError(f"{where}: expected an integer of at most 64 bits, got {_show(value)}")
     return value
 
 
@@ -75,27 +100,28 @@ def _field(kind: str, value: Any, largest: int | None, where: str) -> Any:
     if kind == "u":
         return _uint(value, largest, where)
     if kind == "i":
-        if not _is_int(value):
-            raise ProtocolError(f"{where}: expected an integer, got {value!r}")
-        return value
+        return _int(value, where)
     if kind == "s":
         if not isinstance(value, str):
-            raise ProtocolError(f"{where}: expected text, got {value!r}")
+            raise ProtocolError(f"{where}: expected text, got {_show(value)}")
         return value
     if kind == "d":
-        if not isinstance(value, dict) or not all(
-            _is_int(k) and k >= 0 and _is_int(v) for k, v in value.items()
-        ):
-            raise ProtocolError(f"{where}: expected a map of unsigned integer keys to integers")
-        return dict(value)
+        bad = next(
+            (k for k, v in value.items() if not (_is_int(k) and 0 <= k <= U64_MAX and _is_int(v)))
+            if isinstance(value, dict)
+            else (),
+            None,
+        )
+        if not isinstance(value, dict) or bad is not None:
+            what = f" (key {_show(bad)})" if bad is not None else f", got {_show(value)}"
+            raise ProtocolError(f"{where}: expected a map of unsigned integer keys to integers{what}")
+        return {k: _int(v, f"{where}[{k}]") for k, v in value.items()}
     if not isinstance(value, list):
-        raise ProtocolError(f"{where}: expected an array, got {value!r}")
+        raise ProtocolError(f"{where}: expected an array, got {_show(value)}")
     if kind == "U":
         return tuple(_uint(v, largest, f"{where}[{i}]") for i, v in enumerate(value))
     if kind == "I":
-        if not all(_is_int(v) for v in value):
-            raise ProtocolError(f"{where}: expected an array of integers")
-        return tuple(value)
+        return tuple(_int(v, f"{where}[{i}]") for i, v in enumerate(value))
     return tuple(_from_map(ChannelConfig, v, f"{where}[{i}]") for i, v in enumerate(value))
 
 
@@ -115,11 +141,67 @@ def _loads(payload: bytes) -> Any:
     fp = io.BytesIO(payload)
     try:
         obj = cbor2.CBORDecoder(fp).decode()
-    except (cbor2.CBORError, ValueError, TypeError, RecursionError) as exc:
-        raise ProtocolError(f"not valid CBOR: {exc}") from exc
+    except Exception as exc:  # noqa: BLE001 - cbor2's semantic tags raise what their parsers raise
+        raise ProtocolError(f"not valid CBOR: {_safe_text(exc)}") from exc
     if fp.tell() != len(payload):
         raise ProtocolError(f"{len(payload) - fp.tell()} bytes after the CBOR message")
     return obj
+
+
+def _safe_text(exc: BaseException) -> str:
+    try:
+        return str(exc)[:200]
+    except Exception:  # noqa: BLE001 - an exception whose text cannot be made
+        return type(exc).__name__
+
+
+def _head(b: bytes, p: int) -> tuple[int, int, int]:
+    """(major type, argument, end of head) of the CBOR item at b[p]; -1 argument = indefinite."""
+    ib = b[p]
+    ai = ib & 0x1F
+    if ai < 24:
+        return ib >> 5, ai, p + 1
+    if ai < 28:
+        size = 1 << (ai - 24)
+        return ib >> 5, int.from_bytes(b[p + 1 : p + 1 + size], "big"), p + 1 + size
+    return ib >> 5, -1, p + 1
+
+
+def _skip(b: bytes, p: int, depth: int = 0) -> int:
+    """End of the (already well-formed, cbor2 decoded it) item at b[p]; raises on a duplicate map key."""
+    major, arg, p = _head(b, p)
+    if depth > 16:
+        raise ProtocolError("CBOR nested more than 16 deep")
+    if arg < 0:
+        raise ProtocolError("indefinite-length CBOR is not deterministic CBOR")
+    if major in (2, 3):
+        return p + arg
+    if major == 4:
+        for _ in range(arg):
+            p = _skip(b, p, depth + 1)
+        return p
+    if major == 5:
+        seen = set()
+        for _ in range(arg):
+            start = p
+            p = _skip(b, p, depth + 1)
+            key = cbor2.loads(bytes(b[start:p]))  # decoded: a non-shortest form is the same key
+            if not isinstance(key, (int, str)):
+                key = bytes(b[start:p])
+            if key in seen:
+                raise ProtocolError(f"duplicate map key {_show(key)}")
+            seen.add(key)
+            p = _skip(b, p, depth + 1)
+        return p
+    if major == 6:
+        return _skip(b, p, depth + 1)
+    return p  # 0, 1 and 7: the head is the item
+
+
+def _map_len(b: bytes) -> int:
+    """The entry count the top-level map head declares (-1: not a definite map)."""
+    major, arg, _ = _head(b, 0)
+    return arg if major == 5 else -1
 
 
 _RAW_MAX = (1 << 28) - 1
@@ -151,7 +233,14 @@ def _fast_sample(m: dict) -> Sample | None:
         and _ints_in(prox, 0xFFFF)
         and _ints_in(flags, 0xFFFF)
         and len(base) == len(prox) == len(flags) == n
-        and (joints is None or (type(joints) is list and all(type(v) is int for v in joints)))
+        and (
+            joints is None
+            or (
+                type(joints) is list
+                and all(type(v) is int for v in joints)
+                and (not joints or (min(joints) >= I64_MIN and max(joints) <= U64_MAX))
+            )
+        )
     ):
         return None
     return Sample(
@@ -167,22 +256,28 @@ def _fast_sample(m: dict) -> Sample | None:
 
 def decode(payload: bytes | bytearray | memoryview) -> Message:
     """The typed message of one payload; raises ProtocolError (VersionError) naming the problem."""
-    m = _loads(bytes(payload))
+    data = bytes(payload)
+    m = _loads(data)
     if not isinstance(m, dict):
-        raise ProtocolError(f"message is a {type(m).__name__}, not a CBOR map")
+        raise ProtocolError(f"message is {_show(m)}, not a CBOR map")
+    if _map_len(data) != len(m):
+        _skip(data, 0)  # names the duplicate key
+        raise ProtocolError("duplicate map keys")
     version = m.get(int(Key.V))
     if version is None:
         raise VersionError(
             f"no protocol major version (key 0) in the envelope; this host speaks {PROTOCOL_MAJOR}"
         )
-    if version != PROTOCOL_MAJOR:
+    if type(version) is not int or version != PROTOCOL_MAJOR:
         raise VersionError(
-            f"protocol major version {version!r} not supported (this host speaks {PROTOCOL_MAJOR})"
+            f"protocol major version {_show(version)} not supported (this host speaks {PROTOCOL_MAJOR})"
         )
     type_id = m.get(int(Key.TYPE))
-    cls = MESSAGE_CLASSES.get(type_id) if _is_int(type_id) else None
+    cls = MESSAGE_CLASSES.get(type_id) if type(type_id) is int else None
     if cls is None:
-        raise ProtocolError(f"unknown message type {type_id!r}")
+        raise ProtocolError(f"unknown message type {_show(type_id)}")
+    if type_id != MsgType.SAMPLE:
+        _skip(data, 0)  # nested maps (channels, params): no duplicate keys; samples have none
     if type_id == MsgType.SAMPLE:
         fast = _fast_sample(m)
         if fast is not None:
