@@ -106,15 +106,12 @@ def _field(kind: str, value: Any, largest: int | None, where: str) -> Any:
             raise ProtocolError(f"{where}: expected text, got {_show(value)}")
         return value
     if kind == "d":
-        bad = next(
-            (k for k, v in value.items() if not (_is_int(k) and 0 <= k <= U64_MAX and _is_int(v)))
-            if isinstance(value, dict)
-            else (),
-            None,
-        )
-        if not isinstance(value, dict) or bad is not None:
-            what = f" (key {_show(bad)})" if bad is not None else f", got {_show(value)}"
-            raise ProtocolError(f"{where}: expected a map of unsigned integer keys to integers{what}")
+        if not isinstance(value, dict):
+            raise ProtocolError(f"{where}: expected a map of unsigned integer keys to integers")
+        for k, v in value.items():
+            if not (_is_int(k) and 0 <= k <= U64_MAX and _is_int(v)):
+                what = f"key {_show(k)}: {_show(v)}"
+                raise ProtocolError(f"{where}: expected a map of unsigned integer keys to integers ({what})")
         return {k: _int(v, f"{where}[{k}]") for k, v in value.items()}
     if not isinstance(value, list):
         raise ProtocolError(f"{where}: expected an array, got {_show(value)}")
