@@ -449,7 +449,8 @@ def decode_message(payload):
         raise ValueError("no protocol major version (key 0); this firmware speaks %d" % K.PROTOCOL_MAJOR)
     if not _is_int(v) or v != K.PROTOCOL_MAJOR:  # 1.0 and true equal 1 but are not the literal
         raise ValueError(
-            "protocol major version %s not supported (this firmware speaks %d)" % (_short(v), K.PROTOCOL_MAJOR)
+            "protocol major version %s not supported (this firmware speaks %d)"
+            % (_short(v), K.PROTOCOL_MAJOR)
         )
     msg_type = m.get(K.K_TYPE)
     schema = _SCHEMA.get(msg_type) if _is_int(msg_type) else None

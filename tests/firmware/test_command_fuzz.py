@@ -137,7 +137,8 @@ def _random_command(rng: random.Random) -> dict:
     pick = lambda good: good if rng.random() < 0.6 else rng.choice(pool)  # noqa: E731
     cmd = {0: pick(1), 1: pick(rng.choice(COMMAND_TYPES)), 2: pick(rng.randrange(10000))}
     for key in rng.sample([3, 4, 9, 22, 23, 99], rng.randrange(3)):
-        cmd[key] = rng.choice(pool + [rng.randrange(-(2**40), 2**40), {rng.randrange(16): rng.randrange(2**33)}])
+        extra = [rng.randrange(-(2**40), 2**40), {rng.randrange(16): rng.randrange(2**33)}]
+        cmd[key] = rng.choice(pool + extra)
     return cmd
 
 
