@@ -3,7 +3,9 @@
 One thread, non-blocking polls, a short sleep when nothing arrived. SIGINT and SIGTERM end the
 loop; the outputs (and so the MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
-there is nothing left to serve and the run ends at once.
+there is nothing left to serve and the run ends at once. Each input's poll is an isolation boundary:
+an exception from one board or joint source is counted (`faults`) and the loop goes on; boards that
+are not live get "unknown" records on every output (`Pipeline.tick`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Any
 
 from capskin.config import Config
 from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
+from capskin.link.isolation import Faults, safe_text
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
@@ -80,6 +83,7 @@ class Daemon:
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
+        self.faults = Faults("daemon")
         self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
 
     def run(self) -> int:
@@ -95,9 +99,10 @@ class Daemon:
             while not self._stop:
                 n = 0
                 for src in self.sources:
-                    n += src.poll()
+                    n += self._poll(src, type(src).__name__)
                 for s in self.sessions:
-                    n += s.poll()
+                    n += self._poll(s, s.cfg.name)
+                self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
                 if self.status_line is not None:
                     self.status_line.update(
                         [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
@@ -118,6 +123,13 @@ class Daemon:
         if failed:
             log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
+
+    def _poll(self, source: Any, name: str) -> int:
+        try:
+            return int(source.poll())
+        except Exception as exc:  # noqa: BLE001 - one input's failure never ends the run
+            self.faults.add(f"{name} poll failed", safe_text(exc))
+            return 0
 
     def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:
         """The pipeline's requests (recalibrate, set_motion_mode) go out on that board's link."""

@@ -22,6 +22,12 @@ tools show reference changes; the MOVING flag is `device_moving` per sensor.
 
 A simulated board's arm (`device_joints[board](t_us)`) gives the angles at the frame's own device
 time; they are pushed (and recorded) before the frame, so replay sees them in the same order.
+
+Unknown is never silence: a frame the pipeline cannot use (fewer channels than configured, ...) is
+counted and answered with an "unknown" record for that board's sensors, and while a board's link is
+not live or its frames stop, `tick()` sends such records every UNKNOWN_EVERY_S (mode "unknown",
+`degraded: true`, c/proximity/contact null, `link` = the session state). They go to the live outputs
+only: the recording holds the link events that caused them, and replay stays equal to live.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ import numpy as np
 from capskin.config import Config, SensorConfig
 from capskin.joints.sources import JointInput
 from capskin.joints.timemap import DeviceClock
+from capskin.link.isolation import Faults, safe_text
 from capskin.link.device_view import DeviceView, device_view
 from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
@@ -69,6 +76,7 @@ HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 BASE_VALID, CONTACT = int(Flag.BASE_VALID), int(Flag.CONTACT)
 RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
+UNKNOWN_EVERY_S = 0.08  # while a board is unknown its sensors get a record this often (>= 10 Hz)
 Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
 DeviceJoints = Callable[[int], Sequence[float]]  # device t_us -> angles in joints.names order
 
@@ -88,6 +96,8 @@ class _Board:
     fusion_params: dict[str, int] | None = None  # the parameters the Fusion was built with
     justified: set[int] = field(default_factory=set)  # channels with an absorb/recalibrate update pending
     prox_debounce: ProximityDebouncer | None = None  # the device-only path's (Fusion has its own)
+    last_frame_s: float = -math.inf  # host arrival of the last decided frame
+    last_unknown_s: float = -math.inf  # when the last "unknown" record went out
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -152,13 +162,15 @@ class Pipeline:
         self.latest: dict[str, dict[str, Any]] = {}  # sensor name -> last decision (status line)
         self.joints_stale: bool | None = None
         self.n_decisions = 0
+        self.n_unknown = 0  # "unknown" records sent (link down, frames late, a frame not usable)
+        self.faults = Faults("pipeline")
         if joints is not None:
             joints.on_push = self._joint_pushed
 
     def _joint_pushed(self, t_s: float, angles: list[float]) -> None:
         assert self.joints is not None
         msg = {"timestamp": t_s, "angles_rad": dict(zip(self.joints.names, angles, strict=True))}
-        self.out.send(schemas.JOINTS_TOPIC, msg, int(round(t_s * 1e9)))
+        self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s))
 
     def on_event(self, ev: LinkEvent) -> None:
         msg: dict[str, Any] = {"timestamp": ev.arrival_ns * 1e-9, "event": ev.event, "detail": ev.detail}
@@ -167,10 +179,57 @@ class Pipeline:
         self.out.send(schemas.LINK_TOPIC.format(board=ev.board), msg, ev.arrival_ns)
 
     def on_device(self, dm: DeviceMessage) -> dict[str, Any] | None:
-        """Handle one device message; returns the decision message for a sample frame."""
+        """Handle one device message; returns the decision message for a sample frame.
+
+        What one message raises stays here: counted by kind, and its board's sensors get an
+        "unknown" record (live outputs), so a bad frame never reads as clear nor stops the daemon."""
         board = self.boards.get(dm.board)
         if board is None:
             raise ValueError(f"message from unknown board {dm.board!r}")
+        try:
+            return self._on_device(board, dm)
+        except Exception as exc:  # noqa: BLE001 - the isolation boundary of one board's messages
+            self.faults.add(f"{dm.board} {type(dm.msg).__name__.lower()} not usable", safe_text(exc))
+            if isinstance(dm.msg, Sample):
+                self._send_unknown(board, dm.arrival_ns * 1e-9, "bad frame")
+            return None
+
+    def tick(self, now_ns: int, links: Mapping[str, str]) -> int:
+        """Live: an "unknown" record for each board whose link (`links[board]`, the session state) is
+        not live or whose frames stopped, at most every UNKNOWN_EVERY_S; returns how many went out."""
+        now_s = now_ns * 1e-9
+        n = 0
+        for board in self.boards.values():
+            link = links.get(board.name, "closed")
+            period_s = board.hello.period_us * 1e-6 if board.hello is not None else 0.0
+            late_after_s = max(UNKNOWN_EVERY_S, 2.5 * period_s)
+            if link == "live" and now_s - board.last_frame_s < late_after_s:
+                continue
+            if now_s - max(board.last_unknown_s, board.last_frame_s) < UNKNOWN_EVERY_S:
+                continue
+            self._send_unknown(board, now_s, "late" if link == "live" else link)
+            n += 1
+        return n
+
+    def _send_unknown(self, board: _Board, now_s: float, link: str) -> None:
+        sensors = {
+            s.name: {
+                "c": None,
+                "base": None,
+                "proximity": None,
+                "contact": None,
+                "mode": "unknown",
+                "degraded": True,
+            }
+            for s in board.sensors
+        }
+        board.last_unknown_s = now_s
+        self.latest.update(sensors)
+        self.n_unknown += 1
+        msg = {"timestamp": now_s, "t": now_s, "board": board.name, "link": link, "sensors": sensors}
+        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(now_s), record=False)
+
+    def _on_device(self, board: _Board, dm: DeviceMessage) -> dict[str, Any] | None:
         msg = dm.msg
         t_s = math.nan
         if isinstance(msg, Sample) and board.hello is not None:
@@ -195,6 +254,7 @@ class Pipeline:
             self.out.metadata(f"board:{dm.board}", meta)
             return None
         if isinstance(msg, Sample) and board.hello is not None:
+            board.last_frame_s = dm.arrival_ns * 1e-9
             return self._on_sample(board, msg, t_s)
         if isinstance(msg, ReferenceUpdate) and board.hello is not None:
             self._on_reference_update(board, msg, dm.arrival_ns)
@@ -278,7 +338,7 @@ class Pipeline:
         if self.joints is not None:
             msg["joints_stale"] = joints_stale
         self.n_decisions += 1
-        self.out.send(schemas.DECISIONS_TOPIC, msg, int(round(t_s * 1e9)))
+        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(t_s))
         return msg
 
     def _fusion(self, board: str, k: int, params: Mapping[str, int]) -> Fusion:
@@ -329,7 +389,7 @@ class Pipeline:
             proximity=d.proximity.tolist(),
             contact=d.contact.tolist(),
             mode=list(d.mode),
-            degraded=d.degraded.tolist(),
+            degraded=(d.degraded | ~np.isfinite(v["c_pf"])).tolist(),  # no capacitance: never clear
             flags=flags.tolist(),
             device_moving=((flags & MOVING) != 0).tolist(),
             disagree=d.disagree.tolist(),
@@ -371,6 +431,7 @@ class Pipeline:
         """
         flags, sensors = v["flags"], board.sensors
         valid = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
+        valid &= np.isfinite(v["c_pf"]) & np.isfinite(v["base_pf"])  # raw/base 0: no pF, not clear
         if board.prox_debounce is None:
             _, fusion = configs_from_mapping(self.cfg.model)
             board.prox_debounce = ProximityDebouncer(len(sensors), fusion.prox_debounce)
@@ -387,6 +448,11 @@ class Pipeline:
             flags=flags.tolist(),
             device_moving=((flags & MOVING) != 0).tolist(),
         )
+
+
+def _ns(t_s: float) -> int:
+    """Log time in ns of a time in s; a time beyond int64 ns (a hostile 1e300) clamps, never raises."""
+    return int(round(min(max(t_s, 0.0), 9.2e9) * 1e9)) if math.isfinite(t_s) else 0
 
 
 def _params_text(params: Mapping[str, int]) -> str:

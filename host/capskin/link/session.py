@@ -3,7 +3,11 @@
 Non-blocking: the daemon calls `poll()` for every board in one loop, so several boards share a
 thread and a recording. Damaged frames are counted (CRC/COBS/oversize) and skipped; undecodable
 messages are counted and skipped; sequence gaps are counted and reported as link events; a lost
-link is reopened every `reconnect_s`, and the gap is marked when frames resume.
+link is reopened every `reconnect_s`, and the gap is marked when frames resume. Each board's frames
+are an isolation boundary (`isolation.Faults`): whatever one message raises is counted by kind and
+the loop goes on. A hello whose constants the host cannot convert with (0 nH, a 0 period, a
+debounce beyond the board's own range) refuses the board by name. After a new hello the sequence
+restarts, so the frames lost over a restart are estimated from the time, not from seq numbers.
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import BoardConfig
+from capskin.config.schema import PARAM_RANGES
+from capskin.link.isolation import Faults, safe_text
 from capskin.link.transport import LinkLost, SerialTransport
 from capskin.outputs.status import BoardStatus
 from capskin.protocol import (
@@ -31,11 +37,20 @@ from capskin.protocol import (
     VersionError,
     decode,
     encode_frame,
+    enum_name,
 )
 from capskin.protocol.keys import PROTOCOL_MAJOR, SEQ_WRAP
 
 log = logging.getLogger(__name__)
 SILENCE_S = 2.0  # no frame for this long while live: the link is treated as lost
+# What a board's hello may say of a channel: the firmware's board-file ranges (board_config.py),
+# f_ref_hz from its clock range over the largest divider. Outside them pF are not computable.
+HELLO_CHANNEL_RANGES: dict[str, tuple[int, int]] = {
+    "l_nh": (100, 100_000_000),
+    "c_tank_ff": (0, 100_000_000),
+    "f_ref_hz": (1_000_000 // 0x3FF, 60_000_000),
+    "fin_sel": (1, 2),
+}
 
 
 @dataclass(frozen=True)
@@ -85,6 +100,9 @@ class BoardSession:
         self._cmd_seq = 0
         self._pending: dict[int, _Pending] = {}
         self._last_seq: int | None = None
+        self._last_sample_ns: int | None = None  # arrival of the last sample (a restart's gap estimate)
+        self._seq_restarted = False  # a hello came: the next sample's seq starts a new count
+        self.faults = Faults(self.cfg.name)
         self._gap_reason = ""  # set when a live link was lost: the next frame marks the gap
         self._warned = False
         self._next_try_ns = 0
@@ -184,8 +202,15 @@ class BoardSession:
             return
         except ProtocolError as exc:
             self.status.bad_messages += 1
-            log.debug("%s: bad message skipped: %s", self.cfg.name, exc)
+            self.faults.add("bad message", safe_text(exc))
             return
+        try:
+            self._dispatch(msg, payload, now_ns)
+        except Exception as exc:  # noqa: BLE001 - the isolation boundary of this board's frames
+            self.status.bad_messages += 1
+            self.faults.add(f"{type(msg).__name__.lower()} not handled", safe_text(exc))
+
+    def _dispatch(self, msg: Any, payload: bytes, now_ns: int) -> None:
         if isinstance(msg, Hello):
             self._on_hello(msg, payload, now_ns)
             return
@@ -193,6 +218,7 @@ class BoardSession:
             return  # frames before the hello cannot be converted (no channel constants yet)
         if isinstance(msg, Sample):
             self._check_seq(msg.seq, now_ns)
+            self._last_sample_ns = now_ns
             self.status.frames += 1
         elif isinstance(msg, ReferenceUpdate):
             self.status.reference_updates += 1
@@ -211,6 +237,7 @@ class BoardSession:
             log.error("%s: %s", self.cfg.name, problem)
             return
         self.hello = hello
+        self._seq_restarted = True  # a (re)started board counts its frames from its own start
         self.state = "live"
         self.status.connected = True
         if self._gap_reason:
@@ -228,7 +255,17 @@ class BoardSession:
     def _check_seq(self, seq: int, now_ns: int) -> None:
         last = self._last_seq
         self._last_seq = seq
+        restarted, self._seq_restarted = self._seq_restarted, False
         if last is None:
+            return
+        if restarted:  # a new hello: the board may have restarted its count; trust seq only if time agrees
+            assert self.hello is not None and self._last_sample_ns is not None
+            by_time = max(0, round((now_ns - self._last_sample_ns) / (self.hello.period_us * 1e3)) - 1)
+            by_seq = (seq - last - 1) % SEQ_WRAP
+            lost = by_seq if abs(by_seq - by_time) <= by_time // 2 + 2 else by_time
+            self.status.dropped += lost
+            self.on_event(LinkEvent(self.cfg.name, "gap", self._gap_reason or "restart", now_ns, lost))
+            self._gap_reason = ""
             return
         lost = (seq - last - 1) % SEQ_WRAP
         if lost or self._gap_reason:
@@ -257,12 +294,28 @@ def _log_chips(cfg: BoardConfig, hello: Hello) -> None:
 
 
 def check_hello(cfg: BoardConfig, hello: Hello) -> str:
-    """Why this board cannot serve this configuration ('' if it can); constant mismatches are logged."""
+    """Why this board cannot serve this configuration ('' if it can); constant mismatches are logged.
+
+    The hello's constants must lie in the ranges a firmware can report (HELLO_CHANNEL_RANGES,
+    PARAM_RANGES): outside them pF cannot be computed (0 nH) or detection is silenced (a debounce
+    of 2^64), so the board is refused, never served with null capacitances."""
     n = len(hello.channels)
+    lo, hi = PARAM_RANGES["period_us"]
+    if not lo <= hello.period_us <= hi:
+        return f"hello period_us {hello.period_us} is outside {lo}..{hi}"
+    for key, value in hello.params.items():
+        name = enum_name(Param, key)
+        if name in PARAM_RANGES and not PARAM_RANGES[name][0] <= value <= PARAM_RANGES[name][1]:
+            lo, hi = PARAM_RANGES[name]
+            return f"hello parameter {name} = {value} is outside {lo}..{hi}"
     for s in cfg.sensors:
         if s.channel >= n:
             return f"sensor {s.name} is on channel {s.channel} but the board has {n} channel(s)"
         ch = hello.channels[s.channel]
+        for attr, (lo, hi) in HELLO_CHANNEL_RANGES.items():
+            value = getattr(ch, attr)
+            if not lo <= value <= hi:
+                return f"hello channel {s.channel} ({s.name}) {attr} = {value} is outside {lo}..{hi}"
         mine = (s.l_nh, s.c_tank_ff, s.f_ref_hz, s.fin_sel)
         theirs = (ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel)
         if mine != theirs:

@@ -56,10 +56,18 @@ class Fanout:
         self.sinks.append(sink)
 
     def send(
-        self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int | None = None
+        self,
+        topic: str,
+        msg: dict[str, Any] | bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+        record: bool = True,
     ):
+        """`record=False`: the live outputs only (not the recording), e.g. "unknown" records."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         for sink in self.sinks:
+            if not record and isinstance(sink, RecorderSink):
+                continue
             try:
                 sink.send(topic, msg, log_time_ns, pub)
             except Exception as exc:  # an output must never take the daemon down

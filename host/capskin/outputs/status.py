@@ -35,7 +35,10 @@ class BoardStatus:
 
 
 def sensor_state(s: dict[str, Any]) -> str:
-    """One word per sensor: the safe reading wins (degraded shows even with contact)."""
+    """One word per sensor: the safe reading wins (degraded shows even with contact); "unknown" while
+    its board's link is down or its frames are late (mode "unknown"), never "clear"."""
+    if s.get("mode") == "unknown" or ("proximity" in s and s["proximity"] is None):
+        return "UNKNOWN"
     word = "CONTACT" if s.get("contact") else ("prox" if s.get("proximity", 0) > 0 else "clear")
     if s.get("degraded"):
         word = f"{word}?" if word != "clear" else "DEGRADED"

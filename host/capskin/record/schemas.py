@@ -23,11 +23,11 @@ CBOR_SCHEMA_TEXT = (
 _SENSOR = {
     "type": "object",
     "properties": {
-        "c": {"type": "number", "description": "electrode capacitance, pF"},
+        "c": {"type": ["number", "null"], "description": "electrode capacitance, pF (null: none)"},
         "base": {"type": ["number", "null"], "description": "reference in use, pF"},
-        "proximity": {"type": "number", "minimum": 0, "maximum": 1},
-        "contact": {"type": "boolean"},
-        "mode": {"type": "string"},
+        "proximity": {"type": ["number", "null"], "minimum": 0, "maximum": 1, "description": "null: unknown"},
+        "contact": {"type": ["boolean", "null"], "description": "null: unknown"},
+        "mode": {"type": "string", "description": "device, paused, moving, ..., unknown (no usable frame)"},
         "degraded": {"type": "boolean"},
         "flags": {"type": "integer", "description": "device flag bits"},
         "device_moving": {"type": "boolean", "description": "MOVING flag: device standstill updates held"},
@@ -45,6 +45,11 @@ DECISIONS_SCHEMA = {
         "board": {"type": "string"},
         "seq": {"type": "integer"},
         "joints_stale": {"type": "boolean"},
+        "link": {
+            "type": "string",
+            "description": "only in unknown records: the board's link state (closed, handshake, failed, "
+            "late, bad frame)",
+        },
         "sensors": {"type": "object", "additionalProperties": _SENSOR},
     },
     "required": ["timestamp", "t", "sensors"],
