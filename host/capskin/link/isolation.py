@@ -28,7 +28,9 @@ def safe_text(exc: BaseException, limit: int = 200) -> str:
 class Faults:
     """Bad inputs at one boundary, counted by kind; each kind logged at most once per `every_s`."""
 
-    def __init__(self, where: str, every_s: float = 10.0, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, where: str, every_s: float = 10.0, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self.where = where
         self.every_s = every_s
         self.clock = clock

@@ -44,8 +44,8 @@ import numpy as np
 from capskin.config import Config, SensorConfig
 from capskin.joints.sources import JointInput
 from capskin.joints.timemap import DeviceClock
-from capskin.link.isolation import Faults, safe_text
 from capskin.link.device_view import DeviceView, device_view
+from capskin.link.isolation import Faults, safe_text
 from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.contact import ProximityDebouncer
