@@ -9,7 +9,7 @@ import time
 
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, read_lines, stop, touch_pf
+from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
 
 LINES_TIMEOUT_S = 30.0
 
@@ -27,10 +27,10 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
     rec = tmp_path / "live.mcap"
     with FakeBoard(touch_pf) as fb:
         p = _start(fb, tmp_path, "--record", str(rec))
-        first = read_lines(p, 150, LINES_TIMEOUT_S)
+        first = read_lines(p, 200, LINES_TIMEOUT_S)  # a few "unknown" records before the hello
         out, err = stop(p, signal.SIGTERM)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in first + out.splitlines()]
+    live = frame_records(first + out.splitlines())
     assert len(live) >= 150 and any(m["sensors"]["s0"]["contact"] for m in live)
     info, msgs = read_recording(rec)
     assert not info.truncated  # SIGTERM closed the file cleanly (summary + footer)
@@ -59,7 +59,7 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     info, msgs = read_recording(rec)
     assert info.truncated
     decided = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
-    live_seqs = [json.loads(x)["seq"] for x in lines]
+    live_seqs = [m["seq"] for m in frame_records(lines)]
     assert decided[: len(live_seqs)] == live_seqs  # everything printed before the last flush is there
     r = subprocess.run(
         CLI + ["replay", str(rec), "--no-progress"], capture_output=True, text=True, timeout=60

@@ -12,7 +12,7 @@ import pytest
 from capskin.link.fake_board import FakeBoard
 from capskin.protocol import ReferenceUpdate, decode, encode
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, read_lines
+from support.daemon_process import CLI, frame_records, read_lines
 
 LINES_TIMEOUT_S = 40.0
 TOUCHED = 6  # a channel of the second chip
@@ -67,8 +67,8 @@ def test_two_chip_board_reference_updates_and_chip_ids(tmp_path):
         p.stdout.close()
         p.stderr.close()
     assert p.returncode == 0, err
-    decisions = [json.loads(x) for x in live]
-    assert len(decisions) >= 160
+    decisions = frame_records(live)
+    assert len(decisions) >= 150  # 160 lines read, a few of them "unknown" records before the hello
     assert all(sorted(d["sensors"]) == [f"s{i}" for i in range(8)] for d in decisions)
     last = decisions[-1]["sensors"]
     assert last[f"s{TOUCHED}"]["contact"] and not any(

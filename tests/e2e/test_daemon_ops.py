@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 
 from capskin.config import EXAMPLE_TOML
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, read_lines, stop, touch_pf
+from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
 
 LINES_TIMEOUT_S = 40.0
 
@@ -36,7 +35,7 @@ def test_sigint_closes_the_recording_cleanly(tmp_path):
     info, msgs = read_recording(rec)
     assert not info.truncated  # summary and footer written
     seqs = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
-    printed = [json.loads(x)["seq"] for x in first + out.splitlines()]
+    printed = [m["seq"] for m in frame_records(first + out.splitlines())]
     assert seqs == printed  # every decision printed is in the file, none lost at the end
 
 
@@ -48,7 +47,7 @@ def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
         p = _run(cfg, "--port", fb.url, "--record", str(rec), "--seconds", "3.5")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in out.splitlines()]
+    live = frame_records(out.splitlines())
     parts = [rec] + sorted(tmp_path.glob("rot.0*.mcap"))
     assert len(parts) >= 3, parts
     seqs = []
@@ -94,7 +93,7 @@ def test_two_boards_at_once(tmp_path):
         p = _run(cfg, "--port", left.url, "--port", right.url, "--record", str(rec), "--seconds", "3")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in out.splitlines()]
+    live = frame_records(out.splitlines())
     by_board = {b: [m for m in live if m["board"] == b] for b in ("left", "right")}
     assert len(by_board["left"]) > 50 and len(by_board["right"]) > 50
     assert all(set(m["sensors"]) == {"l0", "l1"} for m in by_board["left"])

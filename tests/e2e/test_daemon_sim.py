@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from capskin.record.mcap_reader import read_recording
+from support.daemon_process import frame_records
 
 CLI = [sys.executable, "-m", "capskin"]
 
@@ -24,7 +25,7 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "simulated board scenario demo" in r.stderr and "connected: capskin firmware" in r.stderr
-    live = [json.loads(x) for x in r.stdout.splitlines()]
+    live = frame_records(r.stdout.splitlines())
     assert len(live) > 300, r.stderr[-2000:]  # 100 frames/s simulated, roughly wall time here
     seqs = [m["seq"] for m in live]
     assert all((b - a) % 65536 == 1 for a, b in zip(seqs, seqs[1:], strict=False)), "frames lost"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -38,3 +39,10 @@ def stop(p: subprocess.Popen, sig: int) -> tuple[str, str]:
     p.stdout.close()
     p.stderr.close()
     return out, err
+
+
+def frame_records(lines: list[str]) -> list[dict]:
+    """The JSON lines that decide a frame; "unknown" records (a `link` key: board not live, frames
+    late) are live-only, so a replay gives exactly these."""
+    records = [json.loads(x) for x in lines]
+    return [r for r in records if "link" not in r]
