@@ -9,7 +9,9 @@ order and stored in a `JointBuffer`. A bad message is counted and skipped, never
 UDP datagram (one message each), JSON text or CBOR with the same map (docs/daemon.md):
     {"type": "joints", "timestamp": 1765730000.125, "angles_rad": {"j1": 0.1, "j2": -0.5}}
 `timestamp` (float s, host clock `time.time()`) is optional: without it the receive time is used.
-`angles_rad` may also be a list in the order of `joints.names`.
+`angles_rad` may also be a list in the order of `joints.names`. A timestamp more than MAX_AHEAD_S
+ahead of the receive time (or MAX_BEHIND_S behind it) is refused: one datagram dated a day ahead
+would otherwise make every later sample "out of order" and the joints stale for a day.
 """
 
 from __future__ import annotations
@@ -25,9 +27,31 @@ import cbor2
 
 from capskin.config import JointMap
 from capskin.joints.buffer import JointBuffer
+from capskin.link.isolation import Faults, safe_text
 
 log = logging.getLogger(__name__)
 MAX_DATAGRAM = 65535
+MAX_AHEAD_S = 1.0  # a joints timestamp this far past the host clock is refused (clock skew allowance)
+MAX_BEHIND_S = 60.0  # and one this old (stale anyway, far beyond any max_age_s)
+
+
+def _number(value: object) -> float | None:
+    """value as a finite float, None if it is not a number (bool, text, inf, an int beyond float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        x = float(value)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _show(value: object) -> str:
+    """A short description of a received value (repr of a 400-digit int is long, of 5000 raises)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
+        return f"an integer of {value.bit_length()} bits"
+    text = repr(value) if isinstance(value, (int, float, str, bool, type(None))) else type(value).__name__
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 class JointMessageError(ValueError):
@@ -59,9 +83,10 @@ class JointInput:
             raw = list(values)
         out = []
         for m, v in zip(self.maps, raw, strict=True):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise JointMessageError(f"joint {m.source!r} is not a finite number: {v!r}")
-            out.append(m.scale * float(v) + m.offset_rad)
+            x = _number(v)
+            if x is None or not math.isfinite(m.scale * x + m.offset_rad):
+                raise JointMessageError(f"joint {m.source!r} is not a finite number: {_show(v)}")
+            out.append(m.scale * x + m.offset_rad)
         before = self.buffer.n_pushed
         self.buffer.push(t_host_s, out)
         if self.on_push is not None and self.buffer.n_pushed > before:
@@ -83,15 +108,26 @@ def parse_joint_message(data: bytes) -> tuple[float | None, Mapping[str, float] 
         raise JointMessageError(f"not JSON or CBOR: {exc}") from exc
     if not isinstance(msg, dict):
         raise JointMessageError("message is not a map")
-    if msg.get("type", "joints") != "joints":
-        raise JointMessageError(f"type is {msg.get('type')!r}, expected 'joints'")
-    ts = msg.get("timestamp")
-    if ts is not None and (isinstance(ts, bool) or not isinstance(ts, (int, float)) or not math.isfinite(ts)):
-        raise JointMessageError(f"timestamp is not a number: {ts!r}")
+    kind = msg.get("type", "joints")
+    if not isinstance(kind, str) or kind != "joints":
+        raise JointMessageError(f"type is {_show(kind)}, expected 'joints'")
+    raw_ts = msg.get("timestamp")
+    ts = None if raw_ts is None else _number(raw_ts)
+    if raw_ts is not None and ts is None:
+        raise JointMessageError(f"timestamp is not a number: {_show(raw_ts)}")
     angles = msg.get("angles_rad")
     if not isinstance(angles, (dict, list)):
         raise JointMessageError("angles_rad is missing or not a map/list")
-    return (float(ts) if ts is not None else None), angles
+    return ts, angles
+
+
+def check_timestamp(ts: float, now_s: float) -> float:
+    """ts if it is plausible on the host clock `now_s`; JointMessageError otherwise."""
+    if ts > now_s + MAX_AHEAD_S:
+        raise JointMessageError(f"timestamp {ts - now_s:.3g} s ahead of this host's clock")
+    if ts < now_s - MAX_BEHIND_S:
+        raise JointMessageError(f"timestamp {now_s - ts:.3g} s behind this host's clock")
+    return ts
 
 
 class UdpJointSource:
@@ -107,6 +143,7 @@ class UdpJointSource:
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
         self.n_received = 0
+        self.faults = Faults(f"joints UDP {host}:{port}")
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -122,10 +159,14 @@ class UdpJointSource:
             self.n_received += 1
             try:
                 ts, angles = parse_joint_message(data)
-                self.joints.push(ts if ts is not None else self.clock(), angles)
-            except (JointMessageError, ValueError) as exc:
+                now = self.clock()
+                self.joints.push(now if ts is None else check_timestamp(ts, now), angles)
+            except JointMessageError as exc:
                 self.joints.n_bad += 1
-                log.debug("bad joints datagram skipped: %s", exc)
+                self.faults.add("bad joints datagram", safe_text(exc))
+            except Exception as exc:  # noqa: BLE001 - the isolation boundary of this joint source
+                self.joints.n_bad += 1
+                self.faults.add("joints datagram not usable", safe_text(exc))
 
     def close(self) -> None:
         self.sock.close()

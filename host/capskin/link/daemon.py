@@ -97,16 +97,7 @@ class Daemon:
         failed: list[str] = []
         try:
             while not self._stop:
-                n = 0
-                for src in self.sources:
-                    n += self._poll(src, type(src).__name__)
-                for s in self.sessions:
-                    n += self._poll(s, s.cfg.name)
-                self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
-                if self.status_line is not None:
-                    self.status_line.update(
-                        [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
-                    )
+                n = self.step()
                 if self.stop_after_s and time.monotonic() - start >= self.stop_after_s:
                     break
                 if self.until is not None and self.until():
@@ -123,6 +114,21 @@ class Daemon:
         if failed:
             log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
+
+    def step(self) -> int:
+        """One pass of the loop: every input polled, unknown records, the status line; returns the
+        number of messages handled (0: the loop sleeps a little)."""
+        n = 0
+        for src in self.sources:
+            n += self._poll(src, type(src).__name__)
+        for s in self.sessions:
+            n += self._poll(s, s.cfg.name)
+        self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
+        if self.status_line is not None:
+            self.status_line.update(
+                [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
+            )
+        return n
 
     def _poll(self, source: Any, name: str) -> int:
         try:

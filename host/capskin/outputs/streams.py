@@ -34,6 +34,9 @@ class UdpSink:
         self.topics = set(topics)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
+        # connect() binds the sending socket to the interface that reaches the configured host
+        # (127.0.0.1 for the default), never 0.0.0.0, and makes the kernel drop datagrams from others
+        self.sock.connect(self.address)
         self.n_sent = 0
         self.n_dropped = 0
 
@@ -54,7 +57,7 @@ class UdpSink:
             self.n_dropped += 1
             return
         try:
-            self.sock.sendto(data, self.address)
+            self.sock.send(data)
             self.n_sent += 1
         except (BlockingIOError, ConnectionRefusedError, InterruptedError):
             self.n_dropped += 1  # nobody listening yet, or the receiver is slow: a live view may drop
