@@ -7,11 +7,17 @@ the joint source, looked up per frame by device time (`VirtualBoard.joint_angles
 
 Without `--config`, a scenario also decides the sensors (its electrodes on channels 0.., e.g.
 `link1`, `link2`), the sample period and the joints (`source = "sim"`, the arm's joint names).
+
+A virtual board that dies (its Node process killed, a broken pipe) is restarted behind the same
+pty, as an unplugged real board is replugged: the session sees silence, then a new hello. The run
+ends only after RESTART_LIMIT restarts in a row fail.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +26,8 @@ from capskin.config import Config, ConfigError, JointsConfig
 SIM_PORTS = ("", "sim")
 N_CHANNELS = 4  # the virtual board's FDC2214s: 4 channels (firmware board_config defaults)
 END_MARGIN_S = 0.3  # run this long past the scenario's end so the last frames arrive
+RESTART_LIMIT = 5  # failed restarts in a row before the run gives the simulated board up
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -105,12 +113,16 @@ class SimBoard:
 
         self.plan = plan
         self.board = VirtualBoard(plan.source, fast=fast, speed=speed)
+        self.failed_restarts = 0
+        self._restarting: threading.Thread | None = None
 
     def __enter__(self) -> SimBoard:
         self.board.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._restarting is not None:
+            self._restarting.join(timeout=60)
         self.board.stop()
 
     @property
@@ -125,11 +137,32 @@ class SimBoard:
         return self.board.t_us * 1e-6
 
     def done(self) -> bool:
-        """The scenario is over (plus a margin for the last frames), or the board died."""
+        """The scenario is over (plus a margin for the last frames), or the board died and could
+        not be restarted RESTART_LIMIT times in a row."""
         if self.board.error is not None:
-            return True
+            return not self._restart_in_background()
         d = self.plan.duration_s
         return d is not None and self.sim_time_s >= d + END_MARGIN_S
+
+    def _restart_in_background(self) -> bool:
+        """Start a restart (the daemon loop goes on serving other boards); False once given up."""
+        if self._restarting is not None and self._restarting.is_alive():
+            return True
+        if self.failed_restarts >= RESTART_LIMIT:
+            return False
+        log.warning("simulated board: %s; restarting it (as a replugged board)", self.board.error)
+        self._restarting = threading.Thread(target=self._restart, name="vboard-restart", daemon=True)
+        self._restarting.start()
+        return True
+
+    def _restart(self) -> None:
+        try:
+            self.board.restart()
+        except Exception as exc:  # noqa: BLE001 - node missing, boot timeout...: counted, retried
+            self.failed_restarts += 1
+            self.board.error = f"virtual board restart failed ({self.failed_restarts}): {exc}"
+        else:
+            self.failed_restarts = 0
 
     def describe(self) -> str:
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"

@@ -125,6 +125,7 @@ class VirtualBoard:
         self.steps = 0  # App.step() calls the firmware ran
         self._reader_gone = False
         self.error: str | None = None
+        self.restarts = 0  # restart() calls (the bridge died and was started again)
         self.log: deque[str] = deque(maxlen=200)
 
     # ---- life cycle ------------------------------------------------------------------------
@@ -134,7 +135,8 @@ class VirtualBoard:
             raise VirtualBoardError("node not found: install Node.js 20")
         if not RUNTIME_PKG.is_dir():
             raise VirtualBoardError(f"MicroPython runtime missing at {RUNTIME_PKG}: run ./tools/setup-env")
-        self._pty = PtyPort()
+        if self._pty is None or self._pty.closed:
+            self._pty = PtyPort()
         self._proc = subprocess.Popen(
             [node, str(BRIDGE)],
             cwd=JS_DIR,
@@ -153,7 +155,22 @@ class VirtualBoard:
         self._ticker.start()
         return self
 
+    def restart(self, boot_timeout_s: float = 30.0) -> VirtualBoard:
+        """Power-cycle: a new firmware process behind the same pty, so the host's open port stays
+        valid and sees what an unplugged and replugged board gives (silence, then a hello)."""
+        self._stop_bridge()
+        self._stop = threading.Event()
+        self.error = None
+        self.restarts += 1
+        return self.start(boot_timeout_s)
+
     def stop(self) -> None:
+        self._stop_bridge()
+        if self._pty is not None:
+            self._pty.close()
+        self.mode = "off"
+
+    def _stop_bridge(self) -> None:
         self._stop.set()
         if self._ticker is not None:
             self._ticker.join(timeout=5)
@@ -166,8 +183,6 @@ class VirtualBoard:
             for stream in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
                 if stream is not None:
                     stream.close()
-        if self._pty is not None:
-            self._pty.close()
         self.mode = "off"
 
     def __enter__(self) -> VirtualBoard:
