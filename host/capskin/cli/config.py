@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from capskin.config import EXAMPLE_TOML, ConfigError, load_config
+from capskin.config.schema import require_boards
 
 
 def register(subparsers) -> None:
@@ -21,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(EXAMPLE_TOML)
         return 0
     try:
-        cfg = load_config(args.check)
+        cfg = require_boards(load_config(args.check))
     except ConfigError as exc:
         print(f"capskin config: {exc}", file=sys.stderr)
         return 2

@@ -11,6 +11,7 @@ import logging
 import sys
 
 from capskin.config import Config, ConfigError, default_config, load_config
+from capskin.config.schema import require_boards
 
 
 def register(subparsers) -> None:
@@ -41,7 +42,7 @@ def register(subparsers) -> None:
 
 def resolve(args: argparse.Namespace) -> Config:
     """Config with --port overrides applied (pure; raises ConfigError)."""
-    cfg = load_config(args.config) if args.config else default_config()
+    cfg = require_boards(load_config(args.config)) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
         raise ConfigError(
             cfg.source, "boards", f"{len(args.port)} --port given, config has {len(cfg.boards)} board(s)"

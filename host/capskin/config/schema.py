@@ -246,10 +246,25 @@ def _sensor(t: _Table, chips: int, board: str) -> SensorConfig:
     return s
 
 
+def _check_hysteresis(pt: _Table, params: dict[str, int]) -> None:
+    """The board nacks hysteresis_ff >= touch_offset_ff (standstill.set_params): say so at --check."""
+    from capskin.paths import import_firmware_module
+
+    defaults = import_firmware_module("standstill").PARAMS
+    touch = params.get("touch_offset_ff", defaults["touch_offset_ff"][0])
+    hysteresis = params.get("hysteresis_ff", defaults["hysteresis_ff"][0])
+    if hysteresis >= touch:
+        where = "hysteresis_ff" if "hysteresis_ff" in params else "touch_offset_ff"
+        raise pt.fail(
+            where, f"hysteresis_ff {hysteresis} must be below touch_offset_ff {touch} (the board refuses it)"
+        )
+
+
 def _board(t: _Table, index: int) -> BoardConfig:
     pt = t.table("params")
     params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
     pt.done()
+    _check_hysteresis(pt, params)
     chips = t.integer("chips", 1, 1, MAX_CHIPS)
     port = t.get("port", str, "")
     sensors = tuple(_sensor(st, chips, t.where) for st in t.tables("sensors"))
@@ -404,6 +419,36 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         model=_model(top.table("model")),
     )
     top.done()
+    _check_basis_size(top, cfg)
+    return cfg
+
+
+MAX_BASIS_TERMS = 2000  # pose-model terms per sensor: its Gram matrix is terms^2 doubles (32 MB here)
+
+
+def _check_basis_size(top: _Table, cfg: Config) -> None:
+    """degree and the number of joints together size every sensor's fit: refuse what cannot fit."""
+    import math
+
+    n_joints = len(cfg.joints.names)
+    degree = int(cfg.model.get("degree", 4))
+    if n_joints and math.comb(n_joints + degree, degree) > MAX_BASIS_TERMS:
+        from capskin.model.basis import exponents
+
+        inter = cfg.model.get("max_interaction")
+        n = len(exponents(n_joints, degree, None if inter is None else int(inter)))
+        if n > MAX_BASIS_TERMS:
+            raise ConfigError(
+                top.source,
+                "model.degree",
+                f"{degree} with {n_joints} joints gives {n} terms per sensor (at most {MAX_BASIS_TERMS})",
+            )
+
+
+def require_boards(cfg: Config) -> Config:
+    """cfg if it has a board to run; an empty file is a mistake, never "ok, nothing to do"."""
+    if not cfg.boards:
+        raise ConfigError(cfg.source, "boards", "no [[boards]]: nothing to run (see `capskin config --example`)")
     return cfg
 
 
@@ -422,6 +467,8 @@ def loads_config(text: str, source: str = "<config>") -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, "", f"not valid TOML: {exc}") from exc
+    except RecursionError:  # tomllib recurses per nesting level (a 100,000-deep array)
+        raise ConfigError(source, "", "not valid TOML: nested too deeply") from None
     return parse_config(data, source)
 
 

@@ -12,6 +12,17 @@ from dataclasses import dataclass, fields, replace
 
 DEVICE_DEBOUNCE = 3  # CONTRACTS.md run-time parameters: `debounce` default (samples)
 DEVICE_HYSTERESIS_FF = 150  # `hysteresis_ff` default
+# Upper bounds of fields that size buffers or can silence detection (a prox_debounce of 10^5 never
+# reports proximity; 10^9 allocates ~30 GiB at the first frame): generous, far above any use.
+MAX_DEBOUNCE = 1000  # samples, as the board's own `debounce` range
+MAX_EPSILON = 10_000  # samples (a ring of this per sensor)
+MAX_GAMMA = 1_000_000  # samples
+MAX_TIME_S = 3600.0  # gamma_s, epsilon_s (converted to samples), settle_s, still_hold_s
+MAX_DEGREE = 12
+MAX_BINS = 4096  # coverage_bins (a histogram per joint per sensor)
+MAX_COMBO_BINS = 256
+MAX_COMBO_CELLS = 1_000_000  # cells per sensor
+MAX_REFRESH = 4096  # exact re-solves per frame
 
 
 @dataclass(frozen=True)
@@ -49,24 +60,26 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)
-        _int_at_least("gamma", self.gamma, 1)
-        _int_at_least("epsilon", self.epsilon, 1)
+        _int_in("gamma", self.gamma, 1, MAX_GAMMA)
+        _int_in("epsilon", self.epsilon, 1, MAX_EPSILON)
         if self.gamma_s is not None:
             _positive("gamma_s", self.gamma_s)
+            _at_most("gamma_s", self.gamma_s, MAX_TIME_S)
         if self.epsilon_s is not None:
             _positive("epsilon_s", self.epsilon_s)
-        _int_at_least("degree", self.degree, 0)
+            _at_most("epsilon_s", self.epsilon_s, MAX_EPSILON * 0.01)  # MAX_EPSILON samples at 100 Hz
+        _int_in("degree", self.degree, 0, MAX_DEGREE)
         if self.max_interaction is not None:
             _int_at_least("max_interaction", self.max_interaction, 1)
         _positive("ridge", self.ridge)
         _positive("velocity_scale_rad_s", self.velocity_scale_rad_s)
-        _int_at_least("coverage_bins", self.coverage_bins, 1)
+        _int_in("coverage_bins", self.coverage_bins, 1, MAX_BINS)
         _int_at_least("min_seen", self.min_seen, 0)
-        _int_at_least("combo_bins", self.combo_bins, 1)
-        _int_at_least("combo_cells", self.combo_cells, 1)
+        _int_in("combo_bins", self.combo_bins, 1, MAX_COMBO_BINS)
+        _int_in("combo_cells", self.combo_cells, 1, MAX_COMBO_CELLS)
         _int_at_least("min_samples", self.min_samples, 0)
         _positive("c_limit_pf", self.c_limit_pf)
-        _int_at_least("refresh_per_frame", self.refresh_per_frame, 0)
+        _int_in("refresh_per_frame", self.refresh_per_frame, 0, MAX_REFRESH)
 
     @property
     def in_seconds(self) -> bool:
@@ -76,10 +89,10 @@ class ModelConfig:
         """gamma_s/epsilon_s converted to samples at this sample period (then cleared)."""
         _positive("period_s", period_s)
         kw: dict[str, object] = {"gamma_s": None, "epsilon_s": None}
-        if self.gamma_s is not None:
-            kw["gamma"] = max(1, round(self.gamma_s / period_s))
+        if self.gamma_s is not None:  # clamped: a fast board must not turn seconds into a bound error
+            kw["gamma"] = min(MAX_GAMMA, max(1, round(self.gamma_s / period_s)))
         if self.epsilon_s is not None:
-            kw["epsilon"] = max(1, round(self.epsilon_s / period_s))
+            kw["epsilon"] = min(MAX_EPSILON, max(1, round(self.epsilon_s / period_s)))
         return replace(self, **kw)
 
 
@@ -117,9 +130,11 @@ class FusionConfig:
         _positive("disagree_proximity", self.disagree_proximity)
         _non_negative("recal_max_proximity", self.recal_max_proximity)
         _non_negative("follow_pf_s", self.follow_pf_s)
-        _int_at_least("prox_debounce", self.prox_debounce, 1)
+        _int_in("prox_debounce", self.prox_debounce, 1, MAX_DEBOUNCE)
         if self.debounce is not None:
-            _int_at_least("debounce", self.debounce, 1)
+            _int_in("debounce", self.debounce, 1, MAX_DEBOUNCE)
+        _at_most("still_hold_s", self.still_hold_s, MAX_TIME_S)
+        _at_most("settle_s", self.settle_s, MAX_TIME_S)
         if self.hysteresis_pf is not None:
             _non_negative("hysteresis_pf", self.hysteresis_pf)
             if self.hysteresis_pf >= self.touch_offset_pf:
@@ -185,6 +200,17 @@ def _positive(name: str, value: float) -> None:
 def _non_negative(name: str, value: float) -> None:
     if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
         raise ValueError(f"{name}: must be a finite number >= 0, got {value!r}")
+
+
+def _int_in(name: str, value: int, low: int, high: int) -> None:
+    _int_at_least(name, value, low)
+    if value > high:
+        raise ValueError(f"{name}: must be a whole number in {low}..{high}, got {value!r}")
+
+
+def _at_most(name: str, value: float, high: float) -> None:
+    if value > high:
+        raise ValueError(f"{name}: must be at most {high:g}, got {value!r}")
 
 
 def _int_at_least(name: str, value: int, low: int) -> None:

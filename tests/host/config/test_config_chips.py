@@ -65,12 +65,31 @@ def test_param_ranges_are_the_firmwares():
     assert {k: (lo, hi) for k, (_, lo, hi) in firmware.items()} == {
         k: r for k, r in PARAM_RANGES.items() if k != "period_us"
     }
+    # the board's cross-field rule (standstill.set_params): hysteresis_ff below touch_offset_ff
+    other = {"touch_offset_ff": ("hysteresis_ff", 0), "hysteresis_ff": ("touch_offset_ff", 1_000_000)}
     for name, (lo, hi) in PARAM_RANGES.items():
         for value, ok in ((lo, True), (hi, True), (lo - 1, False), (hi + 1, False)):
             data = copy.deepcopy(BASE)
-            data["boards"][0]["params"] = {name: value}
-            if ok:
-                assert parse_config(data).boards[0].params == {name: value}
+            params = {name: value}
+            if name in other:
+                params[other[name][0]] = other[name][1]
+            data["boards"][0]["params"] = params
+            if ok and name == "hysteresis_ff" and value >= 1_000_000:  # never below any touch offset
+                with pytest.raises(ConfigError, match="must be below touch_offset_ff"):
+                    parse_config(data)
+            elif ok:
+                assert parse_config(data).boards[0].params == params
             else:
                 with pytest.raises(ConfigError, match=rf"boards\[0\].params.{name}: {value} is out of range"):
                     parse_config(data)
+
+
+@pytest.mark.parametrize(
+    "params, field",
+    [({"hysteresis_ff": 1000}, "hysteresis_ff"), ({"touch_offset_ff": 150}, "touch_offset_ff")],
+)
+def test_hysteresis_not_below_touch_offset_fails_check(params, field):
+    data = copy.deepcopy(BASE)
+    data["boards"][0]["params"] = params
+    with pytest.raises(ConfigError, match=rf"params.{field}: hysteresis_ff \d+ must be below touch_offset_ff"):
+        parse_config(data)
