@@ -448,7 +448,8 @@ def _check_basis_size(top: _Table, cfg: Config) -> None:
 def require_boards(cfg: Config) -> Config:
     """cfg if it has a board to run; an empty file is a mistake, never "ok, nothing to do"."""
     if not cfg.boards:
-        raise ConfigError(cfg.source, "boards", "no [[boards]]: nothing to run (see `capskin config --example`)")
+        problem = "no [[boards]]: nothing to run (see `capskin config --example`)"
+        raise ConfigError(cfg.source, "boards", problem)
     return cfg
 
 

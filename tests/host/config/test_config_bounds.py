@@ -48,7 +48,8 @@ def test_prox_debounce_in_range_is_accepted(n):
 def test_degree_and_joints_together_are_bounded():
     joints = '[joints]\nsource = "udp"\nnames = ["a", "b", "c", "d", "e", "f", "g"]\n'
     loads_config(BOARD + joints + "[model]\ndegree = 4\n")  # 330 terms
-    with pytest.raises(ConfigError, match=rf"model\.degree: 10 with 7 joints .* \(at most {MAX_BASIS_TERMS}\)"):
+    expect = rf"model\.degree: 10 with 7 joints .* \(at most {MAX_BASIS_TERMS}\)"
+    with pytest.raises(ConfigError, match=expect):
         loads_config(BOARD + joints + "[model]\ndegree = 10\n")
 
 

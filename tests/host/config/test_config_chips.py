@@ -91,5 +91,6 @@ def test_param_ranges_are_the_firmwares():
 def test_hysteresis_not_below_touch_offset_fails_check(params, field):
     data = copy.deepcopy(BASE)
     data["boards"][0]["params"] = params
-    with pytest.raises(ConfigError, match=rf"params.{field}: hysteresis_ff \d+ must be below touch_offset_ff"):
+    expect = rf"params.{field}: hysteresis_ff \d+ must be below touch_offset_ff"
+    with pytest.raises(ConfigError, match=expect):
         parse_config(data)
