@@ -46,7 +46,9 @@ def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progres
     n, problem = replay_recording(path, cfg, _emit if jsonl else None, record, progress)
     if problem:
         print(
-            f"capskin replay: {path}: recording ends early ({problem}); {n} frames replayed", file=sys.stderr
+            f"capskin replay: {path}: recording ends early ({problem}); {n} frames replayed; "
+            f"`capskin recover {path}` rewrites it into a complete MCAP file other readers open",
+            file=sys.stderr,
         )
     return 0
 

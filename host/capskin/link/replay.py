@@ -21,7 +21,7 @@ from capskin.outputs.status import ProgressLine
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
 from capskin.record.csv_reader import CsvError, read_csv
-from capskin.record.mcap_reader import Recording, iter_recording
+from capskin.record.mcap_reader import Recording, RecordingError, iter_recording
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -66,10 +66,11 @@ def replay_recording(
     pipe = Pipeline(cfg, out, joints, record_raw=bool(record))
     rec = Recording(path)
     bar = ProgressLine(os.path.getsize(path)) if progress else None
-    n_bad = 0
+    n_bad = n_device = 0
     try:
         for i, m in enumerate(iter_recording(path, rec)):
-            if m.topic.endswith("/device"):
+            if m.topic.endswith("/device") and m.topic.startswith("/capskin/"):
+                n_device += 1
                 board = m.topic.split("/")[2]
                 try:
                     msg = decode(m.data)
@@ -95,6 +96,12 @@ def replay_recording(
         if bar is not None:
             bar.close()
         out.close()
+    if n_device == 0:  # e.g. another tool's MCAP with --config: 0 decisions is not a result
+        topics = sorted({ch.topic for ch in rec.channels.values()})
+        shown = ", ".join(topics[:5]) + (", ..." if len(topics) > 5 else "") if topics else "none"
+        raise RecordingError(
+            f"{path}: no capskin device frames (/capskin/<board>/device) in this recording; topics: {shown}"
+        )
     problem = f"truncated at byte {rec.truncated_at}: {rec.problem}" if rec.truncated else ""
     return pipe.n_decisions, problem
 

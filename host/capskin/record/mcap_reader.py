@@ -64,6 +64,17 @@ class _CountingFile:
 def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[RecordedMessage]:
     """Yield messages in file order; fill `rec` with metadata, schemas, channels and truncation."""
     rec = rec if rec is not None else Recording(str(path))
+    for record in iter_records(path, rec):
+        if isinstance(record, Message):
+            ch = rec.channels[record.channel_id]
+            yield RecordedMessage(
+                ch.topic, ch.message_encoding, record.log_time, record.publish_time, record.data
+            )
+
+
+def iter_records(path: str | Path, rec: Recording) -> Iterator[Schema | Channel | Metadata | Message]:
+    """The file's Schema, Channel, Metadata and Message records in file order, up to a torn tail
+    (`rec.truncated`); messages of a channel never declared are left out."""
     try:
         fh = open(path, "rb")
     except OSError as exc:
@@ -91,13 +102,12 @@ def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[R
             elif isinstance(record, Metadata):
                 rec.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Message):
-                ch = rec.channels.get(record.channel_id)
-                if ch is None:
+                if record.channel_id not in rec.channels:
                     continue
                 rec.n_messages += 1
-                yield RecordedMessage(
-                    ch.topic, ch.message_encoding, record.log_time, record.publish_time, record.data
-                )
+            else:
+                continue
+            yield record
 
 
 def read_recording(path: str | Path) -> tuple[Recording, list[RecordedMessage]]:
