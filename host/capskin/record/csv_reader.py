@@ -3,7 +3,9 @@
 The header names the columns (any order; other columns are ignored); `#` lines are comments.
 A malformed row (wrong field count, not a number, non-finite, time not increasing) is reported
 with its line number: with `stop_on_error` the read stops with CsvError, otherwise the row is
-skipped and reported through `on_error` (a warning by default). Never silent.
+skipped and reported through `on_error` (a warning by default). Never silent: a header naming a
+column twice, a file with no data rows, a jump in `t` of more than MAX_T_JUMP_S, a byte that is not
+UTF-8 (with its line) are errors too; a UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 log = logging.getLogger(__name__)
+MAX_T_JUMP_S = 86400.0  # a step in `t` beyond a day is a broken time column, not a pause
 
 
 class CsvError(ValueError):
@@ -63,11 +66,12 @@ def read_csv(
 def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHeader]:
     name = str(path)
     try:
-        fh = open(path, newline="", encoding="utf-8")
+        fh = open(path, "rb")
     except OSError as exc:
         raise CsvError(name, 0, f"cannot read: {exc.strerror or exc}") from exc
     with fh:
-        reader = csv.reader(line for line in fh)
+        reader = csv.reader(_text_lines(fh, name, stop_on_error, on_error))
+        n_rows = 0
         header: list[str] | None = None
         cols: list[tuple[int, str, str]] = []
         t_col = -1
@@ -80,6 +84,9 @@ def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHe
                 header = [f.strip() for f in fields]
                 if "t" not in header:
                     raise CsvError(name, line, "header has no `t` column")
+                twice = sorted({h for h in header if h and header.count(h) > 1})
+                if twice:
+                    raise CsvError(name, line, f"header names column {twice[0]!r} twice")
                 t_col = header.index("t")
                 for i, h in enumerate(header):
                     for prefix, kind in (("cap_", "cap"), ("joint_", "joint")):
@@ -99,6 +106,10 @@ def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHe
                 t_s = _number(name, line, "t", fields[t_col])
                 if t_s <= last_t:
                     raise CsvError(name, line, f"t = {t_s} does not increase (previous {last_t})")
+                if last_t > -math.inf and t_s - last_t > MAX_T_JUMP_S:
+                    raise CsvError(
+                        name, line, f"t jumps by {t_s - last_t:.6g} s (previous {last_t}), more than a day"
+                    )
                 cap, joints = {}, {}
                 for i, kind, n in cols:
                     v = _number(name, line, header[i], fields[i])
@@ -109,9 +120,30 @@ def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHe
                 on_error(err)
                 continue
             last_t = t_s
+            n_rows += 1
             yield CsvRow(line, t_s, cap, joints)
         if header is None:
             raise CsvError(name, 1, "no header row")
+        if n_rows == 0:
+            raise CsvError(name, reader.line_num, "no data rows after the header")
+
+
+def _text_lines(fh, name: str, stop_on_error: bool, on_error: Callable[[CsvError], None]) -> Iterator[str]:
+    """The file's lines as text, decoded one by one so a bad byte is reported with its line."""
+    for line, raw in enumerate(fh, 1):
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            err = CsvError(
+                name,
+                line,
+                f"byte 0x{raw[exc.start]:02x} at column {exc.start + 1} is not UTF-8 (save as UTF-8)",
+            )
+            if stop_on_error:
+                raise err from None
+            on_error(err)
+            text = "\n"  # an empty line: skipped, the line count stays right
+        yield text.removeprefix("\ufeff") if line == 1 else text
 
 
 def _number(path: str, line: int, column: str, text: str) -> float:
