@@ -1,6 +1,7 @@
 """Daemon-level fuzz: hostile UDP joint datagrams (400-digit angles, integer, 1e300 and day-ahead
-timestamps, any bytes) while a fake board streams; after each, good joints make the frames fresh
-again and the daemon keeps deciding. The loop is driven by `Daemon.step()` in the test's thread."""
+timestamps, any bytes) and valid-CRC frames with hostile CBOR from the board, while a fake board
+streams; after each, good joints make the frames fresh again and the daemon keeps deciding. The
+loop is driven by `Daemon.step()` in the test's thread."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from capskin.link.daemon import Daemon
 from capskin.link.fake_board import FakeBoard
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_fuzz_session import hostile_frames
 
 LIVENESS_S = 30.0  # generous: a loaded 2-core machine; the assertion is "it comes", not how fast
 
@@ -44,7 +46,7 @@ def rig():
         cap = Capture()
         d.out.add(cap)
         tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        yield d, cap, tx, d.sources[0].address
+        yield d, cap, tx, d.sources[0].address, fb
         tx.close()
         d.close()
 
@@ -96,7 +98,7 @@ hostile = st.one_of(
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(hostile, min_size=1, max_size=4))
 def test_hostile_joint_datagrams_never_stop_or_stale_the_daemon(rig, datagrams):
-    d, cap, tx, addr = rig
+    d, cap, tx, addr, _ = rig
     _fresh_decision_after(d, cap, tx, addr, 0.0)  # the board is live and the joints fresh
     t0 = time.time()
     for data in datagrams:
@@ -105,4 +107,17 @@ def test_hostile_joint_datagrams_never_stop_or_stale_the_daemon(rig, datagrams):
     last = _fresh_decision_after(d, cap, tx, addr, t0)
     assert d.sessions[0].state == "live"
     assert all(isinstance(s["degraded"], bool) for s in last["sensors"].values())
+    del cap.decisions[:-10]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(hostile_frames(), min_size=1, max_size=5))
+def test_hostile_board_frames_never_stop_the_daemon(rig, frames):
+    d, cap, tx, addr, fb = rig
+    _fresh_decision_after(d, cap, tx, addr, 0.0)
+    t0 = time.time()
+    for data in frames:
+        fb.inject(data)
+    last = _fresh_decision_after(d, cap, tx, addr, t0)
+    assert d.sessions[0].state == "live" and last["board"] == "board0"
     del cap.decisions[:-10]
