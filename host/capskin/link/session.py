@@ -196,7 +196,10 @@ class BoardSession:
             msg = decode(payload)
         except VersionError as exc:
             self.status.bad_messages += 1
-            self.state = "failed" if self.state == "handshake" else self.state
+            if self.state != "handshake":  # one message of another version mid-run: counted, no flood
+                self.faults.add("other protocol version", safe_text(exc))
+                return
+            self.state = "failed"
             self.on_event(LinkEvent(self.cfg.name, "error", str(exc), now_ns))
             log.error("%s: %s", self.cfg.name, exc)
             return
@@ -258,11 +261,13 @@ class BoardSession:
         restarted, self._seq_restarted = self._seq_restarted, False
         if last is None:
             return
-        if restarted:  # a new hello: the board may have restarted its count; trust seq only if time agrees
+        if restarted:  # a new hello: the board may have restarted its count
             assert self.hello is not None and self._last_sample_ns is not None
+            # frames the board can have sent meanwhile (arrivals come in bursts: an upper bound);
+            # seq numbers that claim more lost than that belong to a restarted count
             by_time = max(0, round((now_ns - self._last_sample_ns) / (self.hello.period_us * 1e3)) - 1)
             by_seq = (seq - last - 1) % SEQ_WRAP
-            lost = by_seq if abs(by_seq - by_time) <= by_time // 2 + 2 else by_time
+            lost = by_seq if by_seq <= by_time + 2 else by_time
             self.status.dropped += lost
             self.on_event(LinkEvent(self.cfg.name, "gap", self._gap_reason or "restart", now_ns, lost))
             self._gap_reason = ""
