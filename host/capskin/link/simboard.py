@@ -132,5 +132,8 @@ class SimBoard:
         return d is not None and self.sim_time_s >= d + END_MARGIN_S
 
     def describe(self) -> str:
+        """`scenario demo (seed 0, 45 s) on /dev/pts/3`, or `nobody near (until stopped) on ...`."""
+        if self.plan.scenario is None or self.plan.duration_s is None:
+            return f"nobody near (until stopped) on {self.port}"
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"
-        return f"{what if self.plan.scenario else 'nobody near'} on {self.port}"
+        return f"{what} on {self.port}"
