@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from capskin import __version__
+from capskin.outputs.streams import silence
 
 COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config"]
 
@@ -37,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # stdout's reader left (`| head`) somewhere not handled itself: end quietly
+        silence(sys.stdout)
+        return 0
 
 
 if __name__ == "__main__":

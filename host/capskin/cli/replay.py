@@ -9,13 +9,12 @@ standstill code in-process.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
-from typing import Any
 
 from capskin.config import Config, ConfigError, default_config, load_config
+from capskin.outputs.streams import JsonLines
 from capskin.record.csv_reader import CsvError
 from capskin.record.mcap_reader import RecordingError
 
@@ -36,14 +35,10 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _emit(msg: dict[str, Any]) -> None:
-    sys.stdout.write(json.dumps(msg, separators=(",", ":"), allow_nan=False) + "\n")
-
-
 def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progress: bool) -> int:
     from capskin.link.replay import replay_recording
 
-    n, problem = replay_recording(path, cfg, _emit if jsonl else None, record, progress)
+    n, problem = replay_recording(path, cfg, JsonLines().write if jsonl else None, record, progress)
     if problem:
         print(
             f"capskin replay: {path}: recording ends early ({problem}); {n} frames replayed", file=sys.stderr
@@ -57,7 +52,8 @@ def replay_csv(path: str, cfg: Config, jsonl: bool, stop: bool, progress: bool) 
     def skipped(err: Exception) -> None:
         print(f"capskin replay: {err} (row skipped)", file=sys.stderr)
 
-    n_errors = replay_csv_file(path, cfg, _emit if jsonl else None, stop, progress, on_bad_row=skipped)
+    emit = JsonLines().write if jsonl else None
+    n_errors = replay_csv_file(path, cfg, emit, stop, progress, on_bad_row=skipped)
     if n_errors:
         print(f"capskin replay: {path}: {n_errors} malformed row(s) skipped", file=sys.stderr)
     return 1 if n_errors and stop else 0

@@ -108,6 +108,9 @@ class Daemon:
                     break
                 if all(s.state == "failed" for s in self.sessions):
                     break
+                if self.out.ended:
+                    log.debug("stdout closed by its reader: stopping")
+                    break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)
         finally:

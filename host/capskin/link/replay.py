@@ -25,18 +25,20 @@ from capskin.record.mcap_reader import Recording, iter_recording
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
-Emit = Callable[[dict[str, Any]], None]
+# Hands one decision to the caller (stdout in the CLI); False = its reader is gone, stop.
+Emit = Callable[[dict[str, Any]], bool]
 
 
 class _Collect:
-    """A sink that hands decision messages to the caller (stdout in the CLI)."""
+    """A sink that hands decision messages to the caller; `ended` once the caller wants no more."""
 
     def __init__(self, emit: Emit | None) -> None:
         self.emit = emit
+        self.ended = False
 
     def send(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int) -> None:
-        if topic == schemas.DECISIONS_TOPIC and self.emit is not None:
-            self.emit(msg)
+        if topic == schemas.DECISIONS_TOPIC and self.emit is not None and not self.ended:
+            self.ended = self.emit(msg) is False
 
     def close(self) -> None:
         pass
@@ -59,7 +61,8 @@ def replay_recording(
 ) -> tuple[int, str]:
     """Run the recording through the Pipeline; returns (decisions made, truncation problem or '')."""
     cfg = cfg or config_of_recording(path)
-    out = Fanout([_Collect(emit)])
+    collect = _Collect(emit)
+    out = Fanout([collect])
     if record:
         out.add(RecorderSink(Recorder(record)))
     joints = JointInput(cfg.joints.names, cfg.joints.max_age_s) if cfg.joints.source != "none" else None
@@ -89,6 +92,8 @@ def replay_recording(
                     m.topic.split("/")[2], j["event"], j.get("detail", ""), m.log_time_ns, j.get("lost", 0)
                 )
                 pipe.on_event(ev)
+            if collect.ended:
+                break
             if bar is not None and i % 256 == 0:
                 bar.update(i, "messages")
     finally:
@@ -146,14 +151,15 @@ def replay_csv_file(
         standstill_params=params,
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
+    names = [s.name for s in sensors]
     bar = ProgressLine(os.path.getsize(path)) if progress else None
     try:
         for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
             c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
-            if emit is not None:
-                emit(decisions_to_json(row.t_s, [s.name for s in sensors], c_pf, d))
+            if emit is not None and emit(decisions_to_json(row.t_s, names, c_pf, d)) is False:
+                break
             if bar is not None and row.line % 256 == 0:
                 bar.update(row.line, "lines")
     finally:

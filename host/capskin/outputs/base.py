@@ -55,6 +55,11 @@ class Fanout:
     def add(self, sink: Any) -> None:
         self.sinks.append(sink)
 
+    @property
+    def ended(self) -> bool:
+        """An output that ends the run has ended (stdout's reader closed the pipe)."""
+        return any(getattr(sink, "ended", False) for sink in self.sinks)
+
     def send(
         self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int | None = None
     ):

@@ -10,6 +10,7 @@ plot shows `/reference_update/s0/new_pf` next to `/sensors/s0/base`.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import sys
 from typing import IO, Any
@@ -70,20 +71,66 @@ def _reference_series(ev: dict[str, Any]) -> dict[str, Any]:
     return {"timestamp": ev["timestamp"], "reference_update": {name: values}}
 
 
+class JsonLines:
+    """JSON objects one per line on a text stream, flushed per line for pipes.
+
+    A reader that went away (`capskin replay x.mcap --jsonl | head`: EPIPE) ends the stream
+    quietly: `write` returns False from then on and `ended` is set, so the command stops at
+    once; the stream's descriptor is pointed at /dev/null so the interpreter's last flush at exit
+    does not print a BrokenPipeError either.
+    """
+
+    def __init__(self, stream: IO[str] | None = None) -> None:
+        self.stream = stream if stream is not None else sys.stdout
+        self.ended = False
+
+    def write(self, msg: dict[str, Any]) -> bool:
+        if self.ended:
+            return False
+        try:
+            self.stream.write(json.dumps(msg, separators=(",", ":"), allow_nan=False) + "\n")
+            self.stream.flush()
+        except BrokenPipeError:
+            self.ended = True
+            silence(self.stream)
+            return False
+        return True
+
+
+def silence(stream: IO[str]) -> None:
+    """Point a stream whose reader is gone at /dev/null (the Python docs' SIGPIPE recipe)."""
+    try:
+        fd = stream.fileno()
+    except (OSError, ValueError):
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
 class JsonlSink:
-    """One JSON object per frame on a text stream (stdout), flushed per line for pipes."""
+    """Decisions as JSON lines on stdout; `ended` once the reader closed the pipe (the daemon stops)."""
 
     def __init__(self, stream: IO[str] | None = None, topics=(DECISIONS_TOPIC,)) -> None:
-        self.stream = stream if stream is not None else sys.stdout
+        self.lines = JsonLines(stream)
         self.topics = set(topics)
+
+    @property
+    def ended(self) -> bool:
+        return self.lines.ended
 
     def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
         if topic in self.topics and not isinstance(msg, bytes):
-            self.stream.write(json.dumps(msg, separators=(",", ":"), allow_nan=False) + "\n")
-            self.stream.flush()
+            self.lines.write(msg)
 
     def close(self) -> None:
-        self.stream.flush()
+        if not self.lines.ended:
+            try:
+                self.lines.stream.flush()
+            except BrokenPipeError:
+                silence(self.lines.stream)
 
 
-__all__ = ["JOINTS_TOPIC", "JsonlSink", "UdpSink"]
+__all__ = ["JOINTS_TOPIC", "JsonLines", "JsonlSink", "UdpSink"]
