@@ -13,7 +13,7 @@ import logging
 import os
 import sys
 
-from capskin.config import Config, ConfigError, default_config, load_config
+from capskin.config import Config, ConfigError, load_config
 from capskin.outputs.streams import JsonLines
 from capskin.record.csv_reader import CsvError
 from capskin.record.mcap_reader import RecordingError
@@ -46,14 +46,18 @@ def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progres
     return 0
 
 
-def replay_csv(path: str, cfg: Config, jsonl: bool, stop: bool, progress: bool) -> int:
-    from capskin.link.replay import replay_csv_file
+def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress: bool) -> int:
+    from capskin.link.replay import plan_csv, replay_csv_file
+
+    plan = plan_csv(path, cfg)
+    for note in plan.notes:
+        print(f"capskin replay: {note}", file=sys.stderr)
 
     def skipped(err: Exception) -> None:
         print(f"capskin replay: {err} (row skipped)", file=sys.stderr)
 
     emit = JsonLines().write if jsonl else None
-    n_errors = replay_csv_file(path, cfg, emit, stop, progress, on_bad_row=skipped)
+    n_errors = replay_csv_file(path, plan, emit, stop, progress, on_bad_row=skipped)
     if n_errors:
         print(f"capskin replay: {path}: {n_errors} malformed row(s) skipped", file=sys.stderr)
     return 1 if n_errors and stop else 0
@@ -72,9 +76,7 @@ def run(args: argparse.Namespace) -> int:
         if ext == ".mcap":
             return replay_mcap(args.file, cfg, args.jsonl, args.record, progress)
         if ext == ".csv":
-            return replay_csv(
-                args.file, cfg or default_config(), args.jsonl, args.on_error == "stop", progress
-            )
+            return replay_csv(args.file, cfg, args.jsonl, args.on_error == "stop", progress)
     except (RecordingError, CsvError, ValueError) as exc:
         print(f"capskin replay: {exc}", file=sys.stderr)
         return 1

@@ -6,13 +6,15 @@ needs no other file; `--config` overrides it (e.g. other model thresholds).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from capskin.config import Config, loads_config
+from capskin.config import Config, default_config, loads_config
 from capskin.joints.sources import JointInput
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage, LinkEvent
@@ -20,7 +22,7 @@ from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.status import ProgressLine
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
-from capskin.record.csv_reader import CsvError, read_csv
+from capskin.record.csv_reader import CsvError, CsvHeader, read_csv, read_header, sample_period_s
 from capskin.record.mcap_reader import Recording, iter_recording
 from capskin.record.mcap_writer import Recorder
 
@@ -104,9 +106,68 @@ def replay_recording(
     return pipe.n_decisions, problem
 
 
+@dataclass(frozen=True)
+class CsvPlan:
+    """How a CSV file is replayed: the configuration, the file's own sample period, and what was
+    decided for the user (said on stderr)."""
+
+    cfg: Config
+    period_s: float
+    notes: tuple[str, ...]
+
+
+def plan_csv(path: str, cfg: Config | None) -> CsvPlan:
+    """Without a config, sensors and joints from the header; with one, every configured column
+    must be there (CsvError naming the missing ones). Either way time follows the file's period."""
+    header = read_header(path)
+    period_s = sample_period_s(path)
+    period_text = f"{period_s * 1e3:g} ms"
+    if cfg is None:
+        if not header.cap_names:
+            raise CsvError(path, 1, "header has no cap_<name> column: nothing to replay")
+        cfg = _config_from_header(header, period_s)
+        note = (
+            f"{path}: no --config: sensors {', '.join(header.cap_names)} and joints "
+            f"{', '.join(header.joint_names) or '(none)'} from the header, sample period {period_text} "
+            "from the timestamps"
+        )
+        return CsvPlan(cfg, period_s, (note,))
+    missing = [f"cap_{n}" for n in cfg.sensor_names() if n not in header.cap_names]
+    missing += [f"joint_{n}" for n in cfg.joints.names if n not in header.joint_names]
+    if missing:
+        have = [f"cap_{n}" for n in header.cap_names] + [f"joint_{n}" for n in header.joint_names]
+        raise CsvError(
+            path,
+            1,
+            f"no column {', '.join(missing)} for the sensors and joints of {cfg.source} "
+            f"(the file has {', '.join(have) or 'no cap_/joint_ columns'})",
+        )
+    notes = []
+    cfg_period_us = cfg.boards[0].params.get("period_us") if cfg.boards else None
+    if cfg_period_us is not None and abs(cfg_period_us * 1e-6 - period_s) > 0.01 * period_s:
+        notes.append(
+            f"{path}: samples are {period_text} apart, {cfg.source} says period_us = {cfg_period_us}: "
+            "time-based parameters follow the file"
+        )
+    return CsvPlan(cfg, period_s, tuple(notes))
+
+
+def _config_from_header(header: CsvHeader, period_s: float) -> Config:
+    """The built-in board with one sensor per cap_ column (channels 0..) and the file's joints."""
+    base = default_config("CSV header")
+    board = base.boards[0]
+    template = board.sensors[0]
+    sensors = tuple(dataclasses.replace(template, name=n, channel=c) for c, n in enumerate(header.cap_names))
+    params = dict(board.params, period_us=int(round(period_s * 1e6)))
+    chips = max(1, -(-len(sensors) // 4))
+    board = dataclasses.replace(board, sensors=sensors, params=params, chips=chips)
+    joints = dataclasses.replace(base.joints, source="file", names=tuple(header.joint_names), range_rad=())
+    return dataclasses.replace(base, boards=(board,), joints=joints)
+
+
 def replay_csv_file(
     path: str,
-    cfg: Config,
+    plan: CsvPlan,
     emit: Emit | None,
     stop_on_error: bool,
     progress: bool,
@@ -119,6 +180,7 @@ def replay_csv_file(
     """
     from capskin.model.offline import OfflinePipeline
 
+    cfg = plan.cfg
     sensors = [s for b in cfg.boards for s in b.sensors]
     errors: list[CsvError] = []
 
@@ -134,11 +196,13 @@ def replay_csv_file(
 
     if not cfg.joints.names:
         raise ValueError(
-            f"{cfg.source}: joints.names is empty; CSV replay needs the joints of the pose model"
+            f"{path}: no joint_<name> column (and no joints.names in the config): CSV replay needs "
+            "the joint angles of the pose model"
         )
     channels = [ChannelConfig(s.name, s.l_nh, s.c_tank_ff, s.f_ref_hz, s.fin_sel) for s in sensors]
     params = dict(cfg.boards[0].params) if cfg.boards else {}
-    period_s = params.pop("period_us", 10000) * 1e-6
+    params.pop("period_us", None)
+    period_s = plan.period_s  # the file's real period: gamma_s, epsilon_s, settle_s, the window step
     model, fusion = configs_from_mapping(cfg.model)
     pipeline = OfflinePipeline(
         [s.name for s in sensors],

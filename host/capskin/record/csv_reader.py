@@ -51,6 +51,22 @@ def read_header(path: str | Path) -> CsvHeader:
     raise CsvError(str(path), 1, "no header row")
 
 
+def sample_period_s(path: str | Path, n_rows: int = 1000) -> float:
+    """The file's sample period: the median time step of its first `n_rows` good rows (s)."""
+    steps: list[float] = []
+    last = None
+    for row in read_csv(path, stop_on_error=False, on_error=lambda err: None):
+        if last is not None:
+            steps.append(row.t_s - last)
+        last = row.t_s
+        if len(steps) >= n_rows:
+            break
+    if not steps:
+        raise CsvError(str(path), 0, "fewer than two rows: no sample period")
+    steps.sort()
+    return round(steps[len(steps) // 2] * 1e6) / 1e6  # whole µs, as a board's period_us
+
+
 def read_csv(
     path: str | Path, stop_on_error: bool = True, on_error: Callable[[CsvError], None] = _warn
 ) -> Iterator[CsvRow]:

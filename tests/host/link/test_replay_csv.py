@@ -91,3 +91,74 @@ def test_csv_replay_uses_the_configured_joint_ranges_and_model_settings(tmp_path
     rc, out, err = _replay(capsys, f, "--config", str(cfg))
     assert rc == 0, err
     assert seen == {"lo": [-1.0, -2.0], "prox_debounce": 3, "settle_s": pytest.approx(15.5)}
+
+
+def _csv_columns(path, header: str, period_s: float, n: int = 400) -> None:
+    """`header` columns after t; every cap at 20 pF, the first touched (+2 pF) for the middle fifth."""
+    cols = header.split(",")
+    lines = ["t," + header]
+    for k in range(n):
+        row = []
+        for i, c in enumerate(cols):
+            touched = i == 0 and 2 * n // 5 <= k < 3 * n // 5
+            row.append("0.1" if c.startswith("joint_") else ("22.0" if touched else "20.0"))
+        lines.append(f"{k * period_s:.4f}," + ",".join(row))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_without_config_the_header_names_sensors_and_joints(tmp_path, capsys):
+    f = tmp_path / "links.csv"
+    _csv_columns(f, "cap_link1,cap_link2,joint_j1", PERIOD_S)
+    rc, out, err = _replay(capsys, f)
+    assert rc == 0, err
+    assert set(out[0]["sensors"]) == {"link1", "link2"}
+    assert all(m["sensors"]["link2"]["c"] == pytest.approx(20.0) for m in out)  # not null
+    assert not any(m["sensors"]["link2"]["degraded"] for m in out[200:])
+    assert any(m["sensors"]["link1"]["contact"] for m in out)
+    assert "sensors link1, link2 and joints j1 from the header" in err
+    assert "sample period 10 ms from the timestamps" in err
+
+
+def test_a_config_that_does_not_match_the_file_names_the_missing_columns(tmp_path, capsys):
+    from capskin.config import default_config, dumps_config
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(dumps_config(default_config()))
+    f = tmp_path / "links.csv"
+    _csv_columns(f, "cap_link1,cap_s1,joint_j1", PERIOD_S)
+    rc, out, err = _replay(capsys, f, "--config", str(cfg))
+    assert rc == 1 and out == []
+    assert "no column cap_s0, cap_s2, cap_s3, joint_j2" in err
+    assert "the file has cap_link1, cap_s1, joint_j1" in err
+
+
+@pytest.mark.parametrize("with_config", [False, True])
+def test_time_based_parameters_follow_the_files_period(tmp_path, capsys, monkeypatch, with_config):
+    """A file sampled at the paper's 0.15 s: the window step, gamma_s/epsilon_s and settle_s are in
+    samples of 0.15 s, also when the config's period_us says 10 ms (said on stderr)."""
+    from capskin.config import default_config, dumps_config
+    from capskin.model import offline
+
+    seen = {}
+    real = offline.OfflinePipeline
+
+    class Spy(real):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            seen["period_us"] = self.trackers[0].period_us
+            seen["settle_s"] = self.fusion.config.settle_s
+
+    monkeypatch.setattr(offline, "OfflinePipeline", Spy)
+    f = tmp_path / "paper.csv"
+    _csv_columns(f, "cap_s0,cap_s1,cap_s2,cap_s3,joint_j1,joint_j2", 0.15, n=200)
+    extra = []
+    if with_config:
+        cfg = tmp_path / "c.toml"
+        cfg.write_text(dumps_config(default_config()))
+        extra = ["--config", str(cfg)]
+    rc, out, err = _replay(capsys, f, *extra)
+    assert rc == 0, err
+    assert seen["period_us"] == 150000
+    assert seen["settle_s"] == pytest.approx(100 * 0.15 + 0.5)  # n = 100 entries, one per sample
+    assert ("period_us = 10000: time-based parameters follow the file" in err) == with_config
+    assert ("sample period 150 ms from the timestamps" in err) == (not with_config)

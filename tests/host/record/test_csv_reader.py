@@ -52,3 +52,22 @@ def test_values_round_trip(tmp_path_factory, vals):
     f = tmp_path_factory.mktemp("c") / "r.csv"
     f.write_text("t,cap_a\n" + "".join(f"{i * 0.01!r},{v!r}\n" for i, v in enumerate(vals)))
     assert [r.cap_pf["a"] for r in read_csv(f)] == vals
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    period_us=st.integers(min_value=100, max_value=500_000),
+    n=st.integers(min_value=3, max_value=300),
+    gaps=st.sets(st.integers(min_value=1, max_value=299), max_size=40),
+)
+def test_sample_period_is_the_step_despite_a_minority_of_lost_rows(tmp_path_factory, period_us, n, gaps):
+    """The median step: rows lost here and there (fewer than a third) do not change it."""
+    from capskin.record.csv_reader import sample_period_s
+
+    gaps = {g for g in gaps if g < n - 1}
+    if 3 * len(gaps) >= n - 1:
+        gaps = set()
+    f = tmp_path_factory.mktemp("period") / "p.csv"
+    rows = [f"{k * period_us / 1e6!r},20.0" for k in range(n) if k not in gaps]
+    f.write_text("t,cap_s0\n" + "\n".join(rows) + "\n")
+    assert sample_period_s(f) == period_us / 1e6
