@@ -70,6 +70,22 @@ def test_mpremote_copies_a_file_and_runs_it(blank_board, tmp_path: Path):
     assert back.read_bytes() == src.read_bytes()
 
 
+def test_mpremote_fs_ls_shows_file_sizes(blank_board, tmp_path: Path):
+    """As on a board's littlefs/FAT: `fs ls` prints each file's size (directories 0)."""
+    src = tmp_path / "data.bin"
+    src.write_bytes(b"x" * 1234)
+    r = mpremote(blank_board.port, "fs", "mkdir", ":/lib", "+", "fs", "cp", str(src), ":/lib/data.bin")
+    assert r.returncode == 0, r.stderr
+    r = mpremote(blank_board.port, "fs", "ls", ":/")
+    assert r.returncode == 0, r.stderr
+    sizes = {line.split()[1]: int(line.split()[0]) for line in r.stdout.splitlines()[1:] if line.strip()}
+    assert sizes["boot_note.txt"] == len(b"blank\n") and sizes["lib/"] == 0, r.stdout
+    r = mpremote(blank_board.port, "fs", "ls", ":/lib")
+    assert "1234 data.bin" in " ".join(r.stdout.split()), r.stdout
+    r = mpremote(blank_board.port, "exec", "import os; print(sorted(e[3] for e in os.ilistdir('lib')))")
+    assert r.stdout.split() == ["[1234]"], r.stdout + r.stderr  # a relative path, from the root
+
+
 def test_mpremote_run_and_soft_reset_keep_files(blank_board, tmp_path: Path):
     script = tmp_path / "script.py"
     script.write_text("import os\nprint('files', sorted(os.listdir('/')))\n")

@@ -6,6 +6,31 @@
 import sys
 
 
+def _sized_ilistdir():
+    """os.ilistdir with each file's size, as a board's FAT/littlefs VFS gives it (name, type, inode,
+    size): the wasm port's POSIX VFS gives 3-tuples, so `mpremote fs ls` showed every size as 0."""
+    import os
+
+    plain = os.ilistdir  # after a soft reset this may be the wrapper itself: harmless, sizes are kept
+
+    def ilistdir(path="."):
+        prefix = "" if path in ("", ".") else path.rstrip("/") + "/"
+        for entry in plain(path):
+            if len(entry) >= 4 or entry[1] & 0x4000:
+                yield entry if len(entry) >= 4 else (entry[0], entry[1], entry[2], 0)
+                continue
+            try:
+                size = os.stat(prefix + entry[0])[6]
+            except OSError:
+                size = 0
+            yield (entry[0], entry[1], entry[2], size)
+
+    os.ilistdir = ilistdir
+
+
+_sized_ilistdir()
+
+
 class _VSerial:
     """The board's USB serial: writes go to stdout (the pty), reads come from the bridge's queue."""
 

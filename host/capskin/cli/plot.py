@@ -22,7 +22,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             stream = read_stream(f)
         except (OSError, ValueError, KeyError) as exc:
-            print(f"capskin plot: {f}: {exc}", file=sys.stderr)
+            text = str(exc)  # most errors name the file already: name it once
+            print(f"capskin plot: {text if str(f) in text else f'{f}: {text}'}", file=sys.stderr)
             return 2
         for p in plot_stream(stream, args.out):
             print(p)

@@ -19,7 +19,7 @@ from capskin.joints.sources import JointInput
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.outputs.base import Fanout, RecorderSink
-from capskin.outputs.status import ProgressLine
+from capskin.outputs.progress import ProgressBar
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
 from capskin.record.csv_reader import CsvError, CsvHeader, read_csv, read_header, sample_period_s
@@ -70,7 +70,9 @@ def replay_recording(
     joints = JointInput(cfg.joints.names, cfg.joints.max_age_s) if cfg.joints.source != "none" else None
     pipe = Pipeline(cfg, out, joints, record_raw=bool(record))
     rec = Recording(path)
-    bar = ProgressLine(os.path.getsize(path)) if progress else None
+    bar = (
+        ProgressBar(os.path.getsize(path), f"replay {os.path.basename(path)}", "bytes") if progress else None
+    )
     n_bad = 0
     try:
         for i, m in enumerate(iter_recording(path, rec)):
@@ -97,10 +99,10 @@ def replay_recording(
             if collect.ended:
                 break
             if bar is not None and i % 256 == 0:
-                bar.update(i, "messages")
+                bar.update(rec.bytes_read)
     finally:
         if bar is not None:
-            bar.close()
+            bar.close(finished=not collect.ended)
         out.close()
     problem = f"truncated at byte {rec.truncated_at}: {rec.problem}" if rec.truncated else ""
     return pipe.n_decisions, problem
@@ -216,20 +218,27 @@ def replay_csv_file(
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     names = [s.name for s in sensors]
-    bar = ProgressLine(os.path.getsize(path)) if progress else None
+    bar = ProgressBar(_count_lines(path), f"replay {os.path.basename(path)}", "lines") if progress else None
+    ended = False
     try:
         for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
             c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
             if emit is not None and emit(decisions_to_json(row.t_s, names, c_pf, d)) is False:
+                ended = True
                 break
             if bar is not None and row.line % 256 == 0:
-                bar.update(row.line, "lines")
+                bar.update(row.line)
     finally:
         if bar is not None:
-            bar.close()
+            bar.close(finished=not ended)
     return len(errors)
+
+
+def _count_lines(path: str) -> int:
+    with open(path, "rb") as fh:
+        return sum(1 for _ in fh)
 
 
 def decisions_to_json(t_s: float, names: list[str], c_pf: list[float], d: Any) -> dict[str, Any]:

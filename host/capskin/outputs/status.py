@@ -1,4 +1,4 @@
-"""Terminal status for operators: a live line (frames/s, drops, CRC errors, sensor states), replay progress.
+"""Terminal status for operators: a live line (frames/s, drops, CRC errors, sensor states).
 
 On a terminal the line is redrawn in place (stderr, `\\r`); otherwise (systemd, pipes) a plain line
 is written every `every_s`, so journald gets a heartbeat instead of a flood.
@@ -90,25 +90,3 @@ class StatusLine:
         if self.tty and self._width:
             self.stream.write("\n")
             self.stream.flush()
-
-
-class ProgressLine:
-    """`replay: 42% 12000/28500 messages, 3.1 s` for long files (by bytes or message count)."""
-
-    def __init__(
-        self, total: int, label: str = "replay", stream: IO[str] | None = None, every_s: float = 0.5
-    ):
-        self.total, self.label = max(total, 1), label
-        self.line = StatusLine(stream, every_s)
-        self.start = time.monotonic()
-
-    def update(self, done: int, unit: str = "messages") -> None:
-        now = self.line.clock()
-        if now - self.line._last < self.line.every_s:
-            return
-        self.line._last = now
-        pct = 100.0 * done / self.total
-        self.line.write(f"{self.label}: {pct:3.0f}% {done}/{self.total} {unit}, {now - self.start:.1f} s")
-
-    def close(self) -> None:
-        self.line.close()

@@ -81,8 +81,9 @@ def timeline(stream: DecisionStream, k: int, path: Path) -> Path:
     return path
 
 
-def pose(stream: DecisionStream, k: int, path: Path) -> Path | None:
-    """Fig. 13 (c, f)-style: capacitance against the joint that moved most, and the reference."""
+def pose_figure(stream: DecisionStream, k: int):
+    """Fig. 13 (c, f)-style: capacitance against the joint that moved most, and the reference;
+    colour is time since the first sample (None if no joint moved)."""
     angles = stream.angles_at_decisions()
     if angles is None or not angles.size:
         return None
@@ -91,9 +92,10 @@ def pose(stream: DecisionStream, k: int, path: Path) -> Path | None:
     if spread[j] < MIN_SWEEP_RAD:
         return None
     a = np.degrees(angles[:, j])
+    t = stream.t_s - stream.t_s[0]
     fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
-    sc = ax.scatter(a, stream.c_pf[:, k], c=stream.t_s, s=4, cmap="viridis", label="capacitance")
-    fig.colorbar(sc, ax=ax, label="time (s)")
+    sc = ax.scatter(a, stream.c_pf[:, k], c=t, s=4, cmap="viridis", label="capacitance")
+    fig.colorbar(sc, ax=ax, label="time since the first sample (s)")
     if stream.has_decisions:
         ax.scatter(a, stream.base_pf[:, k], s=2, color="k", label="reference in use (model)")
         c = stream.contact[:, k]
@@ -107,6 +109,14 @@ def pose(stream: DecisionStream, k: int, path: Path) -> Path | None:
     ax.set_ylabel("capacitance (pF)")
     ax.set_title(f"{stream.title}: {stream.sensors[k]} against pose")
     ax.legend(loc="upper left", fontsize=7, markerscale=2)
+    return fig
+
+
+def pose(stream: DecisionStream, k: int, path: Path) -> Path | None:
+    """`pose_figure` saved as a PNG (None and no file if no joint moved)."""
+    fig = pose_figure(stream, k)
+    if fig is None:
+        return None
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -47,6 +47,7 @@ class Recording:
     truncated: bool = False
     truncated_at: int | None = None
     problem: str = ""
+    bytes_read: int = 0  # of the file, so far (whole chunks at a time): progress
 
 
 class _CountingFile:
@@ -95,6 +96,7 @@ def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[R
                 if ch is None:
                     continue
                 rec.n_messages += 1
+                rec.bytes_read = counting.pos
                 yield RecordedMessage(
                     ch.topic, ch.message_encoding, record.log_time, record.publish_time, record.data
                 )

@@ -13,7 +13,8 @@ import cbor2
 import pytest
 from capskin.outputs.base import Fanout
 from capskin.outputs.foxglove_ws import FoxgloveSink
-from capskin.outputs.status import BoardStatus, ProgressLine, StatusLine, render
+from capskin.outputs.progress import ProgressBar
+from capskin.outputs.status import BoardStatus, StatusLine, render
 from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.schemas import DECISIONS_TOPIC, JOINTS_TOPIC
 
@@ -192,7 +193,12 @@ def test_status_line_and_progress():
     assert b.fps == pytest.approx(100.0)
     assert 1 <= out.getvalue().count("\n") <= 3  # not a tty: one line per 10 s, not per update
     p = io.StringIO()
-    prog = ProgressLine(200, stream=p, every_s=0.0)
-    prog.line.every_s = 0.0
+    prog = ProgressBar(200, "replay x", "bytes", stream=p)
     prog.update(50)
-    assert "25%" in p.getvalue() and "50/200" in p.getvalue()
+    prog.close(finished=False)  # stopped early: shows where
+    assert "25%" in p.getvalue() and "50/200 bytes" in p.getvalue()
+    p = io.StringIO()
+    prog = ProgressBar(200, "replay x", "bytes", stream=p)
+    prog.update(120)
+    prog.close()  # the whole input was read
+    assert "100%" in p.getvalue() and "200/200 bytes" in p.getvalue()

@@ -56,6 +56,13 @@ def test_plot_command_rejects_an_unknown_file_in_one_line(tmp_path, capsys) -> N
     assert err.count("\n") == 1 and "unknown file type" in err
 
 
+def test_plot_command_names_a_missing_file_once(tmp_path, capsys) -> None:
+    missing = tmp_path / "missing.mcap"
+    assert main(["plot", str(missing), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count(str(missing)) == 1 and "cannot read" in err and err.count("\n") == 1, err
+
+
 def test_score_command_writes_the_table(tmp_path, capsys) -> None:
     out = tmp_path / "score.md"
     rc = main(["score", "--scenario", "fig12c", "--method", "fixed", "--method", "lta", "--out", str(out)])

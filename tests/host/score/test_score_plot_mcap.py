@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from capskin.cli import main
 from capskin.link.fake_board import FakeBoard
-from capskin.plot.figures import plot_stream, timeline_figure
+from capskin.plot.figures import plot_stream, pose_figure, timeline_figure
 from capskin.plot.stream import read_stream
 from capskin.sim.physics import SkinSource
 from capskin.sim.physics_paths import approach_touch, joint_path, sweep
@@ -72,3 +72,5 @@ def test_plot_a_daemon_recording(tmp_path, capsys) -> None:
     labels = top.get_legend_handles_labels()[1]
     assert {"capacitance", "reference", "contact (detected)"} <= set(labels)
     assert len(plot_stream(stream, tmp_path / "again")) == 4
+    colour = pose_figure(stream, 1).axes[0].collections[0].get_array()  # time of each point
+    assert colour.min() == 0.0 and abs(colour.max() - span_s) < 1e-6  # not seconds since 1970
