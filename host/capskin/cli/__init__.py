@@ -14,7 +14,7 @@ import sys
 from capskin import __version__
 from capskin.outputs.streams import silence
 
-COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config"]
+COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "board", "config"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -17,10 +17,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Compile firmware/ with mpy-cross, copy it with mpremote (staged, verified, then "
         "switched), write /capskin_board.json, reset, and check the board's hello.",
     )
-    p.add_argument("--port", help="serial port or URL (default: the one MicroPython board found)")
+    p.add_argument(
+        "--port",
+        help="serial port or URL (default: the --config board's `port`, else the one board found)",
+    )
     p.add_argument("--config", help="daemon TOML (its [[boards]]) or a board JSON file to write to the board")
     p.add_argument("--board", help="which [[boards]] entry of the TOML (by name) when it has several")
-    p.add_argument("--dry-run", action="store_true", help="list what would be copied; change nothing")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="list what would be copied (also without a board: then it says what it could not check)",
+    )
     p.add_argument(
         "--config-only", action="store_true", help="write only the configuration, keep the firmware"
     )
@@ -36,8 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     try:
         cfg = board_json.load(args.config, args.board) if args.config else None
+        port = args.port or (board_json.configured_port(args.config, args.board) if args.config else None)
         flash(
-            args.port,
+            port,
             cfg,
             dry_run=args.dry_run,
             config_only=args.config_only,

@@ -75,6 +75,21 @@ def load(path: str | Path, board_name: str | None = None) -> dict[str, Any]:
         except ValueError as exc:
             raise FlashError(f"{path}: not valid JSON: {exc}") from exc
         return validate(obj, str(path))
+    board = _pick_board(path, board_name)
+    return validate(from_board_config(board), f"{path} [boards.{board.name}]")
+
+
+def configured_port(path: str | Path, board_name: str | None = None) -> str | None:
+    """The `port` of the TOML's board (chosen as `load` chooses it); None for a board JSON file or a
+    simulated board (port "" or "sim"), whose port the user must give or the search finds."""
+    path = Path(path)
+    if path.suffix == ".json" or not path.is_file():
+        return None
+    port = _pick_board(path, board_name).port
+    return port if port not in ("", "sim") else None
+
+
+def _pick_board(path: Path, board_name: str | None) -> BoardConfig:
     try:
         config = load_config(path)
     except ConfigError as exc:
@@ -85,11 +100,9 @@ def load(path: str | Path, board_name: str | None = None) -> dict[str, Any]:
         if len(config.boards) > 1:
             names = ", ".join(b.name for b in config.boards)
             raise FlashError(f"{path}: several boards ({names}); choose one with --board")
-        board = config.boards[0]
-    else:
-        matches = [b for b in config.boards if b.name == board_name]
-        if not matches:
-            names = ", ".join(b.name for b in config.boards)
-            raise FlashError(f"{path}: no board named {board_name!r} (have {names})")
-        board = matches[0]
-    return validate(from_board_config(board), f"{path} [boards.{board.name}]")
+        return config.boards[0]
+    matches = [b for b in config.boards if b.name == board_name]
+    if not matches:
+        names = ", ".join(b.name for b in config.boards)
+        raise FlashError(f"{path}: no board named {board_name!r} (have {names})")
+    return matches[0]

@@ -41,9 +41,14 @@ def flash(
     t0 = time.monotonic()
     if config_only and board_json is None:
         raise FlashError("--config-only needs a configuration: give --config FILE")
-    port = port or board_mod.find_port()
     version = build.firmware_version(firmware_dir)
-    transport, was_running = board_mod.connect(port)
+    try:
+        port = port or board_mod.find_port()
+        transport, was_running = board_mod.connect(port)
+    except FlashError as exc:
+        if not dry_run:
+            raise
+        return _plan_without_board(port or "", board_json, config_only, firmware_dir, say, str(exc), t0)
     switched = False
     try:
         info = board_mod.probe(transport)
@@ -56,9 +61,7 @@ def flash(
         cfg = [install.config_item(board_json)] if board_json is not None else []
         build.check_space(items + cfg, info)
         if dry_run:
-            for item in cfg + items:
-                size = f"{len(item.data)} bytes, sha256 {item.sha256[:12]}"
-                say(f"would copy {item.dest} ({size}) from {item.source}")
+            _say_plan(cfg + items, info.arch, say)
             return FlashResult(port, info, items, None, time.monotonic() - t0)
         say(f"installing firmware {version}" if items else "installing the configuration")
         install.install(transport, items, board_json, None if config_only else version, say, after_copy)
@@ -83,6 +86,41 @@ def flash(
             + " (fix the board file or the wiring, then `capskin flash --config-only`)"
         )
     return FlashResult(port, info, items, check.hello.fw_version, time.monotonic() - t0)
+
+
+def _say_plan(items: list[build.Item], arch: str | None, say: install.Say) -> None:
+    for item in items:
+        size = f"{len(item.data)} bytes, sha256 {item.sha256[:12]}"
+        say(f"would copy {item.dest} ({size}) from {item.source}")
+    total = sum(len(i.data) for i in items)
+    say(f"{len(items)} files, {total} bytes, staged beside the old firmware until the switch")
+    if any(i.dest.endswith(".mpy") for i in items):
+        mpy = f"compiled for mpy v{build.MPY_VERSION[0]}.{build.MPY_VERSION[1]}"
+        say(f"{mpy}, -march={arch}" if arch else f"{mpy}, no -march (bytecode only, no native code)")
+
+
+def _plan_without_board(
+    port: str,
+    board_json: dict[str, Any] | None,
+    config_only: bool,
+    firmware_dir: Path,
+    say: install.Say,
+    reason: str,
+    t0: float,
+) -> FlashResult:
+    """`--dry-run` with no board to reach: the files it would copy, built as for an unknown board,
+    and what only a board can tell."""
+    say(f"dry run without a board ({reason})")
+    items = [] if config_only else build.build(None, firmware_dir)
+    cfg = [install.config_item(board_json)] if board_json is not None else []
+    _say_plan(cfg + items, None, say)
+    need = ".".join(map(str, build.MIN_VERSION))
+    say(
+        f"not checked without a board: its MicroPython version (needs {need} or newer with mpy "
+        f"v{build.MPY_VERSION[0]}.{build.MPY_VERSION[1]}), its native arch (-march), its free flash, "
+        "and the firmware's hello after the reset"
+    )
+    return FlashResult(port, None, items, None, time.monotonic() - t0)
 
 
 def _restore(transport: Any, restart: bool, say: install.Say) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import BoardConfig
+from capskin.link.diagnose import SEEN_MAX, another_version, no_hello
 from capskin.link.transport import LinkLost, SerialTransport
 from capskin.outputs.status import BoardStatus
 from capskin.protocol import (
@@ -91,6 +92,9 @@ class BoardSession:
         self._deadline_ns = 0
         self._last_rx_ns = 0
         self._crc_base = 0
+        self._seen = bytearray()  # this handshake attempt's bytes: why no hello came (link.diagnose)
+        self._seen_frames = 0
+        self._said = ""  # the last diagnosis logged at warning level (not repeated every retry)
 
     # -- connection -------------------------------------------------------------------------
     def _try_open(self, now_ns: int) -> None:
@@ -106,6 +110,8 @@ class BoardSession:
         self.deframer = Deframer()
         self.state = "handshake"
         self.hello = None
+        self._seen.clear()
+        self._seen_frames = 0
         self._deadline_ns = now_ns + int(self.cfg.handshake_timeout_s * 1e9)
         self._last_rx_ns = now_ns
         self.send(RequestHello, "request_hello")
@@ -163,11 +169,15 @@ class BoardSession:
         n = 0
         if data:
             self._last_rx_ns = now
+            if self.state == "handshake":
+                self._seen += data[: max(0, SEEN_MAX - len(self._seen))]
             for payload in self.deframer.feed(data):
+                self._seen_frames += self.state == "handshake"
                 self._handle(payload, now)
                 n += 1
             self.status.crc_errors = self._crc_base + self.deframer.stats.damaged
         if self.state == "handshake" and now > self._deadline_ns:
+            self._explain_no_hello()
             self._lost(f"no hello within {self.cfg.handshake_timeout_s} s", now)
         elif self.state == "live" and now - self._last_rx_ns > SILENCE_S * 1e9:
             self._lost(f"silent for {SILENCE_S} s", now)
@@ -179,8 +189,9 @@ class BoardSession:
         except VersionError as exc:
             self.status.bad_messages += 1
             self.state = "failed" if self.state == "handshake" else self.state
+            self.status.reason = "another protocol version"
             self.on_event(LinkEvent(self.cfg.name, "error", str(exc), now_ns))
-            log.error("%s: %s", self.cfg.name, exc)
+            log.error("%s: %s", self.cfg.name, another_version(str(exc), self.cfg.port))
             return
         except ProtocolError as exc:
             self.status.bad_messages += 1
@@ -203,6 +214,16 @@ class BoardSession:
                 log.warning("%s: %s refused: code %d %s", self.cfg.name, what, msg.code, msg.detail or "")
         self.on_message(DeviceMessage(self.cfg.name, payload, msg, now_ns))
 
+    def _explain_no_hello(self) -> None:
+        """Say what the port showed instead of a hello: at warning level when it changes."""
+        d = no_hello(bytes(self._seen), self.cfg.port, self.cfg.handshake_timeout_s, self._seen_frames)
+        self.status.reason = d.short
+        if d.text != self._said:
+            self._said = d.text
+            log.warning("%s: %s (retrying every %.1f s)", self.cfg.name, d.text, self.cfg.reconnect_s)
+        else:
+            log.debug("%s: still: %s", self.cfg.name, d.short)
+
     def _on_hello(self, hello: Hello, payload: bytes, now_ns: int) -> None:
         problem = check_hello(self.cfg, hello)
         if problem:
@@ -213,6 +234,8 @@ class BoardSession:
         self.hello = hello
         self.state = "live"
         self.status.connected = True
+        self.status.reason = ""
+        self._said = ""
         if self._gap_reason:
             self.status.reconnects += 1
         self.on_message(DeviceMessage(self.cfg.name, payload, hello, now_ns))

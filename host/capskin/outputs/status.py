@@ -23,6 +23,7 @@ class BoardStatus:
     reconnects: int = 0
     reference_updates: int = 0  # reference_update frames (new, absorbed, recalibrated, drifted references)
     fps: float = 0.0
+    reason: str = ""  # why the link is down, when known (`at the MicroPython REPL`, `no bytes`)
     _window: list[tuple[float, int]] = field(default_factory=list)
 
     def tick(self, now_s: float) -> None:
@@ -45,7 +46,7 @@ def sensor_state(s: dict[str, Any]) -> str:
 def render(boards: list[BoardStatus], sensors: dict[str, Any], joints_stale: bool | None) -> str:
     parts = []
     for b in boards:
-        link = "up" if b.connected else "DOWN"
+        link = "up" if b.connected else ("DOWN" + (f" ({b.reason})" if b.reason else ""))
         parts.append(
             f"{b.name} {link} {b.fps:5.1f} fr/s drop {b.dropped} crc {b.crc_errors} bad {b.bad_messages}"
             + (f" ref {b.reference_updates}" if b.reference_updates else "")
