@@ -13,10 +13,13 @@ import logging
 import os
 import sys
 
+from capskin.cli.output_flags import add_output_flags, with_output_flags
 from capskin.config import Config, ConfigError, load_config
 from capskin.outputs.streams import JsonLines
 from capskin.record.csv_reader import CsvError
 from capskin.record.mcap_reader import RecordingError
+
+log = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
@@ -32,6 +35,12 @@ def register(subparsers) -> None:
         help="malformed CSV row: stop (exit 1) or report it and go on",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    play = "play back (.mcap): the recorded messages to live outputs, in time"
+    p.add_argument("--play", action="store_true", help="publish the recording to the outputs in time")
+    add_output_flags(p, None, play + " (--jsonl: JSON lines)")
+    p.add_argument("--rate", type=float, default=1.0, help="--play: speed (2 = twice as fast)")
+    p.add_argument("--loop", action="store_true", help="--play: start again at the end, until Ctrl-C")
+    p.add_argument("--start", type=float, default=0.0, metavar="S", help="--play: from S s into the file")
     p.set_defaults(func=run)
 
 
@@ -63,6 +72,43 @@ def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress:
     return 1 if n_errors and stop else 0
 
 
+def play(path: str, cfg: Config | None, args: argparse.Namespace) -> int:
+    """`--play`: the recorded messages to the outputs the config and the flags switch on."""
+    from capskin.link.player import Player
+    from capskin.link.replay import config_of_recording
+    from capskin.outputs.base import Fanout
+    from capskin.outputs.build import live_sinks
+
+    if args.record:
+        print("capskin replay: --play publishes, it does not record: drop --record", file=sys.stderr)
+        return 2
+    cfg = with_output_flags(cfg or config_of_recording(path), args)
+    o = cfg.outputs
+    if not (o.foxglove or o.udp or o.jsonl):
+        print(
+            "capskin replay: --play needs an output: --foxglove, --udp or --jsonl (or [outputs] in --config)",
+            file=sys.stderr,
+        )
+        return 2
+    out = Fanout(live_sinks(o))
+    try:
+        where = ", ".join(
+            w
+            for w, on in (
+                (f"Foxglove ws://{o.foxglove_host}:{o.foxglove_port}", o.foxglove),
+                (f"UDP {o.udp_host}:{o.udp_port}", o.udp),
+                ("JSON lines on stdout", o.jsonl),
+            )
+            if on
+        )
+        print(f"capskin replay: playing {path} at {args.rate:g}x to {where}", file=sys.stderr)
+        n = Player(path, out, rate=args.rate, start_s=args.start, loop=args.loop).run()
+    finally:
+        out.close()
+    log.debug("played %d messages", n)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level="WARNING", format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     try:
@@ -72,7 +118,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     ext = os.path.splitext(args.file)[1].lower()
     progress = not args.no_progress
+    if args.play and ext != ".mcap":
+        print(f"capskin replay: {args.file}: --play needs a recording (.mcap)", file=sys.stderr)
+        return 2
     try:
+        if ext == ".mcap" and args.play:
+            return play(args.file, cfg, args)
         if ext == ".mcap":
             return replay_mcap(args.file, cfg, args.jsonl, args.record, progress)
         if ext == ".csv":

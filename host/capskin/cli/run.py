@@ -10,6 +10,7 @@ import dataclasses
 import logging
 import sys
 
+from capskin.cli.output_flags import add_output_flags, with_output_flags
 from capskin.config import Config, ConfigError, default_config, load_config
 
 
@@ -25,10 +26,10 @@ def register(subparsers) -> None:
         "without it the board is simulated",
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
-    p.add_argument("--jsonl", action="store_true", help="one JSON object per frame on stdout")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
+    add_output_flags(p, "one JSON object per frame on stdout")
     sim = p.add_argument_group("simulated board (no --port)")
     sim.add_argument(
         "--scenario", help="skin scenario driving it (see `capskin score --list`); ends the run when over"
@@ -40,7 +41,7 @@ def register(subparsers) -> None:
 
 
 def resolve(args: argparse.Namespace) -> Config:
-    """Config with --port overrides applied (pure; raises ConfigError)."""
+    """Config with --port and output flags applied (pure; raises ConfigError)."""
     cfg = load_config(args.config) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
         raise ConfigError(
@@ -49,7 +50,7 @@ def resolve(args: argparse.Namespace) -> Config:
     boards = list(cfg.boards)
     for i, url in enumerate(args.port):
         boards[i] = dataclasses.replace(boards[i], port=url)
-    return dataclasses.replace(cfg, boards=tuple(boards))
+    return with_output_flags(dataclasses.replace(cfg, boards=tuple(boards)), args)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,7 +102,6 @@ def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
     d = Daemon(
         cfg,
         record_path=args.record,
-        jsonl=args.jsonl,
         status=not args.no_status,
         stop_after_s=args.seconds,
         **sim,

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +20,8 @@ from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.build import live_sinks
 from capskin.outputs.status import StatusLine, render
-from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -50,16 +49,8 @@ class Daemon:
             self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
             self.out.add(RecorderSink(self.recorder))
             self.out.metadata("run", run_metadata(cfg))
-        if cfg.outputs.udp:
-            self.out.add(UdpSink(cfg.outputs.udp_host, cfg.outputs.udp_port, cfg.outputs.udp_encoding))
-        if self.jsonl or cfg.outputs.jsonl:
-            self.out.add(JsonlSink(sys.stdout))
-        if cfg.outputs.foxglove:
-            from capskin.outputs.foxglove_ws import FoxgloveSink
-
-            fox = FoxgloveSink(cfg.outputs.foxglove_host, cfg.outputs.foxglove_port)
-            log.info("foxglove: ws://%s:%d", fox.host, fox.port)
-            self.out.add(fox)
+        for sink in live_sinks(cfg.outputs, self.jsonl):
+            self.out.add(sink)
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
