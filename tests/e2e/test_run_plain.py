@@ -34,3 +34,11 @@ def test_run_with_the_example_config_file(tmp_path):
     assert "Traceback" not in r.stderr
     assert "simulated board nobody near" in r.stderr
     assert "board0 " in r.stderr  # the status line's final state is written when the run ends
+
+
+def test_run_with_the_live_view():
+    r = _run(["run", "--view", "--seconds", "3"])
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr
+    tail = r.stderr.rsplit("boards", 1)[-1]  # the final table (not a terminal: drawn once at the end)
+    assert "board0" in tail and "sensors" in tail and all(f"s{k}" in tail for k in range(4))

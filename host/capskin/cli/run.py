@@ -27,6 +27,11 @@ def register(subparsers) -> None:
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="a live per-sensor table in the terminal instead of the status line",
+    )
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
     add_output_flags(p, "one JSON object per frame on stdout")
@@ -66,13 +71,21 @@ def run(args: argparse.Namespace) -> int:
     except KeyError as exc:
         print(f"capskin run: {exc.args[0]}", file=sys.stderr)
         return 2
-    logging.basicConfig(
-        level=(args.log_level or cfg.log_level).upper(),
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
+    level = (args.log_level or cfg.log_level).upper()
+    console = None
+    if args.view:  # the log prints above the live table, through the same console
+        from rich.console import Console
+        from rich.logging import RichHandler
+
+        console = Console(stderr=True)
+        handler = RichHandler(console=console, show_path=False, markup=False, rich_tracebacks=False)
+        logging.basicConfig(level=level, format="%(name)s: %(message)s", handlers=[handler])
+    else:
+        logging.basicConfig(
+            level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr
+        )
     if plan is None:
-        return _daemon(cfg, args)
+        return _daemon(cfg, args, console=console)
     from capskin.link.simboard import SimBoard, with_port
     from capskin.sim.virtual_board import VirtualBoardError
 
@@ -87,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin run: simulated board {sim.describe()}", file=sys.stderr)
         cfg = with_port(cfg, plan.index, sim.port)
         arm = {cfg.boards[plan.index].name: sim.joint_angles_rad} if cfg.joints.source == "sim" else {}
-        rc = _daemon(cfg, args, device_joints=arm, until=sim.done)
+        rc = _daemon(cfg, args, console=console, device_joints=arm, until=sim.done)
     finally:
         sim.__exit__()
     if sim.board.error is not None:
@@ -96,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     return rc
 
 
-def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
+def _daemon(cfg: Config, args: argparse.Namespace, console=None, **sim) -> int:
     from capskin.link.daemon import Daemon
 
     d = Daemon(
@@ -104,6 +117,8 @@ def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
         record_path=args.record,
         status=not args.no_status,
         stop_after_s=args.seconds,
+        view=args.view,
+        console=console,
         **sim,
     )
     try:

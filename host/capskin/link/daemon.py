@@ -38,6 +38,8 @@ class Daemon:
     stop_after_s: float = 0.0  # 0 = run until signalled
     until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
+    view: bool = False  # the live table (outputs.view) instead of the status line
+    console: Any = None  # the rich Console the view and the log share (None: its own, on stderr)
 
     def build(self) -> None:
         cfg = self.cfg
@@ -71,7 +73,11 @@ class Daemon:
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
-        self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
+        self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
+        if self.view:
+            from capskin.outputs.view import LiveView
+
+            self.status_line = LiveView(self.console)
 
     def run(self) -> int:
         self._stop = False
