@@ -13,7 +13,8 @@ CLI = [sys.executable, "-m", "capskin"]
 
 def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_path):
     rec = tmp_path / "sim.mcap"
-    # demo: a hand touches link1 at standstill from about 6 s; 9 s of wall time is enough
+    # demo: a hand touches link1 at standstill from about 6 s; --seconds counts simulated time, so
+    # 9 s reach it however loaded the machine is
     r = subprocess.run(
         CLI
         + ["run", "--scenario", "demo", "--fast", "--seconds", "9", "--jsonl", "--no-status"]
@@ -25,7 +26,8 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
     assert r.returncode == 0, r.stderr[-2000:]
     assert "simulated board scenario demo" in r.stderr and "connected: capskin firmware" in r.stderr
     live = [json.loads(x) for x in r.stdout.splitlines()]
-    assert len(live) > 300, r.stderr[-2000:]  # 100 frames/s simulated, roughly wall time here
+    assert len(live) >= 890, r.stderr[-2000:]  # 9 s of 10 ms frames
+    assert live[-1]["t"] - live[0]["t"] >= 9.0 - 1e-6
     seqs = [m["seq"] for m in live]
     assert all((b - a) % 65536 == 1 for a, b in zip(seqs, seqs[1:], strict=False)), "frames lost"
     # the simulated board's own time (clock "device"): 10 ms per frame however fast the run went

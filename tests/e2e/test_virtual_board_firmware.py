@@ -8,6 +8,7 @@ import time
 
 import pytest
 import serial
+from capskin.link.simboard import behind_note
 from capskin.protocol import Ack, Deframer, Hello, RequestHello, Sample, Stop, decode, encode_frame
 from capskin.protocol.units import counts_to_pf
 from capskin.sim.virtual_board import VirtualBoard
@@ -69,7 +70,8 @@ def test_firmware_streams_samples_that_decode_to_the_simulated_capacitance():
     assert angle[0] == pytest.approx(0.1 * last.t_us / 1e6, abs=0.002) and angle[1] == -0.5
 
 
-def test_real_time_pacing_gives_the_configured_frame_rate():
+def test_real_time_pacing_never_runs_ahead_of_the_clock():
+    """Paced, simulated time keeps to wall time or falls behind (a loaded machine), never ahead."""
     with VirtualBoard(fast=False) as board:
         board.wait_for_mode("app")
         with serial.serial_for_url(board.port, timeout=0.05) as ser:
@@ -77,10 +79,26 @@ def test_real_time_pacing_gives_the_configured_frame_rate():
             t0 = time.monotonic()
             samples = [m for m in read_messages(ser, 2.0) if isinstance(m, Sample)]
             wall = time.monotonic() - t0
-    rate = len(samples) / wall
-    assert 80 <= rate <= 115, rate  # period_us 10000 -> 100 frames/s
+    assert len(samples) >= 10
+    seqs = [s.seq for s in samples]
+    assert all((b - a) % 65536 == 1 for a, b in zip(seqs, seqs[1:], strict=False)), "frames lost"
+    steps = {(b.t_us - a.t_us) % 2**30 for a, b in zip(samples, samples[1:], strict=False)}
+    assert steps == {10_000}  # period_us 10000, however slowly the machine ran it
     span_s = ((samples[-1].t_us - samples[0].t_us) % 2**30) / 1e6
-    assert span_s == pytest.approx(wall, rel=0.2)
+    assert span_s <= wall + 0.1  # one 10 ms batch of slack: never ahead of real time
+
+
+def test_a_paced_board_that_cannot_keep_up_says_so():
+    """No machine runs the firmware at 1000x real time: the board counts what it skipped."""
+    with VirtualBoard(fast=False, speed=1000.0) as board:
+        board.wait_for_mode("app")
+        with serial.serial_for_url(board.port, timeout=0.05) as ser:
+            read_messages(ser, 1.5)
+        assert board.lag_events > 0 and board.lost_s > 0
+        assert behind_note(board).startswith("SIM BEHIND real time")
+    with VirtualBoard(fast=True) as board:
+        board.wait_for_mode("app")
+        assert behind_note(board) == ""  # fast mode has no schedule to fall behind
 
 
 def test_stop_returns_to_the_repl_for_mpremote_and_soft_reset_restarts_the_firmware():

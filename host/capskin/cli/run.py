@@ -28,7 +28,12 @@ def register(subparsers) -> None:
     p.add_argument("--jsonl", action="store_true", help="one JSON object per frame on stdout")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=0.0,
+        help="stop after this long (0 = until Ctrl-C); with a simulated board, simulated seconds",
+    )
     sim = p.add_argument_group("simulated board (no --port)")
     sim.add_argument(
         "--scenario", help="skin scenario driving it (see `capskin score --list`); ends the run when over"
@@ -86,7 +91,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin run: simulated board {sim.describe()}", file=sys.stderr)
         cfg = with_port(cfg, plan.index, sim.port)
         arm = {cfg.boards[plan.index].name: sim.joint_angles_rad} if cfg.joints.source == "sim" else {}
-        rc = _daemon(cfg, args, device_joints=arm, until=sim.done)
+        name = cfg.boards[plan.index].name
+        rc = _daemon(
+            cfg, args, device_joints=arm, until=sim.done, stop_clock="board", board_notes={name: sim.note}
+        )
     finally:
         sim.__exit__()
     if sim.board.error is not None:

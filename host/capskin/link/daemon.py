@@ -37,6 +37,8 @@ class Daemon:
     status: bool = True
     device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
     stop_after_s: float = 0.0  # 0 = run until signalled
+    stop_clock: str = "wall"  # what stop_after_s counts: "wall" time, or "board" time decided (simulated)
+    board_notes: dict[str, Callable[[], str]] = field(default_factory=dict)  # board -> status remark
     until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
 
@@ -98,11 +100,15 @@ class Daemon:
                     n += src.poll()
                 for s in self.sessions:
                     n += s.poll()
+                for s in self.sessions:
+                    note = self.board_notes.get(s.cfg.name)
+                    if note is not None:
+                        s.status.note = note()
                 if self.status_line is not None:
                     self.status_line.update(
                         [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
                     )
-                if self.stop_after_s and time.monotonic() - start >= self.stop_after_s:
+                if self.stop_after_s and self._elapsed_s(start) >= self.stop_after_s:
                     break
                 if self.until is not None and self.until():
                     break
@@ -118,6 +124,11 @@ class Daemon:
         if failed:
             log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
+
+    def _elapsed_s(self, start: float) -> float:
+        if self.stop_clock == "board":  # simulated time: a loaded machine makes the run longer, not shorter
+            return self.pipeline.decided_span_s()
+        return time.monotonic() - start
 
     def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:
         """The pipeline's requests (recalibrate, set_motion_mode) go out on that board's link."""

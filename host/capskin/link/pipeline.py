@@ -88,6 +88,8 @@ class _Board:
     fusion_params: dict[str, int] | None = None  # the parameters the Fusion was built with
     justified: set[int] = field(default_factory=set)  # channels with an absorb/recalibrate update pending
     prox_debounce: ProximityDebouncer | None = None  # the device-only path's (Fusion has its own)
+    first_t_s: float | None = None  # time of the first and the last sample decided (run length)
+    last_t_s: float | None = None
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -154,6 +156,11 @@ class Pipeline:
         self.n_decisions = 0
         if joints is not None:
             joints.on_push = self._joint_pushed
+
+    def decided_span_s(self) -> float:
+        """The longest stretch of board time any board's decided samples span (simulated run length)."""
+        spans = [b.last_t_s - b.first_t_s for b in self.boards.values() if b.first_t_s is not None]
+        return max(spans, default=0.0)
 
     def _joint_pushed(self, t_s: float, angles: list[float]) -> None:
         assert self.joints is not None
@@ -274,6 +281,9 @@ class Pipeline:
             if board.fusion is not None:
                 self._tell_motion(board, MotionMode.UNKNOWN)
         self.latest.update(sensors)
+        if board.first_t_s is None:
+            board.first_t_s = t_s
+        board.last_t_s = t_s
         msg = {"timestamp": t_s, "t": t_s, "board": board.name, "seq": sample.seq, "sensors": sensors}
         if self.joints is not None:
             msg["joints_stale"] = joints_stale

@@ -19,6 +19,7 @@ from capskin.config import Config, ConfigError, JointsConfig
 
 SIM_PORTS = ("", "sim")
 N_CHANNELS = 4  # the virtual board's FDC2214s: 4 channels (firmware board_config defaults)
+BEHIND_NOTE_S = 0.1  # a paced simulated board this far behind real time says so on the status line
 END_MARGIN_S = 0.3  # run this long past the scenario's end so the last frames arrive
 
 
@@ -91,6 +92,13 @@ def plan_sim(cfg: Config, scenario: str | None, seed: int, own_config: bool) -> 
     return dataclasses.replace(cfg, boards=tuple(boards), joints=joints), plan
 
 
+def behind_note(board: Any) -> str:
+    """Status remark: a paced virtual board that cannot keep up with real time says so (fast: never)."""
+    if board.fast or (board.lost_s <= 0 and board.behind_s < BEHIND_NOTE_S):
+        return ""
+    return f"SIM BEHIND real time ({board.behind_s:.2f} s now, {board.lost_s:.1f} s skipped)"
+
+
 def with_port(cfg: Config, index: int, port: str) -> Config:
     boards = list(cfg.boards)
     boards[index] = dataclasses.replace(boards[index], port=port, clock="device")  # simulated time
@@ -130,6 +138,9 @@ class SimBoard:
             return True
         d = self.plan.duration_s
         return d is not None and self.sim_time_s >= d + END_MARGIN_S
+
+    def note(self) -> str:
+        return behind_note(self.board)
 
     def describe(self) -> str:
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"

@@ -22,6 +22,7 @@ class BoardStatus:
     bad_messages: int = 0
     reconnects: int = 0
     reference_updates: int = 0  # reference_update frames (new, absorbed, recalibrated, drifted references)
+    note: str = ""  # e.g. a simulated board falling behind real time
     fps: float = 0.0
     _window: list[tuple[float, int]] = field(default_factory=list)
 
@@ -50,6 +51,7 @@ def render(boards: list[BoardStatus], sensors: dict[str, Any], joints_stale: boo
             f"{b.name} {link} {b.fps:5.1f} fr/s drop {b.dropped} crc {b.crc_errors} bad {b.bad_messages}"
             + (f" ref {b.reference_updates}" if b.reference_updates else "")
             + (f" reconn {b.reconnects}" if b.reconnects else "")
+            + (f" {b.note}" if b.note else "")
         )
     if joints_stale is not None:
         parts.append("joints STALE" if joints_stale else "joints ok")

@@ -120,6 +120,8 @@ class VirtualBoard:
         self.mode = "off"
         self.step_us_total = 0.0
         self.lag_events = 0
+        self.behind_s = 0.0  # paced: simulated time the last batch had to catch up (0 = on schedule)
+        self.lost_s = 0.0  # paced: simulated time given up at schedule restarts (the machine was too slow)
         self.channels = 0  # the firmware's channel count (0 while no firmware runs)
         self.backpressure_waits = 0
         self.steps = 0  # App.step() calls the firmware ran
@@ -286,8 +288,10 @@ class VirtualBoard:
                     if due_us < self.batch_us:  # sleep until a batch is due
                         self._stop.wait((self.batch_us - due_us) / 1e6 / self.speed)
                         due_us = self.batch_us
+                    self.behind_s = max(0.0, due_us - self.batch_us) / 1e6
                     if due_us > MAX_LAG_US:  # far behind (a long REPL command): do not race to catch up
                         self.lag_events += 1
+                        self.lost_s += (due_us - self.batch_us) / 1e6
                         wall0, sim0 = time.monotonic(), self.t_us
                         due_us = self.batch_us
                     count = max(1, int(due_us // self.tick_us))
