@@ -91,6 +91,7 @@ P_ABSORB_PCT = 11
 P_DRIFT_FF = 12
 P_REPORT_FF = 13
 P_WINDOW_STEP_US = 14
+P_DEBOUNCE_US = 15
 
 # [error]
 E_UNKNOWN_TYPE = 1
@@ -154,4 +155,5 @@ PARAM_NAMES = (
     "drift_ff",
     "report_ff",
     "window_step_us",
+    "debounce_us",
 )

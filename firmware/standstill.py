@@ -16,7 +16,8 @@ learned floor) were measured on point samples 0.15 s apart, so only every k-th s
 window (k = window_step(window_step_us, period_us), recomputed when either changes; a Channel
 takes `period_us`, default 10000, though it is the board's parameter and not in PARAMS). Detection
 (eqs. 3-4, debounce, hysteresis) runs on every sample. Counts in window entries: n, absorb, the
-once-per-window rate limits; in samples: debounce, stuck_timeout. window_step_us <= period_us * 1.5
+once-per-window rate limits; in samples: stuck_timeout and the debounce floor (debounce_us in
+µs: `debounce_samples`). window_step_us <= period_us * 1.5
 gives k = 1, every sample in the window (the behaviour before decimation).
 
 Drift through a hold (DESIGN.md (a')): while held, the reference moves along the drift slope of the
@@ -79,7 +80,7 @@ PARAMS = {
     "touch_offset_ff": (1000, 1, 1000000),
     "freeze": (1, 0, 1),
     "freeze_ff": (100, 1, 100000),
-    "debounce": (3, 1, 1000),
+    "debounce": (2, 1, 1000),  # floor in conversions of the time below
     "hysteresis_ff": (150, 0, 1000000),
     "stuck_timeout": (1000, 0, _SMALL_MAX),
     "absorb": (40, 0, 100000),
@@ -87,6 +88,7 @@ PARAMS = {
     "drift_ff": (400, 0, 100000),
     "report_ff": (100, 1, 100000),
     "window_step_us": (150000, 1000, 10_000_000),
+    "debounce_us": (20000, 0, 10_000_000),  # contact must persist this long (at least `debounce` samples)
 }
 # period_us is the board's (main.App owns it and reports it in hello); a Channel takes it too, so
 # the window step k below is computed here for the board and the host's offline pipeline alike.
@@ -97,6 +99,17 @@ def window_step(window_step_us, period_us):
     """k: every k-th sample enters the standstill window, round(window_step_us / period_us) half up, >= 1."""
     k = (window_step_us + period_us // 2) // period_us
     return k if k > 1 else 1
+
+
+def debounce_samples(debounce, debounce_us, period_us):
+    """Consecutive conversions above touch before contact: those spanning debounce_us, >= debounce.
+
+    The first conversion above touch starts the time, so contact is reported debounce_us (rounded
+    down to whole periods) after it: at 100 Hz 20 ms is 3 conversions, at 150 ms the floor of 2
+    (one period); a single-conversion spike never reaches 2.
+    """
+    n = 1 + debounce_us // period_us
+    return n if n > debounce else debounce
 
 
 def _count(c_pf, k):
@@ -120,6 +133,7 @@ class Channel(Window):
             setattr(self, name, PARAMS[name][0])
         self.period_us = PERIOD_US[0]
         self.wstep = 1  # k: every k-th sample enters the window (set_params computes it)
+        self._debounce_n = debounce_samples(self.debounce, self.debounce_us, self.period_us)
         self._skip = 0  # samples still to skip before the next one enters the window
         self._span = self.n  # samples one window spans: n * k
         self.ring = None
@@ -181,6 +195,9 @@ class Channel(Window):
         for name in kw:
             setattr(self, name, kw[name])
         self.wstep = window_step(self.window_step_us, self.period_us)
+        self._debounce_n = debounce_samples(self.debounce, self.debounce_us, self.period_us)
+        if self._debounce_run > self._debounce_n:
+            self._debounce_run = self._debounce_n
         if self._skip >= self.wstep:
             self._skip = self.wstep - 1
         self._span = self.n * self.wstep
@@ -371,10 +388,10 @@ class Channel(Window):
         self.prox = prox
         if prox > 0:
             flags |= PROXIMITY
-        if dc > self.k_touch:  # eq. (3), (b): held for `debounce` samples
-            if self._debounce_run < self.debounce:
+        if dc > self.k_touch:  # eq. (3), (b): held for debounce_us (>= `debounce` samples)
+            if self._debounce_run < self._debounce_n:
                 self._debounce_run += 1
-            if self._debounce_run >= self.debounce:
+            if self._debounce_run >= self._debounce_n:
                 self._contact = True
         else:
             self._debounce_run = 0

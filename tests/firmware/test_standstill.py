@@ -74,7 +74,16 @@ def build(segments, seed: int, start_pf: float) -> np.ndarray:
     alpha_ff=st.sampled_from([200, 500, 1000]),
 )
 def test_matches_float64_oracle(segments, seed, start_pf, n, alpha_ff):
-    ch = chan(n=n, alpha_ff=alpha_ff, freeze=0, debounce=1, hysteresis_ff=0, stuck_timeout=0, drift_ff=0)
+    ch = chan(
+        n=n,
+        alpha_ff=alpha_ff,
+        freeze=0,
+        debounce=1,
+        debounce_us=0,
+        hysteresis_ff=0,
+        stuck_timeout=0,
+        drift_ff=0,
+    )
     c_in = build(segments, seed, start_pf)
     raw = counts_for(ch, c_in)
     c = exact_pf(ch, raw)  # what the counts really mean

@@ -31,7 +31,9 @@ max_offset_ff = 500           # c_max = base + this, fF
 touch_offset_ff = 1000        # c_touch = base + this, fF
 period_us = 10000             # sample period, us
 freeze = 1                    # hold reference updates in proximity/contact
-# debounce = 3                # contact must persist this many samples (the host's contact too)
+# debounce_us = 20000         # contact must persist this long (the host's contact too): 20 ms is
+#                             # 3 conversions at 100 Hz, the floor at the paper's 150 ms
+# debounce = 2                # ... and at least this many conversions (a one-conversion spike is none)
 # hysteresis_ff = 150         # contact clears below touch - this, fF (the host's contact too)
 # absorb, absorb_pct, drift_ff, report_ff, freeze_ff, stuck_timeout: see firmware/DESIGN.md
 

@@ -38,6 +38,7 @@ PARAM_RANGES: dict[str, tuple[int, int]] = {
     "drift_ff": (0, 100_000),
     "report_ff": (1, 100_000),
     "window_step_us": (1000, 10_000_000),
+    "debounce_us": (0, 10_000_000),
 }
 
 

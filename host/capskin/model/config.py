@@ -10,7 +10,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 
-DEVICE_DEBOUNCE = 3  # CONTRACTS.md run-time parameters: `debounce` default (samples)
+DEVICE_DEBOUNCE = 2  # CONTRACTS.md run-time parameters: `debounce` default (floor, samples)
+DEVICE_DEBOUNCE_US = 20_000  # `debounce_us` default: contact must persist this long
+DEVICE_PERIOD_US = 10_000  # `period_us` default
 DEVICE_HYSTERESIS_FF = 150  # `hysteresis_ff` default
 
 
@@ -99,10 +101,12 @@ class FusionConfig:
     # window, ~0.033 pF/s at the defaults), and at once on a reference_update the device justified
     # (absorbed a tremor-free held level, or the host's recalibrate)
     follow_pf_s: float = 0.05
-    # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce` and
-    # `hysteresis_ff` (hello / standstill parameters, see `with_device_params`), else 3 and 0.15 pF
+    # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce`,
+    # `debounce_us` and `hysteresis_ff` (hello / standstill parameters, see `with_device_params`),
+    # else 20 ms (at least 2 samples) and 0.15 pF
     prox_debounce: int = 2  # proximity level = min of the last this many samples (1: none); contact.py
-    debounce: int | None = None  # samples above touch before contact
+    debounce: int | None = None  # samples above touch before contact (exact; overrides the time)
+    debounce_ms: float | None = None  # contact must persist this long (>= the device's floor, 2 samples)
     hysteresis_pf: float | None = None  # contact clears below touch - this
     # eqs. (23)-(24) offsets from the device's `max_offset_ff`/`touch_offset_ff` (so host and board
     # judge one electrode by one threshold); False keeps max_offset_pf/touch_offset_pf above
@@ -120,6 +124,8 @@ class FusionConfig:
         _int_at_least("prox_debounce", self.prox_debounce, 1)
         if self.debounce is not None:
             _int_at_least("debounce", self.debounce, 1)
+        if self.debounce_ms is not None:
+            _non_negative("debounce_ms", self.debounce_ms)
         if self.hysteresis_pf is not None:
             _non_negative("hysteresis_pf", self.hysteresis_pf)
             if self.hysteresis_pf >= self.touch_offset_pf:
@@ -130,7 +136,11 @@ class FusionConfig:
 
     @property
     def debounce_samples(self) -> int:
-        return DEVICE_DEBOUNCE if self.debounce is None else self.debounce
+        """Samples above touch before contact; the time resolved at the default period until
+        `with_device_params` resolves it at the board's."""
+        if self.debounce is not None:
+            return self.debounce
+        return self.with_device_params({}).debounce_samples
 
     @property
     def hysteresis_pf_used(self) -> float:
@@ -139,8 +149,15 @@ class FusionConfig:
     def with_device_params(self, params: Mapping[str, int]) -> FusionConfig:
         """Fill the fields left None from the device's parameters (hello `params`, CONTRACTS.md)."""
         kw: dict[str, object] = {}
-        if self.debounce is None and params.get("debounce") is not None:
-            kw["debounce"] = int(params["debounce"])
+        if self.debounce is None:  # the time in conversions at the board's period (firmware's rule)
+            floor = int(params.get("debounce", DEVICE_DEBOUNCE))
+            if self.debounce_ms is not None:
+                time_us = int(round(self.debounce_ms * 1000))
+            else:  # a firmware without debounce_us (older recordings): its `debounce` alone, as then
+                time_us = int(
+                    params.get("debounce_us", DEVICE_DEBOUNCE_US if "debounce" not in params else 0)
+                )
+            kw["debounce"] = debounce_samples(floor, time_us, int(params.get("period_us", DEVICE_PERIOD_US)))
         if self.hysteresis_pf is None and params.get("hysteresis_ff") is not None:
             kw["hysteresis_pf"] = int(params["hysteresis_ff"]) * 1e-3
         if self.thresholds_from_device:
@@ -148,6 +165,11 @@ class FusionConfig:
                 if params.get(name + "_ff") is not None:
                     kw[name + "_pf"] = int(params[name + "_ff"]) * 1e-3
         return replace(self, **kw) if kw else self
+
+
+def debounce_samples(floor: int, debounce_us: int, period_us: int) -> int:
+    """firmware/standstill.py `debounce_samples`: the conversions spanning debounce_us, >= floor."""
+    return max(floor, 1 + max(0, debounce_us) // max(1, period_us))
 
 
 def configs_from_mapping(values: Mapping[str, float]) -> tuple[ModelConfig, FusionConfig]:

@@ -76,7 +76,9 @@ class OfflinePipeline:
         if window_settle:  # the device's window must refill after a stop before its reference counts
             fusion = dataclasses.replace(fusion or FusionConfig(), settle_s=span * period_s + 0.5)
         fusion = fusion or FusionConfig()
-        fusion = fusion.with_device_params(self.trackers[0].params())  # same debounce as the board
+        fusion = fusion.with_device_params(  # same debounce as the board, at its period
+            {**self.trackers[0].params(), "period_us": self.trackers[0].period_us}
+        )
         bank_kw.setdefault("period_s", period_s)  # gamma_s / epsilon_s in seconds
         self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
         self._raw = np.zeros(k, dtype=np.int64)

@@ -97,6 +97,7 @@ class Param(IntEnum):
     DRIFT_FF = 12
     REPORT_FF = 13
     WINDOW_STEP_US = 14
+    DEBOUNCE_US = 15
 
 
 class ErrorCode(IntEnum):
