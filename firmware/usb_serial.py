@@ -24,6 +24,9 @@ class USBSerial:
             self._poll.register(sys.stdin, select.POLLIN)
         except (ImportError, AttributeError, OSError):
             self._poll = None
+        # looked up once: getattr/hasattr on the sample path would allocate a bound method each time
+        self._ipoll = getattr(self._poll, "ipoll", None)
+        self._fd = self._poll is not None and self._ipoll is None  # CPython: poll() and os.read
         self._kbd = None
         try:
             import micropython
@@ -39,18 +42,16 @@ class USBSerial:
             self._flush()
 
     def _ready(self):
-        if self._poll is None:
-            return False
-        ipoll = getattr(self._poll, "ipoll", None)
-        if ipoll is None:  # CPython on a Linux board: select.poll has poll() only
-            return bool(self._poll.poll(0))
-        for _ in ipoll(0):
+        ipoll = self._ipoll
+        if ipoll is None:  # no poll, or CPython on a Linux board: select.poll has poll() only
+            return self._poll is not None and bool(self._poll.poll(0))
+        for _ in ipoll(0):  # MicroPython's ipoll reuses its result tuple: no allocation
             return True
         return False
 
     def readinto(self, buf):
         """Bytes available now, up to len(buf); None if there were none. Never blocks."""
-        if self._poll is not None and not hasattr(self._poll, "ipoll"):
+        if self._fd:
             return self._readinto_fd(buf)
         n = 0
         one = self._one

@@ -32,19 +32,45 @@ class Ser:
     def write(self, b): pass
     def readinto(self, b): return None
 
-def naive_step(ring, pos, raw, n):
-    # baseline: the paper's eqs. (7)-(8) recomputed over the whole window each sample (integers)
-    ring[pos] = raw
-    a = ring[0]
-    s1 = 0
-    for v in ring:
-        s1 += (v - a) >> 11
-    s2 = 0
-    m = s1 // n
-    for v in ring:
-        d = ((v - a) >> 11) - m
-        s2 += d * d
-    return s2 < 1000000
+class Naive:
+    # Fair naive baseline: the same per-sample detection (eqs. 3-4 against the reference, in
+    # counts), and eqs. (7)-(9) recomputed over the whole window only when a sample enters it (every
+    # k-th, as the tracker's decimated window), O(n) there instead of O(1).
+
+    def __init__(self, n, k, base):
+        self.ring = array('i', [base] * n)
+        self.n, self.k, self.pos, self.skip = n, k, 0, 0
+        self.base, self.k_touch, self.k_max, self.k_alpha = base, 2500, 1250, 1000000
+        self.prox = 0
+        self.contact = False
+
+    def step(self, raw):
+        dc = self.base - raw
+        if dc <= 0:
+            self.prox = 0
+        elif dc >= self.k_max:
+            self.prox = 1000
+        else:
+            self.prox = dc * 1000 // self.k_max
+        self.contact = dc > self.k_touch
+        if self.skip:
+            self.skip -= 1
+            return
+        self.skip = self.k - 1
+        ring = self.ring
+        ring[self.pos] = raw
+        self.pos = (self.pos + 1) % self.n
+        a = ring[0]
+        s1 = 0
+        for v in ring:
+            s1 += (v - a) >> 11
+        m = s1 // self.n
+        s2 = 0
+        for v in ring:
+            d = ((v - a) >> 11) - m
+            s2 += d * d
+        if s2 < self.k_alpha * self.n:
+            self.base = a + (m << 11)
 
 trackers = [standstill.Channel() for _ in range(4)]
 packer = wire.SamplePacker(4)
@@ -76,14 +102,14 @@ def run_pack(k):
         packer.pack(i, i * 10000, raw, base, prox, flags)
     return time.ticks_diff(time.ticks_ms(), t0)
 
-rings = [array('i', [12500000] * 100) for _ in range(4)]
+naives = [Naive(100, trackers[0].wstep, 12500000) for _ in range(4)]
 def run_naive(k):
     x = 7
     t0 = time.ticks_ms()
     for i in range(k):
         x = feed(x)
         for c in range(4):
-            naive_step(rings[c], i % 100, 12500000 + ((x >> c) & 0x3FF), 100)
+            naives[c].step(12500000 + ((x >> c) & 0x3FF))
     return time.ticks_diff(time.ticks_ms(), t0)
 
 clk = fdc2214_sim.SimClock()
@@ -99,10 +125,28 @@ def run_app(k):
     return time.ticks_diff(time.ticks_ms(), t0)
 run_app(200)
 
+import usb_serial
+class Sink:
+    def write(self, b):
+        return len(b)
+class NoInput:
+    def readinto(self, b):
+        return None
+app_usb = main.App(bus=chip, serial=usb_serial.USBSerial(NoInput(), Sink()), clock=clk)
+def run_app_usb(k):
+    t0 = time.ticks_ms()
+    for i in range(k):
+        clk.advance_us(10000)
+        app_usb.step()
+    return time.ticks_diff(time.ticks_ms(), t0)
+run_app_usb(200)
+
+print("wstep", trackers[0].wstep)
 print("tracker", run_tracker(N))
 print("pack", run_pack(N))
 print("naive", run_naive(N))
 print("app", run_app(N))
+print("app_usb", run_app_usb(N))
 gc.collect()
 f0 = gc.mem_free()
 keep = [standstill.Channel() for _ in range(16)]
@@ -133,16 +177,25 @@ def bench_micropython(samples: int) -> None:
     finally:
         mp.close()
     r = {line.split()[0]: int(line.split()[1]) for line in out.splitlines() if line.strip()}
-    per = {k: r[k] * 1000.0 / samples for k in ("tracker", "pack", "naive", "app")}
+    per = {k: r[k] * 1000.0 / samples for k in ("tracker", "pack", "naive", "app", "app_usb")}
     print(f"## Per 4-channel sample on MicroPython 1.27 (wasm, {samples} samples, ms clock)\n")
     print("| path | us per 4-channel sample | vs naive |")
     print("|---|---|---|")
     print(
         f"| standstill.step x4 (O(1) window) | {per['tracker']:.1f} | {per['tracker'] / per['naive']:.2f}x |"
     )
-    print(f"| naive baseline: eqs. (7)-(8) over the window x4 | {per['naive']:.1f} | 1.00x |")
+    print(
+        f"| naive baseline x4: detection every sample, eqs. (7)-(9) over the window on entry "
+        f"(every {r['wstep']}th) | {per['naive']:.1f} | 1.00x |"
+    )
     print(f"| wire.SamplePacker.pack (4 channels) | {per['pack']:.1f} | |")
-    print(f"| App.step: sim I2C reads + update + pack + write | {per['app']:.1f} | |")
+    print(f"| App.step: fdc2214.py over the sim's I2C + update + pack + write | {per['app']:.1f} | |")
+    print(f"| App.step with usb_serial.USBSerial (poll + write) | {per['app_usb']:.1f} | |")
+    print(
+        "\nMeasured here: the rows above (MicroPython 1.27 on WebAssembly under Node, not a board: "
+        "a board's µs differ by its clock and emitter), and RAM below (gc.mem_free). "
+        "Computed, not measured: the sample-rate table (the simulated chip's datasheet timing)."
+    )
     print(f"\nRAM: {r['ram_channel']} bytes per channel (n=100), {r['ram_channel_n20']} (n=20); ")
     print(f"whole App with 4 channels: {r['ram_app']} bytes.\n")
 

@@ -366,3 +366,43 @@ print(json.dumps(out))
     assert [(r[2], r[6]) for r in by("recal", "R")] == [(0, keys.REASON_RECALIBRATE)]
     overrun = [r[0] for r in out if r[1] == "F" and r[2] == keys.FAULT_OVERRUN]
     assert overrun.count("later") == 1 and 1 <= len(overrun) <= 2  # at most one per 10 s
+
+
+def test_sample_path_with_the_real_driver_and_usb_writer_allocates_nothing(micropython):
+    """The whole per-sample path as on a board: fdc2214.py over an object with machine.I2C's
+    readfrom_mem_into/writeto_mem, the tracker, the packer and usb_serial.USBSerial's write and
+    non-blocking poll (its lookups once at start, not per sample), 1000 samples under heap_lock."""
+    code = """
+import fdc2214_sim, main, usb_serial, micropython
+class Sink:
+    def __init__(self):
+        self.n = 0
+    def write(self, b):
+        self.n += len(b)
+        return len(b)
+class NoInput:
+    def readinto(self, b):
+        return None
+out = Sink()
+ser = usb_serial.USBSerial(NoInput(), out)
+clk = fdc2214_sim.SimClock()
+chip = fdc2214_sim.FDC2214Sim(clk)
+for c in range(4):
+    chip.set_capacitance_pf(c, 68.0 + c)
+app = main.App(bus=chip, serial=ser, clock=clk)
+def drive(k):
+    for i in range(k):
+        clk.advance_us(10000)
+        app.step()
+drive(1700)  # the window fills (n entries, every 15th sample) before the lock
+n0, s0 = out.n, app.seq
+micropython.heap_lock()
+try:
+    drive(1000)
+finally:
+    micropython.heap_unlock()
+print(app.seq - s0, out.n - n0, app.trackers[0].base)
+"""
+    frames, nbytes, base = (int(x) for x in micropython.run(code, timeout=300).text.split())
+    assert frames == 1000 and nbytes >= 1000 * 40  # every sample framed and written
+    assert base > 0  # a reference was established
