@@ -97,7 +97,8 @@ import standstill, standstill_old
 def lcg(x):
     return (x * 1103 + 12345) & 0x3FFFF
 PARAMS = %r
-new = standstill.Channel(window_step_us=PERIOD, period_us=PERIOD, **PARAMS)
+OLD_DEBOUNCE = {"debounce": 3, "debounce_us": 0}  # that commit's: 3 samples at any period
+new = standstill.Channel(window_step_us=PERIOD, period_us=PERIOD, **dict(OLD_DEBOUNCE, **PARAMS))
 old = standstill_old.Channel(**dict({"absorb": standstill.PARAMS["absorb"][0]}, **PARAMS))  # today's default
 x = SEED
 level = 12500000
