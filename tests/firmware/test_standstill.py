@@ -148,7 +148,9 @@ def test_flag_masks_equal_keys():
     names = ("CONTACT", "PROXIMITY", "BASE_VALID", "DEGRADED", "FROZEN", "ERR_WD", "ERR_AW", "STALE")
     for name in (*names, "SATURATED", "MOVING", "PROX_SCALE"):
         assert getattr(standstill, name) == getattr(keys, name)
-    assert Path(sys.modules["keys"].__file__).resolve() == (FIRMWARE_DIR / "keys.py").resolve()
+    loaded = sys.modules["capskin._firmware.keys"]
+    assert Path(loaded.__file__).resolve() == (FIRMWARE_DIR / "keys.py").resolve()
+    assert standstill.CONTACT is keys.CONTACT and "keys" not in sys.modules  # namespaced, not on sys.path
     for name in keys.PARAM_NAMES:
         assert name == "period_us" or name in standstill.PARAMS
 

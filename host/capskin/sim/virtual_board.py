@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from capskin.paths import FIRMWARE_DIR, REPO_ROOT
+from capskin.paths import FIRMWARE_DIR
+from capskin.sim.js_runtime import JsRuntimeError, js_runtime_dir
 from capskin.sim.vboard_link import BridgeLink, PtyPort, VirtualBoardError
 
 __all__ = [
@@ -35,9 +36,6 @@ __all__ = [
     "firmware_files",
 ]
 
-JS_DIR = REPO_ROOT / "tools" / "js"
-BRIDGE = JS_DIR / "bridge.mjs"
-RUNTIME_PKG = JS_DIR / "node_modules" / "@micropython" / "micropython-webassembly-pyscript"
 BACKPRESSURE_S = 0.25
 MAX_LAG_US = 500_000  # real time: further behind than this, the schedule restarts from now
 DEFAULT_C_PF = 68.0  # a plausible idle electrode (fdc2214.md: tens of pF)
@@ -134,12 +132,14 @@ class VirtualBoard:
         node = shutil.which("node")
         if node is None:
             raise VirtualBoardError("node not found: install Node.js 20")
-        if not RUNTIME_PKG.is_dir():
-            raise VirtualBoardError(f"MicroPython runtime missing at {RUNTIME_PKG}: run ./tools/setup-env")
+        try:
+            js_dir = js_runtime_dir()
+        except JsRuntimeError as exc:
+            raise VirtualBoardError(str(exc)) from None
         self._pty = PtyPort()
         self._proc = subprocess.Popen(
-            [node, str(BRIDGE)],
-            cwd=JS_DIR,
+            [node, str(js_dir / "bridge.mjs")],
+            cwd=js_dir,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

@@ -1,0 +1,33 @@
+"""Build hook only (the project is declared in pyproject.toml): ship the firmware and the virtual
+board's Node side inside the wheel, under capskin/_shipped/, so an installed capskin can replay,
+score, simulate and flash outside the repository (capskin/paths.py finds them there)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from setuptools import setup
+from setuptools.command.build_py import build_py
+
+ROOT = Path(__file__).resolve().parent
+SHIPPED = {
+    "firmware": sorted((ROOT / "firmware").glob("*.py")),
+    "js": [ROOT / "tools" / "js" / n for n in ("bridge.mjs", "mp_runner.mjs", "vboard_glue.py")]
+    + [ROOT / "tools" / "js" / n for n in ("package.json", "package-lock.json")],
+}
+
+
+class BuildWithFirmware(build_py):
+    def run(self) -> None:
+        super().run()
+        if self.editable_mode:  # an editable install reads the checkout itself
+            return
+        for folder, files in SHIPPED.items():
+            dest = Path(self.build_lib) / "capskin" / "_shipped" / folder
+            dest.mkdir(parents=True, exist_ok=True)
+            for f in files:
+                shutil.copy2(f, dest / f.name)
+
+
+setup(cmdclass={"build_py": BuildWithFirmware})
