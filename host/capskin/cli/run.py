@@ -33,7 +33,12 @@ def register(subparsers) -> None:
         help="a live per-sensor table in the terminal instead of the status line",
     )
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=0.0,
+        help="stop after this long (0 = until Ctrl-C); with a simulated board, simulated seconds",
+    )
     add_output_flags(p, "one JSON object per frame on stdout")
     sim = p.add_argument_group("simulated board (no --port)")
     sim.add_argument(
@@ -100,7 +105,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin run: simulated board {sim.describe()}", file=sys.stderr)
         cfg = with_port(cfg, plan.index, sim.port)
         arm = {cfg.boards[plan.index].name: sim.joint_angles_rad} if cfg.joints.source == "sim" else {}
-        rc = _daemon(cfg, args, console=console, device_joints=arm, until=sim.done)
+        name = cfg.boards[plan.index].name
+        rc = _daemon(
+            cfg,
+            args,
+            console=console,
+            device_joints=arm,
+            until=sim.done,
+            stop_clock="board",
+            board_notes={name: sim.note},
+        )
     finally:
         sim.__exit__()
     if sim.board.error is not None:
