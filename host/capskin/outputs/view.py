@@ -42,6 +42,8 @@ def view_renderable(boards: list[BoardStatus], sensors: dict[str, dict[str, Any]
             if b.connected
             else Text("DOWN" + (f" ({b.reason})" if b.reason else ""), style="bold red")
         )
+        if b.note:  # e.g. a simulated board behind real time
+            link.append(f" {b.note}", style="yellow")
         bt.add_row(
             b.name,
             link,

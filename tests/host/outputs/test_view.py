@@ -76,6 +76,8 @@ def test_a_down_board_says_why_and_stale_joints_show():
     b = BoardStatus("board0", connected=False, reason="at the MicroPython REPL")
     text = _text(view_renderable([b], {}, joints_stale=True))
     assert "DOWN (at the MicroPython REPL)" in text
+    b = BoardStatus("board0", connected=True, note="SIM BEHIND 2.0 s")
+    assert "up SIM BEHIND 2.0 s" in _text(view_renderable([b], {}, joints_stale=None))
     assert "(no frames yet)" in text and "joints STALE: every sensor degraded" in text
 
 
