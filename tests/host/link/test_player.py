@@ -107,3 +107,18 @@ def test_bad_rate_start_and_nothing_to_play(recording):
     p, _, _ = _play(recording, start_s=1e6)
     with pytest.raises(ValueError, match="nothing to play after 1e\\+06 s"):
         p.run()
+
+
+def test_play_to_the_foxglove_server_creates_every_recorded_channel(recording):
+    from capskin.outputs.foxglove_ws import FoxgloveSink
+
+    _, msgs = read_recording(recording)
+    fox = FoxgloveSink(port=0)
+    out = Fanout([fox])
+    clock = SimClock()
+    try:
+        Player(str(recording), out, rate=1000.0, clock=clock.now, sleep=clock.sleep).run()
+        assert out.errors == {}  # device bytes and JSON objects both accepted
+        assert set(fox._channels) == {m.topic for m in msgs}
+    finally:
+        out.close()
