@@ -81,6 +81,7 @@ def test_flash_a_blank_board_then_config_only(tmp_path: Path):
         )
         assert r.returncode == 0, r.stderr  # stops the firmware (via `stop`), lists, stays at the REPL
         assert "restarted" not in r.stdout
+        assert f"`capskin board start --port {board.port}` starts the firmware" in r.stdout
         board.wait_for_mode("repl")
         names = json.loads(board_eval(board.port, "__import__('json').dumps(__import__('os').listdir('/'))"))
         assert ".capskin_stage" not in names and "main.py" in names and "wire.mpy" in names

@@ -71,6 +71,8 @@ def flash(
     finally:
         if transport is not None:
             _restore(transport, was_running and not stay_in_repl and not switched, say)
+            if stay_in_repl and not switched:
+                say(f"the board stays at the REPL: `capskin board start --port {port}` starts the firmware")
     check = install.read_hello(port, hello_timeout_s)
     if not config_only:
         install.check_hello(check, version)

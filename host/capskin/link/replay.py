@@ -127,6 +127,8 @@ def plan_csv(path: str, cfg: Config | None) -> CsvPlan:
     if cfg is None:
         if not header.cap_names:
             raise CsvError(path, 1, "header has no cap_<name> column: nothing to replay")
+        if not header.joint_names:
+            raise CsvError(path, 1, "header has no joint_<name> column: CSV replay needs the joint angles")
         cfg = _config_from_header(header, period_s)
         note = (
             f"{path}: no --config: sensors {', '.join(header.cap_names)} and joints "

@@ -162,3 +162,11 @@ def test_time_based_parameters_follow_the_files_period(tmp_path, capsys, monkeyp
     assert seen["settle_s"] == pytest.approx(100 * 0.15 + 0.5)  # n = 100 entries, one per sample
     assert ("period_us = 10000: time-based parameters follow the file" in err) == with_config
     assert ("sample period 150 ms from the timestamps" in err) == (not with_config)
+
+
+def test_without_config_a_header_without_joints_is_refused_in_one_line(tmp_path, capsys):
+    f = tmp_path / "nojoints.csv"
+    _csv_columns(f, "cap_a,cap_b", PERIOD_S, n=10)
+    rc, out, err = _replay(capsys, f)
+    assert rc == 1 and out == []
+    assert err.count("\n") == 1 and f"{f}:1: header has no joint_<name> column" in err
