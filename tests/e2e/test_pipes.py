@@ -55,3 +55,9 @@ def test_run_into_a_closed_pipe():
     # until Ctrl-C otherwise: it must stop because its reader left
     rc, err, lines = _read_then_close(["run", "--jsonl", "--no-status"])
     _assert_quiet_exit(rc, err, lines)
+
+
+def test_replay_play_into_a_closed_pipe(tmp_path):
+    rec = write_recording(tmp_path / "run.mcap", n_frames=3000)  # 30 s at rate 1: it must not wait for it
+    rc, err, lines = _read_then_close(["replay", str(rec), "--play", "--jsonl", "--loop"])
+    _assert_quiet_exit(rc, err, lines)
