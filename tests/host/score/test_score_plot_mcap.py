@@ -73,4 +73,4 @@ def test_plot_a_daemon_recording(tmp_path, capsys) -> None:
     assert {"capacitance", "reference", "contact (detected)"} <= set(labels)
     assert len(plot_stream(stream, tmp_path / "again")) == 4
     colour = pose_figure(stream, 1).axes[0].collections[0].get_array()  # time of each point
-    assert colour.min() == 0.0 and abs(colour.max() - span_s) < 1e-6  # not seconds since 1970
+    assert np.allclose(colour, stream.t_s - stream.t_s[0]) and colour.max() < 3600  # not since 1970
