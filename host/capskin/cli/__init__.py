@@ -12,8 +12,9 @@ import importlib
 import sys
 
 from capskin import __version__
+from capskin.outputs.streams import silence
 
-COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config"]
+COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "board", "config"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # stdout's reader left (`| head`) somewhere not handled itself: end quietly
+        silence(sys.stdout)
+        return 0
 
 
 if __name__ == "__main__":
