@@ -61,3 +61,20 @@ def test_replay_play_into_a_closed_pipe(tmp_path):
     rec = write_recording(tmp_path / "run.mcap", n_frames=3000)  # 30 s at rate 1: it must not wait for it
     rc, err, lines = _read_then_close(["replay", str(rec), "--play", "--jsonl", "--loop"])
     _assert_quiet_exit(rc, err, lines)
+
+
+def test_sim_ends_when_the_reader_of_its_port_line_leaves():
+    # `capskin sim | head -1`: the port is read, the reader leaves, the board must not run on
+    p = subprocess.Popen(CLI + ["sim", "--fast"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = p.stdout.readline().strip()
+        p.stdout.close()
+        rc = p.wait(timeout=60)
+        err = p.stderr.read()
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+        p.stderr.close()
+    assert port.startswith("/dev/"), err[-2000:]
+    assert rc == 0 and "Traceback" not in err, err[-2000:]

@@ -33,6 +33,18 @@ def source_for(name: str | None, seed: int) -> SkinSourceLike:
     return scenarios.get(name, seed)
 
 
+def _reader_gone_check(stream):
+    """A check that is true once the reading end of `stream` (a pipe) has closed (POLLERR)."""
+    try:
+        import select
+
+        poll = select.poll()
+        poll.register(stream.fileno(), select.POLLERR)
+    except (AttributeError, OSError, ValueError):  # not a file (tests), or no poll: never gone
+        return lambda: False
+    return lambda: bool(poll.poll(0))
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         source = source_for(args.scenario, args.seed)
@@ -47,11 +59,14 @@ def run(args: argparse.Namespace) -> int:
     try:
         print(board.port, flush=True)
         print(f"capskin sim: virtual board on {board.port} ({board.mode}); Ctrl-C stops it", file=sys.stderr)
+        gone = _reader_gone_check(sys.stdout)
         while board.error is None:
+            if gone():  # `capskin sim | head -1`: the reader took the port and left
+                return 0
             time.sleep(0.2)
         print(f"capskin sim: {board.error}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, BrokenPipeError):
         return 0
     finally:
         board.stop()
