@@ -98,6 +98,8 @@ class _Board:
     prox_debounce: ProximityDebouncer | None = None  # the device-only path's (Fusion has its own)
     last_frame_s: float = -math.inf  # host arrival of the last decided frame
     last_unknown_s: float = -math.inf  # when the last "unknown" record went out
+    first_t_s: float | None = None  # time of the first and the last sample decided (run length)
+    last_t_s: float | None = None
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -166,6 +168,11 @@ class Pipeline:
         self.faults = Faults("pipeline")
         if joints is not None:
             joints.on_push = self._joint_pushed
+
+    def decided_span_s(self) -> float:
+        """The longest stretch of board time any board's decided samples span (simulated run length)."""
+        spans = [b.last_t_s - b.first_t_s for b in self.boards.values() if b.first_t_s is not None]
+        return max(spans, default=0.0)
 
     def _joint_pushed(self, t_s: float, angles: list[float]) -> None:
         assert self.joints is not None
@@ -334,6 +341,9 @@ class Pipeline:
             if board.fusion is not None:
                 self._tell_motion(board, MotionMode.UNKNOWN)
         self.latest.update(sensors)
+        if board.first_t_s is None:
+            board.first_t_s = t_s
+        board.last_t_s = t_s
         msg = {"timestamp": t_s, "t": t_s, "board": board.name, "seq": sample.seq, "sensors": sensors}
         if self.joints is not None:
             msg["joints_stale"] = joints_stale

@@ -25,6 +25,7 @@ from capskin.config import Config, ConfigError, JointsConfig
 
 SIM_PORTS = ("", "sim")
 N_CHANNELS = 4  # the virtual board's FDC2214s: 4 channels (firmware board_config defaults)
+BEHIND_NOTE_S = 0.1  # a paced simulated board this far behind real time says so on the status line
 END_MARGIN_S = 0.3  # run this long past the scenario's end so the last frames arrive
 RESTART_LIMIT = 5  # failed restarts in a row before the run gives the simulated board up
 log = logging.getLogger(__name__)
@@ -99,6 +100,13 @@ def plan_sim(cfg: Config, scenario: str | None, seed: int, own_config: bool) -> 
     return dataclasses.replace(cfg, boards=tuple(boards), joints=joints), plan
 
 
+def behind_note(board: Any) -> str:
+    """Status remark: a paced virtual board that cannot keep up with real time says so (fast: never)."""
+    if board.fast or (board.lost_s <= 0 and board.behind_s < BEHIND_NOTE_S):
+        return ""
+    return f"SIM BEHIND real time ({board.behind_s:.2f} s now, {board.lost_s:.1f} s skipped)"
+
+
 def with_port(cfg: Config, index: int, port: str) -> Config:
     boards = list(cfg.boards)
     boards[index] = dataclasses.replace(boards[index], port=port, clock="device")  # simulated time
@@ -164,6 +172,12 @@ class SimBoard:
         else:
             self.failed_restarts = 0
 
+    def note(self) -> str:
+        return behind_note(self.board)
+
     def describe(self) -> str:
+        """`scenario demo (seed 0, 45 s) on /dev/pts/3`, or `nobody near (until stopped) on ...`."""
+        if self.plan.scenario is None or self.plan.duration_s is None:
+            return f"nobody near (until stopped) on {self.port}"
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"
-        return f"{what if self.plan.scenario else 'nobody near'} on {self.port}"
+        return f"{what} on {self.port}"

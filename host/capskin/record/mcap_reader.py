@@ -47,6 +47,7 @@ class Recording:
     truncated: bool = False
     truncated_at: int | None = None
     problem: str = ""
+    bytes_read: int = 0  # of the file, so far (whole chunks at a time): progress
 
 
 class _CountingFile:
@@ -105,6 +106,7 @@ def iter_records(path: str | Path, rec: Recording) -> Iterator[Schema | Channel 
                 if record.channel_id not in rec.channels:
                     continue
                 rec.n_messages += 1
+                rec.bytes_read = counting.pos
             else:
                 continue
             yield record

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from capskin.paths import FIRMWARE_DIR, REPO_ROOT
+from capskin.paths import FIRMWARE_DIR
+from capskin.sim.js_runtime import JsRuntimeError, js_runtime_dir
 from capskin.sim.vboard_link import BridgeLink, PtyPort, VirtualBoardError
 
 __all__ = [
@@ -35,9 +36,6 @@ __all__ = [
     "firmware_files",
 ]
 
-JS_DIR = REPO_ROOT / "tools" / "js"
-BRIDGE = JS_DIR / "bridge.mjs"
-RUNTIME_PKG = JS_DIR / "node_modules" / "@micropython" / "micropython-webassembly-pyscript"
 BACKPRESSURE_S = 0.25
 MAX_LAG_US = 500_000  # real time: further behind than this, the schedule restarts from now
 DEFAULT_C_PF = 68.0  # a plausible idle electrode (fdc2214.md: tens of pF)
@@ -120,6 +118,8 @@ class VirtualBoard:
         self.mode = "off"
         self.step_us_total = 0.0
         self.lag_events = 0
+        self.behind_s = 0.0  # paced: simulated time the last batch had to catch up (0 = on schedule)
+        self.lost_s = 0.0  # paced: simulated time given up at schedule restarts (the machine was too slow)
         self.channels = 0  # the firmware's channel count (0 while no firmware runs)
         self.backpressure_waits = 0
         self.steps = 0  # App.step() calls the firmware ran
@@ -133,13 +133,15 @@ class VirtualBoard:
         node = shutil.which("node")
         if node is None:
             raise VirtualBoardError("node not found: install Node.js 20")
-        if not RUNTIME_PKG.is_dir():
-            raise VirtualBoardError(f"MicroPython runtime missing at {RUNTIME_PKG}: run ./tools/setup-env")
-        if self._pty is None or self._pty.closed:
+        try:
+            js_dir = js_runtime_dir()
+        except JsRuntimeError as exc:
+            raise VirtualBoardError(str(exc)) from None
+        if self._pty is None or self._pty.closed:  # restart() keeps the port the host has open
             self._pty = PtyPort()
         self._proc = subprocess.Popen(
-            [node, str(BRIDGE)],
-            cwd=JS_DIR,
+            [node, str(js_dir / "bridge.mjs")],
+            cwd=js_dir,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -301,8 +303,10 @@ class VirtualBoard:
                     if due_us < self.batch_us:  # sleep until a batch is due
                         self._stop.wait((self.batch_us - due_us) / 1e6 / self.speed)
                         due_us = self.batch_us
+                    self.behind_s = max(0.0, due_us - self.batch_us) / 1e6
                     if due_us > MAX_LAG_US:  # far behind (a long REPL command): do not race to catch up
                         self.lag_events += 1
+                        self.lost_s += (due_us - self.batch_us) / 1e6
                         wall0, sim0 = time.monotonic(), self.t_us
                         due_us = self.batch_us
                     count = max(1, int(due_us // self.tick_us))
