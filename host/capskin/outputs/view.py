@@ -62,7 +62,7 @@ def view_renderable(boards: list[BoardStatus], sensors: dict[str, dict[str, Any]
             name,
             _pf(s.get("c")),
             _pf(s.get("base")),
-            f"{s.get('proximity', 0.0):.2f}",
+            "-" if s.get("proximity") is None else f"{s['proximity']:.2f}",  # None: unknown record
             Text("CONTACT", style="bold red") if s.get("contact") else "",
             str(s.get("mode", "")),
             Text("DEGRADED", style="bold magenta") if s.get("degraded") else "",

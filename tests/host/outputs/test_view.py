@@ -93,3 +93,10 @@ def test_live_view_leaves_the_final_state():
     assert not view.update([b], sensors, None)  # redrawn at most every 0.25 s
     view.close()  # the final state, also where nothing was redrawn in between
     assert "CONTACT" in out.getvalue().rsplit("sensors", 1)[-1]
+
+
+def test_unknown_records_show_unknown_never_a_number_or_clear():
+    unknown = {"c": None, "base": None, "proximity": None, "contact": None, "mode": "unknown", "degraded": True}
+    b = BoardStatus("board0", connected=False)
+    rows = _rows(_text(view_renderable([b], {"link1": unknown}, joints_stale=None)))
+    assert rows["link1"] == ["link1", "-", "-", "-", "", "unknown", "DEGRADED", "UNKNOWN"]
