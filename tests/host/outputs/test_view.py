@@ -96,7 +96,8 @@ def test_live_view_leaves_the_final_state():
 
 
 def test_unknown_records_show_unknown_never_a_number_or_clear():
-    unknown = {"c": None, "base": None, "proximity": None, "contact": None, "mode": "unknown", "degraded": True}
+    unknown = {"c": None, "base": None, "proximity": None, "contact": None}
+    unknown |= {"mode": "unknown", "degraded": True}
     b = BoardStatus("board0", connected=False)
     rows = _rows(_text(view_renderable([b], {"link1": unknown}, joints_stale=None)))
     assert rows["link1"] == ["link1", "-", "-", "-", "", "unknown", "DEGRADED", "UNKNOWN"]
