@@ -105,3 +105,20 @@ def test_board_joints_in_urad():
     assert ji.buffer.at(1.0).angles_rad == pytest.approx([1.0, -0.5])
     with pytest.raises(JointMessageError, match="expected 2"):
         ji.push_urad(2.0, [1])
+
+
+def test_hostile_timestamps_and_numbers_are_refused_and_later_joints_stay_fresh(udp):
+    ji, src, send = udp  # host clock 42.0
+    big = int("1" + "0" * 400)
+    for msg in (
+        {"timestamp": 42.0 + 86400, "angles_rad": [0.1, 0.1]},  # a day ahead
+        {"timestamp": 1e300, "angles_rad": [0.1, 0.1]},
+        {"timestamp": -1e300, "angles_rad": [0.1, 0.1]},
+        {"timestamp": big, "angles_rad": [0.1, 0.1]},
+        {"timestamp": 41.0, "angles_rad": [big, 0.1]},
+    ):
+        send(json.dumps(msg).encode())
+    send(json.dumps({"timestamp": 41, "angles_rad": [0.2, 0.2]}).encode())  # an integer timestamp is fine
+    _drain(src, 6)
+    assert ji.n_bad == 5 and ji.buffer.n_pushed == 1
+    assert not ji.buffer.at(41.5).stale  # max_age_s 1.0: the good sample serves later frames
