@@ -263,7 +263,7 @@ def probe_hello(rng: random.Random) -> dict:
     values = [0, 1, 3, 2**64 - 1, 2**32, 999_999_999]
     for field in ("l_nh", "c_tank_ff", "f_ref_hz", "fin_sel", "period_us", "param"):
         for value in values:
-            for param in range(15) if field == "param" else [None]:
+            for param in range(16) if field == "param" else [None]:
                 if field == "period_us":
                     h = hello(period_us=value)
                 elif field == "param":

@@ -153,7 +153,7 @@ def test_hostile_frames_are_counted_and_the_next_frames_are_decided(bad):
 @given(
     st.sampled_from(["l_nh", "c_tank_ff", "f_ref_hz", "fin_sel", "period_us", "param"]),
     st.sampled_from([0, 1, 3, 2**64 - 1, 2**32, 999_999_999]),
-    st.integers(0, 14),
+    st.integers(0, 15),  # every parameter key, debounce_us (15) included
 )
 def test_hostile_hello_constants_refuse_the_board_or_stay_honest(field, value, param):
     if field == "period_us":
