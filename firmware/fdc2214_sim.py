@@ -330,3 +330,53 @@ class FDC2214Sim:
         if aw:
             status = (status & 0x3FFF) | 0x0200 | (ch << 14)
         regs[_STATUS] = status
+
+
+class SimBoardChips:
+    """The simulated chips a (validated) board file describes, with one SimBus per configured bus.
+
+    One 4-channel FDC2214Sim per chip, tuned to its first channel's tank; `set_capacitances(caps)`
+    sets every channel from the skin's pF (a channel with another L or C_tank gets the pF that
+    gives its own frequency on the chip's tank: L (Ct + C) = L0 (Ct0 + C')), and channels past the
+    skin's electrodes have none: no oscillation, the chip's watchdog flag. The virtual board
+    (tools/js/vboard_glue.py) and the simulated Linux board both build their chips here.
+    """
+
+    def __init__(self, cfg, clock):
+        self.chips = []  # per channel: (chip, its channel on that chip)
+        self.map = []  # per channel: (scale, offset): pF on its own tank -> pF on the chip's tank
+        on_bus = {}
+        offset = 0
+        for c in cfg["chips"]:
+            ch = cfg["channels"][offset]
+            chip = FDC2214Sim(
+                clock,
+                address=c["address"],
+                channels=4,
+                f_clk_hz=c["f_clk_hz"],
+                l_nh=ch["l_nh"],
+                c_tank_ff=ch["c_tank_ff"],
+            )
+            for i in range(c["channels"]):
+                self.chips.append((chip, i))
+                own = cfg["channels"][offset + i]
+                scale = own["l_nh"] / ch["l_nh"]
+                self.map.append((scale, (scale * own["c_tank_ff"] - ch["c_tank_ff"]) / 1000.0))
+            on_bus.setdefault(c["bus"], []).append(chip)
+            offset += c["channels"]
+        self.n = len(self.chips)
+        self.n_caps = -1
+        self.buses = [SimBus(on_bus.get(b, [])) for b in range(len(cfg["buses"]))]
+
+    def set_capacitances(self, caps):
+        """Every channel's electrode from `caps` (pF, one per electrode, channel order)."""
+        chips, m = self.chips, self.map
+        if len(caps) != self.n_caps:
+            self.n_caps = len(caps)
+            for i in range(self.n):
+                chip, ch = chips[i]
+                chip.force_wd[ch] = i >= self.n_caps
+        for i in range(min(self.n, len(caps))):
+            chip, ch = chips[i]
+            scale, off = m[i]
+            chip.set_capacitance_pf(ch, scale * float(caps[i]) + off)

@@ -26,22 +26,29 @@ class MachineI2C:
 
 
 class SMBus2I2C:
-    """Linux /dev/i2c-N through smbus2; reads are write-pointer + repeated-start read (section 3)."""
+    """Linux /dev/i2c-N through smbus2 (`bus`: a number or a device path, or an opened `smbus`).
+
+    A register read is one I2C_RDWR transaction: write the pointer, repeated start, read two bytes
+    (section 3), as machine.I2C's readfrom_mem_into does; a write is one message (pointer + data).
+    Errors are the kernel's OSError (EREMOTEIO on a NACK, ETIMEDOUT, ENODEV for a bus gone).
+    """
 
     def __init__(self, bus=1, smbus=None):
-        if smbus is None:
-            import smbus2
+        import smbus2
 
+        self._msg = smbus2.i2c_msg
+        if smbus is None:
             smbus = smbus2.SMBus(bus)
         self.smbus = smbus
 
     def readfrom_mem_into(self, addr, reg, buf):
-        data = self.smbus.read_i2c_block_data(addr, reg, len(buf))
-        for i in range(len(buf)):
-            buf[i] = data[i]
+        msg = self._msg
+        rd = msg.read(addr, len(buf))
+        self.smbus.i2c_rdwr(msg.write(addr, (reg,)), rd)
+        buf[:] = bytes(rd)
 
     def writeto_mem(self, addr, reg, buf):
-        self.smbus.write_i2c_block_data(addr, reg, list(buf))
+        self.smbus.i2c_rdwr(self._msg.write(addr, bytes((reg,)) + bytes(buf)))
 
     def close(self):
         self.smbus.close()

@@ -318,7 +318,7 @@ class App:
         if due:
             late = _diff(now, self._next_us)
             if late >= self.period_us:
-                self.overruns += 1
+                self.overruns += late // self.period_us  # the periods that got no sample of their own
                 self._next_us = (now + self.period_us) & _MASK30
                 if _diff(now, self._overrun_next) >= 0:
                     self._overrun_fault(now)
@@ -330,14 +330,25 @@ class App:
         self.poll_commands()
         return due
 
+    def step_or_fault(self):
+        """step(), an exception becoming a fault frame: the loop must survive, the host is told."""
+        try:
+            return self.step()
+        except Exception as e:  # noqa: BLE001
+            self.fault(K.SRC_FIRMWARE, K.FAULT_EXCEPTION, "%s: %s" % (type(e).__name__, e))
+            return False
+
+    def us_until_due(self):
+        """Microseconds until the next sample is due (<= 0: due now); what a loop sleeps for."""
+        return _diff(self._next_us, self.clock.ticks_us())
+
     def _overrun_fault(self, now):
         """Rate-limited: one fault per _OVERRUN_FAULT_US with the overruns since the last one."""
         new = self.overruns - self._overruns_told
         self._overruns_told = self.overruns
         self._overrun_next = (now + _OVERRUN_FAULT_US) & _MASK30
-        self.fault(
-            K.SRC_FIRMWARE, K.FAULT_OVERRUN, "%d sample periods overran (%d total)" % (new, self.overruns)
-        )
+        text = "%d sample periods skipped: the loop was late (%d total)" % (new, self.overruns)
+        self.fault(K.SRC_FIRMWARE, K.FAULT_OVERRUN, text)
 
     def run_forever(self):
         """Loop step() at the sample period until a host `stop`; exceptions become faults."""
@@ -350,11 +361,8 @@ class App:
 
         try:
             while self.running:
-                try:
-                    self.step()
-                except Exception as e:  # noqa: BLE001 - the loop must survive; the host is told
-                    self.fault(K.SRC_FIRMWARE, K.FAULT_EXCEPTION, "%s: %s" % (type(e).__name__, e))
-                wait = _diff(self._next_us, self.clock.ticks_us())
+                self.step_or_fault()
+                wait = self.us_until_due()
                 if sleep_us is not None and wait > 200:
                     sleep_us(min(wait, 1000))
         finally:

@@ -36,10 +36,8 @@ class _VBoard:
         self.host = host
         self.app = None
         self.clock = None
-        self.chips = []
+        self.sim = None  # fdc2214_sim.SimBoardChips: the chips the board file describes
         self.n = 0
-        self.n_caps = -1
-        self.map = []  # per channel (scale, offset): pF on its own tank -> pF on the chip's tank
 
     def boot(self, t_us):
         """Import main.py as a module; if it defines App, build it stepwise. Returns 1 if an app runs."""
@@ -52,41 +50,12 @@ class _VBoard:
 
         self.clock = fdc2214_sim.SimClock(int(t_us))
         cfg, _errors = board_config.load()  # the App reports the errors itself as faults
-        offset = 0
-        buses = {}
-        for c in cfg["chips"]:
-            ch = cfg["channels"][offset]
-            chip = fdc2214_sim.FDC2214Sim(
-                self.clock,
-                address=c["address"],
-                channels=4,
-                f_clk_hz=c["f_clk_hz"],
-                l_nh=ch["l_nh"],
-                c_tank_ff=ch["c_tank_ff"],
-            )
-            for i in range(c["channels"]):
-                self.chips.append((chip, i))
-                # The simulated chip has one tank; a channel with another L or C_tank gets the pF
-                # that gives its own frequency on the chip's tank: L (Ct + C) = L0 (Ct0 + C').
-                own = cfg["channels"][offset + i]
-                scale = own["l_nh"] / ch["l_nh"]
-                self.map.append((scale, (scale * own["c_tank_ff"] - ch["c_tank_ff"]) / 1000.0))
-            buses.setdefault(c["bus"], []).append(chip)
-            offset += c["channels"]
-        self.n = len(self.chips)
-        bus_list = []
-        for b in range(len(cfg["buses"])):
-            bus_list.append(fdc2214_sim.SimBus(buses.get(b, [])))
+        self.sim = fdc2214_sim.SimBoardChips(cfg, self.clock)
+        self.n = self.sim.n
+        bus_list = self.sim.buses
         self.app = main.App(bus=bus_list, serial=_VSerial(self.host), clock=self.clock)
         self.app.running = True  # as run_forever() does; a host `stop` clears it
         return 1
-
-    def _connect(self, n_caps):
-        """Channels past the source's electrodes have none: no oscillation, the chip's watchdog flag."""
-        self.n_caps = n_caps
-        for i in range(self.n):
-            chip, ch = self.chips[i]
-            chip.force_wd[ch] = i >= n_caps
 
     def tick(self, t_us, *caps):
         """Advance simulated time to t_us, set capacitances, one App.step() (as run_forever's body).
@@ -94,22 +63,9 @@ class _VBoard:
         Returns the channel count while the App runs, 0 once a host `stop` ended it."""
         clock = self.clock
         clock.advance_us((int(t_us) - clock.t_us) & 0x3FFFFFFF)
-        chips = self.chips
-        n = min(self.n, len(caps))
-        if len(caps) != self.n_caps:
-            self._connect(len(caps))
-        m = self.map
-        for i in range(n):
-            chip, ch = chips[i]
-            scale, off = m[i]
-            chip.set_capacitance_pf(ch, scale * float(caps[i]) + off)
+        self.sim.set_capacitances(caps)
         app = self.app
-        try:
-            app.step()
-        except Exception as e:  # run_forever turns these into faults and carries on
-            import keys as K
-
-            app.fault(K.SRC_FIRMWARE, K.FAULT_EXCEPTION, type(e).__name__ + ": " + str(e))
+        app.step_or_fault()  # as run_forever: an exception becomes a fault, the board carries on
         if not app.running:
             close = getattr(app.serial, "close", None)
             if close is not None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import BoardConfig
-from capskin.link.transport import LinkLost, SerialTransport
+from capskin.link.transport import LinkLost, open_transport
 from capskin.outputs.status import BoardStatus
 from capskin.protocol import (
     Ack,
@@ -72,7 +72,7 @@ class BoardSession:
     cfg: BoardConfig
     on_message: Callable[[DeviceMessage], None]
     on_event: Callable[[LinkEvent], None]
-    opener: Callable[[str, int], Any] = SerialTransport
+    opener: Callable[[str, int], Any] = open_transport
     clock_ns: Callable[[], int] = time.time_ns
     state: str = "closed"  # closed | handshake | live | failed
     hello: Hello | None = None

@@ -39,3 +39,13 @@ class SerialTransport:
             self.port.close()
         except (serial.SerialException, OSError):
             pass
+
+
+def open_transport(url: str, baudrate: int = 115200):  # noqa: ANN201 - either transport
+    """A transport for a board port: `linux:...` runs the board in this process (capskin.linuxboard),
+    anything else is a serial port or pyserial URL."""
+    if url.startswith("linux:"):
+        from capskin.linuxboard.transport import LinuxBoardTransport
+
+        return LinuxBoardTransport(url, baudrate)
+    return SerialTransport(url, baudrate)

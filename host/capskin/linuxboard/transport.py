@@ -1,0 +1,107 @@
+"""The Linux board inside the daemon: `[[boards]] port = "linux:/dev/i2c-1"` (or `linux:FILE.json`).
+
+When host and chip share the board, the daemon runs the firmware's App itself, in a thread of
+its own on the real clock (runner.LinuxBoard), and talks to it over a socket pair: the session
+reads the same frames, the pipeline makes the same decisions, recordings are the same bytes as
+from a USB board. A bus that cannot be opened is `LinkLost` with the reason (EACCES names the
+`i2c` group), so the session retries it every `reconnect_s` like an unplugged board.
+
+    linux:/dev/i2c-1              the firmware's default board file on that bus (one chip, 0x2a)
+    linux:/etc/capskin/board.json a board file (its buses "kind": "smbus2")
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+from pathlib import Path
+from typing import Any
+
+from capskin.link.transport import LinkLost
+from capskin.linuxboard.buses import BusError, Opener, open_buses, smbus2_opener
+from capskin.linuxboard.runner import LinuxBoard
+from capskin.linuxboard.serial_side import SocketSerial
+from capskin.linuxboard.simulated import linux_board_file
+
+SCHEME = "linux:"
+_DEV_RE = re.compile(r"^/dev/i2c-(\d{1,3})$")
+
+
+def board_file_for(spec: str) -> dict[str, Any]:
+    """The board file a `linux:` port names (ValueError naming the problem)."""
+    m = _DEV_RE.match(spec)
+    if m:
+        return linux_board_file(int(m.group(1)))
+    path = Path(spec)
+    try:
+        obj = json.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{spec}: {exc.strerror or exc}") from exc
+    except ValueError as exc:
+        raise ValueError(f"{spec}: not valid JSON ({exc})") from exc
+    if not isinstance(obj, dict):
+        raise ValueError(f"{spec}: expected a JSON object")
+    return obj
+
+
+class LinuxBoardTransport:
+    """The session's transport to an in-process Linux board (read_available, write, close)."""
+
+    def __init__(self, url: str, baudrate: int = 0, opener: Opener = smbus2_opener) -> None:
+        spec = url[len(SCHEME) :] if url.startswith(SCHEME) else url
+        try:
+            config = board_file_for(spec)
+            fw_cfg, _ = _validated(config)
+            buses = open_buses(fw_cfg, opener)
+        except (ValueError, BusError) as exc:
+            raise LinkLost(str(exc)) from exc
+        self.url = url
+        self._host, board_end = socket.socketpair()
+        self._host.setblocking(False)
+        self.board = LinuxBoard(config, buses, SocketSerial(board_end))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"linux-board {spec}", daemon=True)
+        self.error: str | None = None
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self.board.run(self._stop)
+        except Exception as exc:  # noqa: BLE001 - the session sees the link go, the log says why
+            self.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            self.board.serial.close()
+
+    def read_available(self, limit: int = 65536) -> bytes:
+        try:
+            data = self._host.recv(limit)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError as exc:
+            raise LinkLost(f"{self.url}: {exc}") from exc
+        if not data:
+            raise LinkLost(f"{self.url}: board loop ended" + (f": {self.error}" if self.error else ""))
+        return data
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._host.sendall(data)
+        except OSError as exc:
+            raise LinkLost(f"{self.url}: {exc}") from exc
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        self.board.close()
+        try:
+            self._host.close()
+        except OSError:
+            pass
+
+
+def _validated(config: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    from capskin.linuxboard.firmware import firmware
+
+    return firmware().board_config.validate(config)
