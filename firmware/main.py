@@ -318,8 +318,10 @@ class App:
         if due:
             late = _diff(now, self._next_us)
             if late >= self.period_us:
-                self.overruns += late // self.period_us  # the periods that got no sample of their own
-                self._next_us = (now + self.period_us) & _MASK30
+                skipped = late // self.period_us  # the periods that got no sample of their own
+                self.overruns += skipped
+                # stay on the period's grid: the next deadline is the first one after now
+                self._next_us = (self._next_us + (skipped + 1) * self.period_us) & _MASK30
                 if _diff(now, self._overrun_next) >= 0:
                     self._overrun_fault(now)
             else:

@@ -22,25 +22,14 @@ BOARD = textwrap.dedent(
     import sys
     sys.path.insert(0, {!r})
     import fdc2214_sim, i2c_bus, main, usb_serial
-
-    class SimSMBus:
-        # smbus2.SMBus's two calls the adapter uses, answered by the simulated chip
-        def __init__(self, chip):
-            self.chip = chip
-        def read_i2c_block_data(self, addr, reg, n):
-            buf = bytearray(n)
-            self.chip.readfrom_mem_into(addr, reg, buf)
-            return list(buf)
-        def write_i2c_block_data(self, addr, reg, data):
-            self.chip.writeto_mem(addr, reg, bytes(data))
-        def close(self):
-            pass
+    from capskin.linuxboard.sim_smbus import SimI2CAdapter  # smbus2.SMBus's calls over the simulated chip
 
     clock = main._TimeClock()
     chip = fdc2214_sim.FDC2214Sim(clock)
     for ch in range(4):
         chip.set_capacitance_pf(ch, 35.0 + ch)
-    app = main.App(bus=i2c_bus.SMBus2I2C(smbus=SimSMBus(chip)), serial=usb_serial.USBSerial(), clock=clock)
+    bus = i2c_bus.SMBus2I2C(smbus=SimI2CAdapter(chip).open())
+    app = main.App(bus=bus, serial=usb_serial.USBSerial(), clock=clock)
     app.run_forever()
     """
 ).format(str(FIRMWARE))

@@ -27,6 +27,7 @@ from capskin.linuxboard.intb import EdgeSource
 log = logging.getLogger(__name__)
 LATE_MIN_US = 1000
 REPORT_S = 10.0
+TICKS_MASK = 0x3FFFFFFF  # the firmware's clock wraps at 2**30 us
 HISTORY = 100_000  # samples kept for the lateness/interval percentiles (about 17 min at 100 Hz)
 
 
@@ -37,7 +38,7 @@ class LoopStats:
     samples: int = 0
     late: int = 0  # taken more than late_us after the deadline (taken, in order)
     skipped: int = 0  # periods without a sample of their own (the App's overruns)
-    drdy_edges: int = 0
+    drdy_edges: int = 0  # INTB falling edges seen
     drdy_waits: int = 0  # samples that waited for INTB (no conversion signalled since the last)
     drdy_missed: int = 0  # ... and the edge did not come within drdy_wait_us: sampled anyway
     step_cpu_ns: int = 0  # thread CPU time in the steps that sampled
@@ -83,7 +84,7 @@ class LinuxBoard:
         self._fresh = 0
         self._last_t: int | None = None
         self._late_told = 0
-        self._next_report = time.monotonic() + report_s
+        self._next_report_us = (self.clock.ticks_us() + int(report_s * 1e6)) & TICKS_MASK
 
     @property
     def late_us(self) -> int:
@@ -103,18 +104,21 @@ class LinuxBoard:
             if self.intb is not None:
                 self._await_drdy()
             self._sample()
-            if time.monotonic() >= self._next_report:
+            if self.fw.fdc2214_sim.ticks_diff(self.clock.ticks_us(), self._next_report_us) >= 0:
                 self._report()
+
+    def _idle(self, r: list[int], w: list[int], timeout_s: float) -> list[int]:
+        """The loop's only blocking call: the fds readable within timeout_s (or when writable)."""
+        if not r and not w:
+            time.sleep(timeout_s)
+            return []
+        return select.select(r, w, [], timeout_s)[0]
 
     def _wait(self, timeout_s: float, intb_only: bool = False) -> None:
         r, w = ([], []) if intb_only else self.serial.fds()
         if self.intb is not None:
             r = [*r, self.intb.fileno()]
-        if r or w:
-            ready, _, _ = select.select(r, w, [], timeout_s)
-        else:
-            time.sleep(timeout_s)
-            ready = []
+        ready = self._idle(r, w, timeout_s)
         if self.intb is not None and self.intb.fileno() in ready:
             n = self.intb.drain()
             self._fresh += n
@@ -144,7 +148,7 @@ class LinuxBoard:
         if lateness > self.late_us:
             s.late += 1
         if self._last_t is not None:
-            s.intervals_us.append((t - self._last_t) & 0x3FFFFFFF)
+            s.intervals_us.append((t - self._last_t) & TICKS_MASK)
         self._last_t = t
         self._fresh = 0
 
@@ -153,7 +157,7 @@ class LinuxBoard:
 
     def _report(self) -> None:
         """Late samples since the last report: a fault frame for the host and a log line."""
-        self._next_report = time.monotonic() + self.report_s
+        self._next_report_us = (self.clock.ticks_us() + int(self.report_s * 1e6)) & TICKS_MASK
         new = self.stats.late - self._late_told
         if not new:
             return

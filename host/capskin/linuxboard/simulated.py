@@ -31,6 +31,18 @@ def linux_board_file(bus_id: int = 1) -> dict[str, Any]:
     return cfg
 
 
+def simulated_buses(config: dict[str, Any], clock: Any) -> tuple[Any, list[SimI2CAdapter], list[Any]]:
+    """(chips, adapters, buses) for a board file: fdc2214_sim.SimBoardChips on `clock`, one
+    SimI2CAdapter per bus (its /dev/i2c-N path), and the Linux board's own adapters over them."""
+    fw = firmware()
+    cfg, _errors = fw.board_config.validate(config)  # the App reports the errors itself
+    chips = fw.fdc2214_sim.SimBoardChips(cfg, clock)
+    pairs = zip(chips.buses, cfg["buses"], strict=True)
+    adapters = [SimI2CAdapter(bus, bus_path(b["id"])) for bus, b in pairs]
+    by_path = {a.path: a for a in adapters}
+    return chips, adapters, open_buses(cfg, opener=lambda path: by_path[path].open())
+
+
 class SimulatedBoard:
     """The App on simulated chips in simulated time; `adapters` are the buses' fault switches."""
 
@@ -56,12 +68,7 @@ class SimulatedBoard:
         self.speed = speed
         self.duration_s = duration_s
         self.clock = fw.fdc2214_sim.SimClock(0)
-        cfg, _errors = fw.board_config.validate(config)  # the App reports the errors itself
-        self.chips = fw.fdc2214_sim.SimBoardChips(cfg, self.clock)
-        pairs = zip(self.chips.buses, cfg["buses"], strict=True)
-        self.adapters = [SimI2CAdapter(bus, bus_path(b["id"])) for bus, b in pairs]
-        by_path = {a.path: a for a in self.adapters}
-        self.buses = open_buses(cfg, opener=lambda path: by_path[path].open())
+        self.chips, self.adapters, self.buses = simulated_buses(config, self.clock)
         self.app = fw.main.App(config=config, bus=self.buses, serial=serial, clock=self.clock)
         self.app.running = True
         self.t_us = 0

@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from capskin.link.transport import LinkLost
-from capskin.linuxboard.buses import BusError, Opener, open_buses, smbus2_opener
+from capskin.linuxboard import buses as buses_module
+from capskin.linuxboard.buses import BusError, Opener, open_buses
 from capskin.linuxboard.runner import LinuxBoard
 from capskin.linuxboard.serial_side import SocketSerial
 from capskin.linuxboard.simulated import linux_board_file
@@ -49,12 +50,12 @@ def board_file_for(spec: str) -> dict[str, Any]:
 class LinuxBoardTransport:
     """The session's transport to an in-process Linux board (read_available, write, close)."""
 
-    def __init__(self, url: str, baudrate: int = 0, opener: Opener = smbus2_opener) -> None:
+    def __init__(self, url: str, baudrate: int = 0, opener: Opener | None = None) -> None:
         spec = url[len(SCHEME) :] if url.startswith(SCHEME) else url
         try:
             config = board_file_for(spec)
             fw_cfg, _ = _validated(config)
-            buses = open_buses(fw_cfg, opener)
+            buses = open_buses(fw_cfg, opener or buses_module.smbus2_opener)
         except (ValueError, BusError) as exc:
             raise LinkLost(str(exc)) from exc
         self.url = url
