@@ -37,15 +37,19 @@ class SMBus2I2C:
         import smbus2
 
         self._msg = smbus2.i2c_msg
+        self._reads = {}  # (addr, reg, n) -> (pointer write, read): built once, reused every sample
         if smbus is None:
             smbus = smbus2.SMBus(bus)
         self.smbus = smbus
 
     def readfrom_mem_into(self, addr, reg, buf):
-        msg = self._msg
-        rd = msg.read(addr, len(buf))
-        self.smbus.i2c_rdwr(msg.write(addr, (reg,)), rd)
-        buf[:] = bytes(rd)
+        key = (addr, reg, len(buf))
+        pair = self._reads.get(key)
+        if pair is None:
+            pair = (self._msg.write(addr, (reg,)), self._msg.read(addr, len(buf)))
+            self._reads[key] = pair
+        self.smbus.i2c_rdwr(*pair)
+        buf[:] = bytes(pair[1])
 
     def writeto_mem(self, addr, reg, buf):
         self.smbus.i2c_rdwr(self._msg.write(addr, bytes((reg,)) + bytes(buf)))
