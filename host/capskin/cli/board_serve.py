@@ -8,7 +8,6 @@ or a TCP listener on 127.0.0.1 (`socket://` URL), so `capskin run --port` works 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import signal
 import sys
@@ -56,22 +55,14 @@ def parse_tcp(spec: str) -> tuple[str, int]:
 
 
 def board_file(args: argparse.Namespace) -> dict[str, Any]:
-    from capskin.linuxboard.simulated import linux_board_file
+    """The board file: --board-file, or the defaults on /dev/i2c-<--bus> (ValueError if bad)."""
+    from capskin.linuxboard.board_file import board_file_for
 
-    if not args.board_file:
-        if not 0 <= args.bus <= 255:
-            raise ValueError(f"--bus {args.bus}: valid 0..255")
-        return linux_board_file(args.bus)
-    try:
-        with open(args.board_file) as f:
-            obj = json.load(f)
-    except OSError as exc:
-        raise ValueError(f"{args.board_file}: {exc.strerror or exc}") from exc
-    except ValueError as exc:
-        raise ValueError(f"{args.board_file}: not valid JSON ({exc})") from exc
-    if not isinstance(obj, dict):
-        raise ValueError(f"{args.board_file}: expected a JSON object")
-    return obj
+    if args.board_file:
+        return board_file_for(args.board_file)
+    if not 0 <= args.bus <= 255:
+        raise ValueError(f"--bus {args.bus}: valid 0..255")
+    return board_file_for(f"/dev/i2c-{args.bus}")
 
 
 def _serial_side(args: argparse.Namespace) -> tuple[Any, str]:

@@ -35,10 +35,11 @@ class GpiodEdges:
     """Falling edges of one line through libgpiod 2 (`gpiod.request_lines`), pull-up enabled."""
 
     def __init__(self, gpiod: Any, chip: str, line: int) -> None:
-        from gpiod.line import Bias, Direction, Edge
-
+        line_enums = gpiod.line  # Bias, Direction, Edge (libgpiod 2's Python names, checked on 2.5.0)
         settings = gpiod.LineSettings(
-            direction=Direction.INPUT, edge_detection=Edge.FALLING, bias=Bias.PULL_UP
+            direction=line_enums.Direction.INPUT,
+            edge_detection=line_enums.Edge.FALLING,
+            bias=line_enums.Bias.PULL_UP,
         )
         try:
             self.request = gpiod.request_lines(chip, consumer="capskin-intb", config={line: settings})
@@ -64,6 +65,7 @@ def open_intb(spec: str) -> GpiodEdges | None:
     chip, line = parse_line(spec)
     try:
         import gpiod
+        import gpiod.line  # noqa: F401 - the enums GpiodEdges uses
     except ImportError:
         return None
     return GpiodEdges(gpiod, chip, line)

@@ -24,13 +24,6 @@ END_MARGIN_S = 0.3  # as capskin run's simulated board: the last frames get out
 TICKS_MASK = 0x3FFFFFFF
 
 
-def linux_board_file(bus_id: int = 1) -> dict[str, Any]:
-    """The firmware's default board file with its bus on /dev/i2c-<bus_id> through smbus2."""
-    cfg = firmware().board_config.defaults()
-    cfg["buses"] = [{"kind": "smbus2", "id": bus_id}]
-    return cfg
-
-
 def simulated_buses(config: dict[str, Any], clock: Any) -> tuple[Any, list[SimI2CAdapter], list[Any]]:
     """(chips, adapters, buses) for a board file: fdc2214_sim.SimBoardChips on `clock`, one
     SimI2CAdapter per bus (its /dev/i2c-N path), and the Linux board's own adapters over them."""

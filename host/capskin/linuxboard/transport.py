@@ -12,39 +12,18 @@ from a USB board. A bus that cannot be opened is `LinkLost` with the reason (EAC
 
 from __future__ import annotations
 
-import json
-import re
 import socket
 import threading
-from pathlib import Path
 from typing import Any
 
 from capskin.link.transport import LinkLost
 from capskin.linuxboard import buses as buses_module
+from capskin.linuxboard.board_file import board_file_for
 from capskin.linuxboard.buses import BusError, Opener, open_buses
 from capskin.linuxboard.runner import LinuxBoard
 from capskin.linuxboard.serial_side import SocketSerial
-from capskin.linuxboard.simulated import linux_board_file
 
 SCHEME = "linux:"
-_DEV_RE = re.compile(r"^/dev/i2c-(\d{1,3})$")
-
-
-def board_file_for(spec: str) -> dict[str, Any]:
-    """The board file a `linux:` port names (ValueError naming the problem)."""
-    m = _DEV_RE.match(spec)
-    if m:
-        return linux_board_file(int(m.group(1)))
-    path = Path(spec)
-    try:
-        obj = json.loads(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"{spec}: {exc.strerror or exc}") from exc
-    except ValueError as exc:
-        raise ValueError(f"{spec}: not valid JSON ({exc})") from exc
-    if not isinstance(obj, dict):
-        raise ValueError(f"{spec}: expected a JSON object")
-    return obj
 
 
 class LinuxBoardTransport:

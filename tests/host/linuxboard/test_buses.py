@@ -6,10 +6,10 @@ import errno
 import os
 
 import pytest
+from capskin.linuxboard.board_file import linux_board_file
 from capskin.linuxboard.buses import BusError, ReopeningSMBus, explain, open_buses
 from capskin.linuxboard.firmware import firmware
 from capskin.linuxboard.sim_smbus import SimI2CAdapter
-from capskin.linuxboard.simulated import linux_board_file
 
 FW = firmware()
 

@@ -7,10 +7,11 @@ from __future__ import annotations
 import socket
 import threading
 
+from capskin.linuxboard.board_file import linux_board_file
 from capskin.linuxboard.firmware import firmware
 from capskin.linuxboard.runner import LinuxBoard
 from capskin.linuxboard.serial_side import SocketSerial
-from capskin.linuxboard.simulated import linux_board_file, simulated_buses
+from capskin.linuxboard.simulated import simulated_buses
 from capskin.protocol import Deframer, Fault, Sample, decode
 from hypothesis import given, settings
 from hypothesis import strategies as st

@@ -6,9 +6,10 @@ from __future__ import annotations
 
 import socket
 
+from capskin.linuxboard.board_file import linux_board_file
 from capskin.linuxboard.firmware import firmware
 from capskin.linuxboard.serial_side import SocketSerial
-from capskin.linuxboard.simulated import SimulatedBoard, linux_board_file
+from capskin.linuxboard.simulated import SimulatedBoard
 from capskin.paths import import_firmware_module
 from capskin.protocol import Deframer, Fault, Hello, Sample, decode
 from capskin.sim.virtual_board import ConstantSource
