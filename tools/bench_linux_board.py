@@ -10,7 +10,8 @@ deadline) as p50/p99. The chips are the simulated FDC2214 behind the smbus2-comp
 /dev/i2c here): its own cost (fake bus and chip, the same transactions without the App) is
 measured alone in the same run and is in the CPU figure; on a Pi the kernel's I2C transfers
 replace it (a 2-byte register read is ~0.1 ms of bus time at 400 kHz; STATUS + 2 reads per
-channel). Baseline: a bare loop that only sleeps to each deadline, for the OS's own jitter.
+channel). Baselines in the same run: a bare loop that only sleeps to each deadline (the OS's own
+jitter), and "App direct": the same App with the simulated chips as its bus (no smbus2 path).
 A host thread reads the socket and decodes every frame; seq gaps would be frames lost.
 """
 
@@ -118,6 +119,30 @@ def bare_sleep_loop(period_us: int, seconds: float) -> dict:
     }
 
 
+def app_direct_cost_us(n_chips: int, period_us: int, samples: int = 1000) -> float:
+    """CPU us per sample of the same App with the simulated chips as its bus directly (the
+    virtual board's way, no smbus2 path), stepped in simulated time: the App's own CPython cost."""
+    cfg = board_file(n_chips, period_us)
+    clock = FW.fdc2214_sim.SimClock(0)
+    validated, _ = FW.board_config.validate(cfg)
+    chips = FW.fdc2214_sim.SimBoardChips(validated, clock)
+    chips.set_capacitances([68.0] * chips.n)
+
+    class Null:
+        def write(self, buf):
+            pass
+
+        def readinto(self, buf):
+            return None
+
+    app = FW.main.App(config=cfg, bus=chips.buses, serial=Null(), clock=clock)
+    t0 = time.thread_time_ns()
+    for _ in range(samples):
+        clock.advance_us(period_us)
+        app.step()
+    return (time.thread_time_ns() - t0) / 1000 / samples
+
+
 def measure(n_chips: int, period_us: int, seconds: float) -> dict:
     cfg = board_file(n_chips, period_us)
     clock = FW.main._TimeClock()
@@ -143,6 +168,7 @@ def measure(n_chips: int, period_us: int, seconds: float) -> dict:
         "per_s": s.samples / wall,
         "cpu_us": s.cpu_us_per_sample(),
         "chip_us": sim_bus_cost_us(n_chips),
+        "direct_us": app_direct_cost_us(n_chips, period_us),
         "jit50": percentile(jitter, 50),
         "jit99": percentile(jitter, 99),
         "late50": percentile(s.lateness_us, 50),
@@ -164,12 +190,13 @@ def main() -> int:
     print(f"Linux loop, period {p} us ({1e6 / p:g} samples/s configured), {args.seconds:g} s each")
     head = (
         f"{'channels':>8} {'samples/s':>9} {'CPU us/sample':>13} {'of which fake bus':>17} "
+        f"{'App direct':>10} "
         f"{'jitter p50/p99 us':>17} {'late p50/p99 us':>15} {'late':>5} {'skipped':>7} {'lost':>4}"
     )
     print(head)
     b = bare_sleep_loop(p, args.seconds)
     print(
-        f"{'baseline':>8} {b['samples'] / args.seconds:>9.1f} {'-':>13} {'-':>17} "
+        f"{'baseline':>8} {b['samples'] / args.seconds:>9.1f} {'-':>13} {'-':>17} {'-':>10} "
         f"{b['jit50']:>8.0f}/{b['jit99']:<8.0f} {b['late50']:>7.0f}/{b['late99']:<7.0f} {b['late']:>5} "
         f"{'-':>7} {'-':>4}   (sleep to each deadline, nothing else)"
     )
@@ -177,6 +204,7 @@ def main() -> int:
         r = measure(n_chips, p, args.seconds)
         print(
             f"{r['channels']:>8} {r['per_s']:>9.1f} {r['cpu_us']:>13.0f} {r['chip_us']:>17.0f} "
+            f"{r['direct_us']:>10.0f} "
             f"{r['jit50']:>8.0f}/{r['jit99']:<8.0f} {r['late50']:>7.0f}/{r['late99']:<7.0f} "
             f"{r['late']:>5} {r['skipped']:>7} {r['samples'] - r['received'] + r['gaps']:>4}"
         )
