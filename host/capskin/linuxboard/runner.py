@@ -99,7 +99,7 @@ class LinuxBoard:
             if wait_us > 0:
                 self._wait(wait_us / 1e6)
                 if app.us_until_due() > 0:
-                    self._step()  # host bytes arrived: commands now, no sample yet
+                    self._sample()  # host bytes arrived: their commands now (a sample only if due)
                     continue
             if self.intb is not None:
                 self._await_drdy()
@@ -134,8 +134,9 @@ class LinuxBoard:
             self.stats.drdy_missed += 1
 
     def _sample(self) -> None:
+        """One App.step(); if it sampled, its lateness, interval and CPU time are counted."""
         app, s = self.app, self.stats
-        lateness = -app.us_until_due()
+        lateness = max(0, -app.us_until_due())
         t = self.clock.ticks_us()
         cpu0 = time.thread_time_ns()
         sampled = self._step()
