@@ -196,23 +196,27 @@ def test_count_conversions_round_trip_and_fall_as_capacitance_rises(c_pf, fin_se
     assert abs(chip._count[0] - n) <= 0.5 + 1e-6 or chip._count[0] == 0x0FFFFFFF
 
 
-def test_smbus2_adapter_uses_block_transfers():
-    class FakeSMBus:
+def test_smbus2_adapter_reads_with_a_repeated_start_and_writes_in_one_message():
+    import ctypes
+
+    class FakeSMBus:  # smbus2.SMBus.i2c_rdwr: one I2C_RDWR ioctl per call
         def __init__(self):
             self.calls = []
 
-        def read_i2c_block_data(self, addr, reg, n):
-            self.calls.append(("r", addr, reg, n))
-            return [0x30, 0x55][:n]
-
-        def write_i2c_block_data(self, addr, reg, data):
-            self.calls.append(("w", addr, reg, data))
+        def i2c_rdwr(self, *msgs):
+            self.calls.append([(m.flags & 1, m.addr, m.len if m.flags & 1 else bytes(m)) for m in msgs])
+            for m in msgs:
+                if m.flags & 1:  # I2C_M_RD
+                    ctypes.memmove(m.buf, b"\x30\x55", m.len)
 
     bus = i2c_bus.SMBus2I2C(smbus=FakeSMBus())
     buf = bytearray(2)
     bus.readfrom_mem_into(0x2A, 0x7F, buf)
     bus.writeto_mem(0x2A, 0x1A, b"\x16\x01")
-    assert buf == b"\x30\x55" and bus.smbus.calls == [("r", 0x2A, 0x7F, 2), ("w", 0x2A, 0x1A, [0x16, 0x01])]
+    assert buf == b"\x30\x55"
+    read, write = bus.smbus.calls
+    assert read == [(0, 0x2A, b"\x7f"), (1, 0x2A, 2)]  # pointer, repeated start, read 2 bytes
+    assert write == [(0, 0x2A, b"\x1a\x16\x01")]
 
 
 def test_sim_and_driver_reads_allocate_nothing_on_micropython(micropython):
