@@ -10,7 +10,8 @@ log_level = "info"            # debug | info | warning | error
 [[boards]]
 name = "board0"
 # port: a device path (/dev/ttyACM0), or any pyserial URL (socket://127.0.0.1:5000, loop://).
-# Empty or "sim" = the simulated board (real firmware on MicroPython).
+# Empty or "sim" = the simulated board (real firmware on MicroPython). "linux:/dev/i2c-1" (or
+# "linux:/etc/capskin/capskin_board.json") = the firmware run in this process on a Linux board.
 port = ""
 baudrate = 115200             # ignored by USB CDC, used by real UARTs
 reconnect_s = 1.0             # wait between reconnect attempts after an unplug
