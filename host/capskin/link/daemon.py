@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +20,8 @@ from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.build import live_sinks
 from capskin.outputs.status import StatusLine, render
-from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -41,6 +40,8 @@ class Daemon:
     board_notes: dict[str, Callable[[], str]] = field(default_factory=dict)  # board -> status remark
     until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
+    view: bool = False  # the live table (outputs.view) instead of the status line
+    console: Any = None  # the rich Console the view and the log share (None: its own, on stderr)
 
     def build(self) -> None:
         cfg = self.cfg
@@ -52,16 +53,8 @@ class Daemon:
             self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
             self.out.add(RecorderSink(self.recorder))
             self.out.metadata("run", run_metadata(cfg))
-        if cfg.outputs.udp:
-            self.out.add(UdpSink(cfg.outputs.udp_host, cfg.outputs.udp_port, cfg.outputs.udp_encoding))
-        if self.jsonl or cfg.outputs.jsonl:
-            self.out.add(JsonlSink(sys.stdout))
-        if cfg.outputs.foxglove:
-            from capskin.outputs.foxglove_ws import FoxgloveSink
-
-            fox = FoxgloveSink(cfg.outputs.foxglove_host, cfg.outputs.foxglove_port)
-            log.info("foxglove: ws://%s:%d", fox.host, fox.port)
-            self.out.add(fox)
+        for sink in live_sinks(cfg.outputs, self.jsonl):
+            self.out.add(sink)
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
@@ -82,7 +75,11 @@ class Daemon:
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
-        self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
+        self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
+        if self.view:
+            from capskin.outputs.view import LiveView
+
+            self.status_line = LiveView(self.console)
 
     def run(self) -> int:
         self._stop = False
@@ -113,6 +110,9 @@ class Daemon:
                 if self.until is not None and self.until():
                     break
                 if all(s.state == "failed" for s in self.sessions):
+                    break
+                if self.out.ended:
+                    log.debug("stdout closed by its reader: stopping")
                     break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)

@@ -36,6 +36,6 @@ def test_board_file_from_bus_or_file(tmp_path):
 
 def test_board_serve_is_registered_under_board():
     args = build_parser().parse_args(["board", "serve", "--tcp", "0", "--simulate", "demo", "--fast"])
-    assert args.board_command == "serve" and args.tcp == "0" and args.simulate == "demo" and args.fast
+    assert args.action == "serve" and args.tcp == "0" and args.simulate == "demo" and args.fast
     args = build_parser().parse_args(["board", "serve", "--simulate"])
     assert args.simulate == "" and args.tcp is None and args.bus == 1
