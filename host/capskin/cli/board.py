@@ -27,13 +27,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--port", help="serial port or URL (default: the --config board's `port`, else the one found)"
     )
     port_options.add_argument("--config", help="daemon TOML whose board's `port` to use")
-    port_options.add_argument("--board", help="which [[boards]] entry of the TOML (by name) when it has several")
+    port_options.add_argument(
+        "--board", help="which [[boards]] entry of the TOML (by name) when it has several"
+    )
     port_options.add_argument(
         "--hello-timeout", type=float, default=10.0, help="seconds to wait for hello after start"
     )
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    helps = {
+        "status": "what answers on a board's port",
+        "start": "run the firmware from the REPL",
+        "stop": "end the firmware's loop, leaving the REPL",
+        "reset": "stop and soft-reset: the firmware starts afresh",
+    }
     for action in ACTIONS:
-        a = sub.add_parser(action, parents=[port_options], help=f"{action} the firmware on a board's port")
+        a = sub.add_parser(action, parents=[port_options], help=helps[action])
         a.set_defaults(func=run)
     from capskin.cli import board_serve
 
