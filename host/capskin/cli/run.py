@@ -12,6 +12,7 @@ import sys
 
 from capskin.cli.output_flags import add_output_flags, with_output_flags
 from capskin.config import Config, ConfigError, default_config, load_config
+from capskin.config.schema import require_boards
 
 
 def register(subparsers) -> None:
@@ -52,7 +53,7 @@ def register(subparsers) -> None:
 
 def resolve(args: argparse.Namespace) -> Config:
     """Config with --port and output flags applied (pure; raises ConfigError)."""
-    cfg = load_config(args.config) if args.config else default_config()
+    cfg = require_boards(load_config(args.config)) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
         raise ConfigError(
             cfg.source, "boards", f"{len(args.port)} --port given, config has {len(cfg.boards)} board(s)"

@@ -23,7 +23,7 @@ from capskin.outputs.progress import ProgressBar
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
 from capskin.record.csv_reader import CsvError, CsvHeader, read_csv, read_header, sample_period_s
-from capskin.record.mcap_reader import Recording, iter_recording
+from capskin.record.mcap_reader import Recording, RecordingError, iter_recording
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -73,10 +73,11 @@ def replay_recording(
     bar = (
         ProgressBar(os.path.getsize(path), f"replay {os.path.basename(path)}", "bytes") if progress else None
     )
-    n_bad = 0
+    n_bad = n_device = 0
     try:
         for i, m in enumerate(iter_recording(path, rec)):
-            if m.topic.endswith("/device"):
+            if m.topic.endswith("/device") and m.topic.startswith("/capskin/"):
+                n_device += 1
                 board = m.topic.split("/")[2]
                 try:
                     msg = decode(m.data)
@@ -104,6 +105,12 @@ def replay_recording(
         if bar is not None:
             bar.close(finished=not collect.ended)
         out.close()
+    if n_device == 0:  # e.g. another tool's MCAP with --config: 0 decisions is not a result
+        topics = sorted({ch.topic for ch in rec.channels.values()})
+        shown = ", ".join(topics[:5]) + (", ..." if len(topics) > 5 else "") if topics else "none"
+        raise RecordingError(
+            f"{path}: no capskin device frames (/capskin/<board>/device) in this recording; topics: {shown}"
+        )
     problem = f"truncated at byte {rec.truncated_at}: {rec.problem}" if rec.truncated else ""
     return pipe.n_decisions, problem
 
