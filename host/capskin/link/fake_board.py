@@ -180,20 +180,23 @@ class FakeBoard:
             now = time.monotonic()
             k = int((now - self.start) / self.period_s)
             next_t = self.start + (k + 1) * self.period_s
-            if k >= self.seq:  # the board samples whether or not anyone listens: seq k at k periods
-                self.seq = k
-                s = self.sample(k * self.period_s)
+            if k >= self.seq and conn is None:  # nobody listens: the board samples on, frames are lost
                 self.seq = k + 1
-                if conn is not None:
-                    try:
-                        with self._lock:
-                            for junk in self._inject:
-                                conn.sendall(junk)
-                            self._inject.clear()
-                        self._send(conn, s)
-                        self.n_sent += 1
-                    except OSError:
-                        self._drop()
+            while k >= self.seq and conn is not None:
+                # seq k at k periods; a thread the machine's load held up catches up instead of
+                # skipping, so a connected host sees every frame however slow the machine is
+                s = self.sample(self.seq * self.period_s)
+                self.seq += 1
+                try:
+                    with self._lock:
+                        for junk in self._inject:
+                            conn.sendall(junk)
+                        self._inject.clear()
+                    self._send(conn, s)
+                    self.n_sent += 1
+                except OSError:
+                    self._drop()
+                    conn = None
             if conn is None:
                 self._accept()
                 continue
