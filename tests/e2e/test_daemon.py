@@ -30,8 +30,10 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
         first = read_lines(p, 200, LINES_TIMEOUT_S)  # a few "unknown" records before the hello
         out, err = stop(p, signal.SIGTERM)
     assert p.returncode == 0, err
+    everything = [json.loads(x) for x in first + out.splitlines()]
     live = frame_records(first + out.splitlines())
     assert len(live) >= 150 and any(m["sensors"]["s0"]["contact"] for m in live)
+    assert any("link" in m for m in everything)  # unknown while the handshake ran
     info, msgs = read_recording(rec)
     assert not info.truncated  # SIGTERM closed the file cleanly (summary + footer)
     assert "config_toml" in info.metadata["run"] and info.metadata["board:board0"]["fw_version"] == "fake-0.1"
@@ -41,7 +43,7 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     replayed = [json.loads(x) for x in r.stdout.splitlines()]
-    assert replayed == live  # same decisions, same times, same order
+    assert replayed == everything  # same decisions and unknown records, same times, same order
 
 
 def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):

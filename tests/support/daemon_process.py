@@ -42,7 +42,7 @@ def stop(p: subprocess.Popen, sig: int) -> tuple[str, str]:
 
 
 def frame_records(lines: list[str]) -> list[dict]:
-    """The JSON lines that decide a frame; "unknown" records (a `link` key: board not live, frames
-    late) are live-only, so a replay gives exactly these."""
+    """The JSON lines that decide a frame, without the "unknown" records (a `link` key: board not
+    live, frames late), whose number depends on how long the link took."""
     records = [json.loads(x) for x in lines]
     return [r for r in records if "link" not in r]

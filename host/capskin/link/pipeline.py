@@ -26,8 +26,10 @@ time; they are pushed (and recorded) before the frame, so replay sees them in th
 Unknown is never silence: a frame the pipeline cannot use (fewer channels than configured, ...) is
 counted and answered with an "unknown" record for that board's sensors, and while a board's link is
 not live or its frames stop, `tick()` sends such records every UNKNOWN_EVERY_S (mode "unknown",
-`degraded: true`, c/proximity/contact null, `link` = the session state). They go to the live outputs
-only: the recording holds the link events that caused them, and replay stays equal to live.
+`degraded: true`, c/proximity/contact null, `link` = the session state). They are recorded too, so
+a recording shows when its sensors were unknown; replay passes the recorded ones on (they follow
+from the link and the clock, not from any frame), except "bad frame" records, which it makes again
+from the recorded frame, so replay stays equal to live.
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 BASE_VALID, CONTACT = int(Flag.BASE_VALID), int(Flag.CONTACT)
 RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
+BAD_FRAME = "bad frame"  # `link` of the unknown record a frame the pipeline cannot use gets
 UNKNOWN_EVERY_S = 0.08  # while a board is unknown its sensors get a record this often (>= 10 Hz)
 Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
 DeviceJoints = Callable[[int], Sequence[float]]  # device t_us -> angles in joints.names order
@@ -198,7 +201,7 @@ class Pipeline:
         except Exception as exc:  # noqa: BLE001 - the isolation boundary of one board's messages
             self.faults.add(f"{dm.board} {type(dm.msg).__name__.lower()} not usable", safe_text(exc))
             if isinstance(dm.msg, Sample):
-                self._send_unknown(board, dm.arrival_ns * 1e-9, "bad frame")
+                self._send_unknown(board, dm.arrival_ns * 1e-9, BAD_FRAME)
             return None
 
     def tick(self, now_ns: int, links: Mapping[str, str]) -> int:
@@ -234,7 +237,7 @@ class Pipeline:
         self.latest.update(sensors)
         self.n_unknown += 1
         msg = {"timestamp": now_s, "t": now_s, "board": board.name, "link": link, "sensors": sensors}
-        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(now_s), record=False)
+        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(now_s))
 
     def _on_device(self, board: _Board, dm: DeviceMessage) -> dict[str, Any] | None:
         msg = dm.msg

@@ -16,7 +16,7 @@ from typing import Any
 
 from capskin.config import Config, default_config, loads_config
 from capskin.joints.sources import JointInput
-from capskin.link.pipeline import Pipeline
+from capskin.link.pipeline import BAD_FRAME, Pipeline
 from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
@@ -86,6 +86,10 @@ def replay_recording(
                     log.warning("%s: message %d on %s skipped: %s", path, i, m.topic, exc)
                     continue
                 pipe.on_device(DeviceMessage(board, m.data, msg, m.log_time_ns))
+            elif m.topic == schemas.DECISIONS_TOPIC:
+                j = m.json()  # the live run's own: only its "unknown" records are not made again here
+                if "link" in j and j["link"] != BAD_FRAME:
+                    out.send(schemas.DECISIONS_TOPIC, j, m.log_time_ns)
             elif m.topic == schemas.JOINTS_TOPIC and joints is not None and cfg.joints.source != "board":
                 j = m.json()
                 joints.push(j["timestamp"], j["angles_rad"])
