@@ -88,6 +88,7 @@ def dumps_config(cfg: Config) -> str:
             **({"range_rad": [list(r) for r in j.range_rad]} if j.range_rad else {}),
         },
     )
+    _table(lines, "[joints.zenoh]", {"topic": j.zenoh.topic, "type_hash": j.zenoh.type_hash})
     for m in j.mapping:
         _table(
             lines,
@@ -120,4 +121,18 @@ def dumps_config(cfg: Config) -> str:
         {"enabled": o.udp, "host": o.udp_host, "port": o.udp_port, "encoding": o.udp_encoding},
     )
     _table(lines, "[outputs.jsonl]", {"enabled": o.jsonl})
+    z = o.zenoh
+    _table(lines, "[outputs.zenoh]", {"enabled": z.enabled, "robot": z.robot, "ros2": z.ros2})
+    zs = cfg.zenoh
+    session: dict[str, Any] = (
+        {"config_file": zs.config_file}
+        if zs.config_file
+        else {
+            "mode": zs.mode,
+            "listen": list(zs.listen),
+            "connect": list(zs.connect),
+            "multicast_scouting": zs.multicast_scouting,
+        }
+    )
+    _table(lines, "[zenoh]", {**session, "layout": zs.layout, "domain": zs.domain})
     return "\n".join(lines) + "\n"

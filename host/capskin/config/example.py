@@ -66,6 +66,7 @@ channel = 3
 [joints]
 # source: none | board (angles in the board's frames) | udp (robot controller sends JSON or CBOR
 # datagrams, see examples/udp_joint_sender.py) | file (CSV: t, joint_<name>) | sim (simulated arm)
+# | zenoh (ROS 2 sensor_msgs/msg/JointState through rmw_zenoh or zenoh-bridge-ros2dds, see [zenoh])
 source = "none"
 names = ["j1", "j2"]          # the model's joints, in order
 max_age_s = 0.1               # joints older than this (or missing) pause the model, outputs degraded
@@ -75,6 +76,10 @@ file = ""                     # CSV file when source = "file"
 # range_rad = [[-2.9, 2.9]]     # [lo, hi] per joint: the arm's working range (the pose polynomial is
                               # scaled to it; default -pi..pi). Measured: a 2-joint sweep of +-0.5 rad
                               # fits far better with it (README), but more poses read as "learning".
+
+[joints.zenoh]                # source = "zenoh": joints matched by name (JointState.name, [joints.map])
+topic = "/joint_states"
+type_hash = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"  # JointState (Jazzy+)
 
 # Optional mapping from the source's field names: model joint = scale * field + offset_rad.
 [joints.map.j1]
@@ -114,4 +119,19 @@ encoding = "json"             # json | cbor
 
 [outputs.jsonl]               # one JSON object per frame on stdout
 enabled = false
+
+[outputs.zenoh]               # capskin/<robot>/<board>/{decisions,device,link} for `capskin watch`
+enabled = false
+robot = "robot"               # one name per arm on a shared Zenoh network
+ros2 = true                   # also ROS 2 topics (DiagnosticArray, Float32, Bool, capskin_msgs/SkinFrame)
+
+# The Zenoh session (joints.source = "zenoh", [outputs.zenoh]). Loopback unless configured.
+[zenoh]
+mode = "peer"                 # peer | client
+listen = ["tcp/127.0.0.1:0"]  # an ephemeral port on loopback
+connect = ["tcp/127.0.0.1:7447"]  # a zenohd router on this PC (rmw_zenoh's default); retried
+multicast_scouting = false
+# config_file = "zenoh.json5" # Zenoh's own configuration (TLS, access control), used whole instead
+layout = "rmw_zenoh"          # rmw_zenoh: <domain>/<topic>/<type>/<hash> | bridge: zenoh-bridge-ros2dds
+domain = 0                    # ROS_DOMAIN_ID
 """

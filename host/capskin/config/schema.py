@@ -15,7 +15,14 @@ from typing import Any
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
 LOG_LEVELS = ("debug", "info", "warning", "error")
-JOINT_SOURCES = ("none", "board", "udp", "file", "sim")
+JOINT_SOURCES = ("none", "board", "udp", "file", "sim", "zenoh")
+ZENOH_MODES = ("peer", "client")
+# rmw_zenoh: <domain>/<topic>/<type name>/<type hash>; bridge: zenoh-bridge-ros2dds, the plain topic
+ZENOH_LAYOUTS = ("rmw_zenoh", "bridge")
+ENDPOINT_RE = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+TOPIC_RE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
+# sensor_msgs/msg/JointState as rmw_zenoh names it on Jazzy and later (rosbags hash_rihs01, tested)
+JOINT_STATE_RIHS01 = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
 UDP_ENCODINGS = ("json", "cbor")
 CHANNELS_PER_CHIP = 4  # FDC2214; a board's channels are its chips' channels in order
 MAX_CHIPS = 16  # firmware board_config.py: buses 0..7, two I2C addresses (0x2A, 0x2B) each
@@ -92,6 +99,14 @@ class JointMap:
 
 
 @dataclass(frozen=True)
+class JointsZenohConfig:
+    """`[joints] source = "zenoh"`: a sensor_msgs/msg/JointState topic (layout and domain: [zenoh])."""
+
+    topic: str = "/joint_states"
+    type_hash: str = JOINT_STATE_RIHS01  # rmw_zenoh layout: another hash is a different type, refused
+
+
+@dataclass(frozen=True)
 class JointsConfig:
     source: str = "none"
     names: tuple[str, ...] = ()
@@ -103,6 +118,32 @@ class JointsConfig:
     # (lo, hi) per joint in names order: the pose basis is scaled to these (the arm's working range
     # gives the polynomial its full order; empty = -pi..pi for every joint, capskin.model.basis)
     range_rad: tuple[tuple[float, float], ...] = ()
+    zenoh: JointsZenohConfig = JointsZenohConfig()
+
+
+@dataclass(frozen=True)
+class ZenohConfig:
+    """One Zenoh session per daemon, shared by the joint source and the output.
+
+    Loopback unless configured: listen on an ephemeral 127.0.0.1 port, connect to a router on
+    127.0.0.1:7447 (as rmw_zenoh does), no multicast scouting. `config_file` is Zenoh's own JSON5
+    configuration (TLS, access control), used whole: the other session keys may not be given then.
+    """
+
+    mode: str = "peer"
+    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
+    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
+    multicast_scouting: bool = False
+    config_file: str = ""
+    layout: str = "rmw_zenoh"
+    domain: int = 0  # ROS_DOMAIN_ID (rmw_zenoh layout)
+
+
+@dataclass(frozen=True)
+class OutputsZenohConfig:
+    enabled: bool = False
+    robot: str = "robot"  # capskin/<robot>/<board>/...: one name per arm on a shared network
+    ros2: bool = True  # also standard ROS 2 types (DiagnosticArray, Float32, Bool) and capskin_msgs
 
 
 @dataclass(frozen=True)
@@ -126,6 +167,7 @@ class OutputsConfig:
     udp_encoding: str = "json"
     jsonl: bool = False
     status: bool = True
+    zenoh: OutputsZenohConfig = OutputsZenohConfig()
 
 
 @dataclass(frozen=True)
@@ -136,6 +178,7 @@ class Config:
     joints: JointsConfig = JointsConfig()
     outputs: OutputsConfig = OutputsConfig()
     model: dict[str, float] = field(default_factory=dict)
+    zenoh: ZenohConfig = ZenohConfig()
 
     def sensor_names(self) -> list[str]:
         return [s.name for b in self.boards for s in b.sensors]
@@ -307,6 +350,14 @@ def _joints(t: _Table) -> JointsConfig:
         jt.done()
     mt.done()
     ranges = _joint_ranges(t, names)
+    zt = t.table("zenoh")
+    topic = zt.get("topic", str, "/joint_states")
+    if not TOPIC_RE.match(topic):
+        raise zt.fail("topic", f"{topic!r} is not a ROS 2 topic name (/a/b_c)")
+    jz = JointsZenohConfig(topic=topic, type_hash=zt.get("type_hash", str, JOINT_STATE_RIHS01))
+    zt.done()
+    if source == "zenoh" and not names:
+        raise t.fail("names", 'is required when source = "zenoh" (matched by name, see [joints.map])')
     j = JointsConfig(
         source=source,
         names=tuple(names),
@@ -316,6 +367,7 @@ def _joints(t: _Table) -> JointsConfig:
         file=path,
         mapping=tuple(mapping),
         range_rad=ranges,
+        zenoh=jz,
     )
     t.done()
     return j
@@ -350,7 +402,7 @@ def _outputs(t: _Table) -> OutputsConfig:
         rotate_s=rt.number("rotate_s", 0.0, 0.0, 1e7),
     )
     rt.done()
-    ft, ut, jt = t.table("foxglove"), t.table("udp"), t.table("jsonl")
+    ft, ut, jt, zt = t.table("foxglove"), t.table("udp"), t.table("jsonl"), t.table("zenoh")
     o = OutputsConfig(
         record=record,
         foxglove=ft.get("enabled", bool, False),
@@ -362,11 +414,42 @@ def _outputs(t: _Table) -> OutputsConfig:
         udp_encoding=ut.choice("encoding", "json", UDP_ENCODINGS),
         jsonl=jt.get("enabled", bool, False),
         status=t.get("status", bool, True),
+        zenoh=OutputsZenohConfig(
+            enabled=zt.get("enabled", bool, False),
+            robot=zt.name("robot", "robot"),
+            ros2=zt.get("ros2", bool, True),
+        ),
     )
-    for sub in (ft, ut, jt):
+    for sub in (ft, ut, jt, zt):
         sub.done()
     t.done()
     return o
+
+
+def _endpoints(t: _Table, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
+    raw = t.get(key, list, list(default))
+    for i, e in enumerate(raw):
+        if not isinstance(e, str) or not ENDPOINT_RE.match(e):
+            raise t.fail(f"{key}[{i}]", f"{e!r} is not a Zenoh endpoint (e.g. tcp/127.0.0.1:7447)")
+    return tuple(raw)
+
+
+def _zenoh(t: _Table) -> ZenohConfig:
+    config_file = t.get("config_file", str, "")
+    session_keys = {"mode", "listen", "connect", "multicast_scouting"} & set(t.data)
+    if config_file and session_keys:
+        raise t.fail(sorted(session_keys)[0], "not allowed with config_file (the Zenoh file is used whole)")
+    z = ZenohConfig(
+        mode=t.choice("mode", "peer", ZENOH_MODES),
+        listen=_endpoints(t, "listen", ZenohConfig.listen),
+        connect=_endpoints(t, "connect", ZenohConfig.connect),
+        multicast_scouting=t.get("multicast_scouting", bool, False),
+        config_file=config_file,
+        layout=t.choice("layout", "rmw_zenoh", ZENOH_LAYOUTS),
+        domain=t.integer("domain", 0, 0, 232),
+    )
+    t.done()
+    return z
 
 
 def _model(t: _Table) -> dict[str, float]:
@@ -403,6 +486,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         joints=joints,
         outputs=_outputs(top.table("outputs")),
         model=_model(top.table("model")),
+        zenoh=_zenoh(top.table("zenoh")),
     )
     top.done()
     return cfg

@@ -10,19 +10,19 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import Config
-from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
+from capskin.joints.registry import build_joint_source
+from capskin.joints.sources import JointInput
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
-from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -45,23 +45,13 @@ class Daemon:
     def build(self) -> None:
         cfg = self.cfg
         self.out = Fanout()
-        path = self.record_path or cfg.outputs.record.path
         self.recorder: Recorder | None = None
-        if path:
-            r = cfg.outputs.record
-            self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
-            self.out.add(RecorderSink(self.recorder))
+        for _name, sink in build_outputs(cfg, OutputOptions(self.record_path, self.jsonl)):
+            self.out.add(sink)
+            if isinstance(sink, RecorderSink):
+                self.recorder = sink.recorder
+        if self.recorder is not None:
             self.out.metadata("run", run_metadata(cfg))
-        if cfg.outputs.udp:
-            self.out.add(UdpSink(cfg.outputs.udp_host, cfg.outputs.udp_port, cfg.outputs.udp_encoding))
-        if self.jsonl or cfg.outputs.jsonl:
-            self.out.add(JsonlSink(sys.stdout))
-        if cfg.outputs.foxglove:
-            from capskin.outputs.foxglove_ws import FoxgloveSink
-
-            fox = FoxgloveSink(cfg.outputs.foxglove_host, cfg.outputs.foxglove_port)
-            log.info("foxglove: ws://%s:%d", fox.host, fox.port)
-            self.out.add(fox)
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
@@ -72,13 +62,8 @@ class Daemon:
         self.pipeline = Pipeline(
             cfg, self.out, self.joints, device_joints=self.device_joints, command=self._command
         )
-        if self.joints is not None:
-            if j.source == "udp":
-                src = UdpJointSource(self.joints, j.udp_host, j.udp_port)
-                log.info("joints: UDP on %s:%d", *src.address)
-                self.sources.append(src)
-            elif j.source == "file":
-                self.sources.append(FileJointSource(self.joints, j.file, time.time()))
+        if self.joints is not None and (src := build_joint_source(self.joints, cfg)) is not None:
+            self.sources.append(src)
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}

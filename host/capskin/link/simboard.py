@@ -143,5 +143,7 @@ class SimBoard:
         return behind_note(self.board)
 
     def describe(self) -> str:
+        if not self.plan.scenario:  # no scenario: no duration either
+            return f"nobody near on {self.port}"
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"
-        return f"{what if self.plan.scenario else 'nobody near'} on {self.port}"
+        return f"{what} on {self.port}"
