@@ -30,10 +30,11 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def config(tmp_path: Path, layout: str, listen: int, connect: int, robot: str = "arm1") -> Path:
+def config(
+    tmp_path: Path, layout: str, listen: int, connect: int, robot: str = "arm1", joints: bool = True
+) -> Path:
     p = tmp_path / f"{robot}.toml"
-    p.write_text(
-        f"""
+    text = f"""
 [[boards]]
 name = "board0"
 port = ""
@@ -60,7 +61,7 @@ layout = "{layout}"
 listen = ["tcp/127.0.0.1:{listen}"]
 connect = ["tcp/127.0.0.1:{connect}"]
 """
-    )
+    p.write_text(text if joints else text.replace('source = "zenoh"', 'source = "none"'))
     return p
 
 
@@ -257,3 +258,49 @@ def test_daemon_without_a_router_starts_and_ends_cleanly(tmp_path):
     lines = [json.loads(x) for x in r.stdout.splitlines()]
     assert lines and all(m["joints_stale"] for m in lines)  # no joints ever: stale, degraded, never clear
     assert all(s["degraded"] for m in lines for s in m["sensors"].values())
+
+
+def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
+    p1, p2 = free_port(), free_port()
+    d1 = daemon(config(tmp_path, "rmw_zenoh", p1, free_port(), robot="arm1", joints=False))
+    d2 = daemon(config(tmp_path, "rmw_zenoh", p2, free_port(), robot="arm2", joints=False))
+    w = subprocess.Popen(
+        CLI + ["watch", "capskin/*/*/decisions", "--connect", f"tcp/127.0.0.1:{p1}",
+               "--connect", f"tcp/127.0.0.1:{p2}", "--every-s", "0", "--silent-s", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    lines: list[str] = []
+    import threading
+
+    reader = threading.Thread(target=lambda: lines.extend(w.stdout), daemon=True)
+    reader.start()
+    try:
+        for robot in ("arm1", "arm2"):
+            wait_for(lambda r=robot: any(x.startswith(f"{r}/board0 seq ") for x in list(lines)), robot)
+        d1.stop()  # arm1 goes away: the view must say so, arm2 goes on
+        wait_for(lambda: any(x.startswith("arm1/board0 SILENT") for x in list(lines)), "arm1 SILENT")
+        n = len(lines)
+        wait_for(
+            lambda: any(x.startswith("arm2/board0 seq ") for x in list(lines)[n:]), "arm2 after arm1 left"
+        )
+    finally:
+        for d in (d1, d2):
+            if d.p.poll() is None:
+                d.stop()
+        w.send_signal(signal.SIGINT)
+        w.wait(timeout=30)
+        reader.join(timeout=10)
+    assert w.returncode == 0, w.stderr.read()
+    for x in lines:  # s0..s1 each with a state word; no joints configured: no joints field
+        robot_board, _, sensors = x.partition(" | ")
+        assert robot_board.split(" ")[0] in ("arm1/board0", "arm2/board0")
+        if " seq " in robot_board:
+            assert all(w_.split(":")[1] in ("clear", "prox", "CONTACT", "DEGRADED", "prox?", "CONTACT?")
+                       for w_ in sensors.split())  # fmt: skip
+
+
+def test_watch_refuses_a_bad_pattern_and_endpoint():
+    r = subprocess.run(CLI + ["watch", "capskin/**/a**"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "is not a Zenoh key expression" in r.stderr
+    r = subprocess.run(CLI + ["watch", "--connect", "localhost"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "'localhost' is not a Zenoh endpoint" in r.stderr

@@ -13,7 +13,7 @@ import sys
 
 from capskin import __version__
 
-COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config"]
+COMMANDS = ["run", "replay", "sim", "score", "plot", "flash", "config", "watch"]
 
 
 def build_parser() -> argparse.ArgumentParser:
