@@ -8,6 +8,7 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SensorState.msg"
   "msg/SkinFrame.msg"
+  "msg/DeviceFrame.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -25,6 +25,12 @@ def register(subparsers) -> None:
         "without it the board is simulated",
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
+    p.add_argument(
+        "--profile",
+        choices=["capskin", "ros2"],
+        default="capskin",
+        help="recording layout: capskin (CBOR + JSON channels) or ros2 (ros2msg schemas, cdr: a ROS 2 bag)",
+    )
     p.add_argument("--jsonl", action="store_true", help="one JSON object per frame on stdout")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
@@ -64,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
         cfg, plan = plan_sim(resolve(args), args.scenario, args.seed, own_config=bool(args.config))
         if args.speed <= 0:
             raise ConfigError("--speed", "", f"{args.speed} is not positive")
+        if args.profile != "capskin" and not (args.record or cfg.outputs.record.path):
+            raise ConfigError(
+                "--profile", "", "needs a recording (--record FILE.mcap or [outputs.record] path)"
+            )
     except ConfigError as exc:
         print(f"capskin run: {exc}", file=sys.stderr)
         return 2
@@ -109,6 +119,7 @@ def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
     d = Daemon(
         cfg,
         record_path=args.record,
+        record_profile=args.profile,
         jsonl=args.jsonl,
         status=not args.no_status,
         stop_after_s=args.seconds,

@@ -20,7 +20,7 @@ from capskin.joints.registry import build_joint_source
 from capskin.joints.sources import JointInput
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
-from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.base import Fanout
 from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
 from capskin.record.mcap_writer import Recorder
@@ -33,6 +33,7 @@ IDLE_SLEEP_S = 0.002
 class Daemon:
     cfg: Config
     record_path: str = ""
+    record_profile: str = "capskin"  # or "ros2": the recording as a ROS 2 bag
     jsonl: bool = False
     status: bool = True
     device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
@@ -46,9 +47,10 @@ class Daemon:
         cfg = self.cfg
         self.out = Fanout()
         self.recorder: Recorder | None = None
-        for _name, sink in build_outputs(cfg, OutputOptions(self.record_path, self.jsonl)):
+        options = OutputOptions(self.record_path, self.jsonl, self.record_profile)
+        for name, sink in build_outputs(cfg, options):
             self.out.add(sink)
-            if isinstance(sink, RecorderSink):
+            if name == "record":
                 self.recorder = sink.recorder
         if self.recorder is not None:
             self.out.metadata("run", run_metadata(cfg))

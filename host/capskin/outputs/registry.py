@@ -24,6 +24,7 @@ class OutputOptions:
 
     record_path: str = ""  # overrides [outputs.record] path
     jsonl: bool = False  # --jsonl
+    record_profile: str = "capskin"  # --profile: "capskin" (CBOR + JSON channels) or "ros2" (a ROS 2 bag)
 
 
 OutputFactory = Callable[[Config, OutputOptions], Any]
@@ -56,7 +57,12 @@ def _record(cfg: Config, options: OutputOptions) -> Any:
     if not path:
         return None
     r = cfg.outputs.record
-    return RecorderSink(Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s))
+    args = (path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
+    if options.record_profile == "ros2":
+        from capskin.record.mcap_ros2 import Ros2Recorder, Ros2RecorderSink
+
+        return Ros2RecorderSink(Ros2Recorder(*args), cfg.outputs.zenoh.robot, cfg.joints.names)
+    return RecorderSink(Recorder(*args))
 
 
 @output("udp")

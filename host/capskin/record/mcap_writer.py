@@ -30,6 +30,8 @@ def part_path(path: Path, index: int) -> Path:
 class Recorder:
     """Writes device payloads (CBOR) and host JSON messages to MCAP; not thread-safe (one loop owns it)."""
 
+    profile = ""  # MCAP header profile (capskin's own channels: none of the well-known ones)
+
     def __init__(
         self,
         path: str | Path,
@@ -56,7 +58,7 @@ class Recorder:
         p = part_path(self.path, len(self.parts))
         self._fh = open(p, "wb")  # noqa: SIM115 - closed in close()/_close_part()
         self._writer = Writer(self._fh, chunk_size=self.chunk_bytes, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library=f"capskin/{__version__}")
+        self._writer.start(profile=self.profile, library=f"capskin/{__version__}")
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
         self.parts.append(p)

@@ -8,7 +8,7 @@ from typing import Any
 from capskin.paths import REPO_ROOT
 
 MSG_DIR = REPO_ROOT / "ros2" / "capskin_msgs" / "msg"
-CAPSKIN_TYPES = ("capskin_msgs/msg/SensorState", "capskin_msgs/msg/SkinFrame")
+CAPSKIN_TYPES = ("capskin_msgs/msg/SensorState", "capskin_msgs/msg/SkinFrame", "capskin_msgs/msg/DeviceFrame")
 
 
 @cache
