@@ -22,7 +22,9 @@ from capskin.record.mcap_reader import RecordingError
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("replay", help="decisions from a recording (.mcap) or CSV file")
-    p.add_argument("file", help="FILE.mcap or FILE.csv")
+    p.add_argument(
+        "file", help="FILE.mcap, FILE.csv, or a ROS bag (FILE.bag, a ROS 2 bag directory, .db3, ROS 2 .mcap)"
+    )
     p.add_argument("--config", metavar="FILE", help="configuration (sensors, joints, model thresholds)")
     p.add_argument("--jsonl", action="store_true", help="one JSON object per input sample on stdout")
     p.add_argument("--record", metavar="OUT.mcap", default="", help="write the replayed decisions to MCAP")
@@ -63,6 +65,16 @@ def replay_csv(path: str, cfg: Config, jsonl: bool, stop: bool, progress: bool) 
     return 1 if n_errors and stop else 0
 
 
+def replay_bag(path: str, cfg: Config, jsonl: bool, progress: bool) -> int:
+    from capskin.link.replay import replay_bag_file
+
+    n, bad = replay_bag_file(path, cfg, _emit if jsonl else None, progress)
+    if bad:
+        text = ", ".join(f"{k} {v}" for k, v in sorted(bad.items()))
+        print(f"capskin replay: {path}: {n} samples replayed; messages skipped: {text}", file=sys.stderr)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level="WARNING", format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     try:
@@ -72,15 +84,26 @@ def run(args: argparse.Namespace) -> int:
         return 2
     ext = os.path.splitext(args.file)[1].lower()
     progress = not args.no_progress
+    from capskin.record.bag_reader import BagError, is_bag
+
     try:
+        if is_bag(args.file):
+            return replay_bag(args.file, cfg or default_config(), args.jsonl, progress)
         if ext == ".mcap":
             return replay_mcap(args.file, cfg, args.jsonl, args.record, progress)
         if ext == ".csv":
             return replay_csv(
                 args.file, cfg or default_config(), args.jsonl, args.on_error == "stop", progress
             )
+    except BagError as exc:
+        print(f"capskin replay: {exc}", file=sys.stderr)
+        return 2
     except (RecordingError, CsvError, ValueError) as exc:
         print(f"capskin replay: {exc}", file=sys.stderr)
         return 1
-    print(f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap or .csv)", file=sys.stderr)
+    print(
+        f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap, .csv, .bag, .db3 "
+        "or a bag directory)",
+        file=sys.stderr,
+    )
     return 2

@@ -135,4 +135,18 @@ def dumps_config(cfg: Config) -> str:
         }
     )
     _table(lines, "[zenoh]", {**session, "layout": zs.layout, "domain": zs.domain})
+    b = cfg.bag
+    _table(
+        lines,
+        "[bag]",
+        {
+            "capacitance_topic": b.capacitance_topic,
+            "capacitance_unit": b.capacitance_unit,
+            "capacitance_scale": b.capacitance_scale,
+            "joint_topic": b.joint_topic,
+            "joint_kind": b.joint_kind,
+            "tf_axis": list(b.tf_axis),
+        },
+    )
+    _table(lines, "[bag.tf_frames]", dict(b.tf_frames))
     return "\n".join(lines) + "\n"

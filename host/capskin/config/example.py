@@ -134,4 +134,15 @@ multicast_scouting = false
 # config_file = "zenoh.json5" # Zenoh's own configuration (TLS, access control), used whole instead
 layout = "rmw_zenoh"          # rmw_zenoh: <domain>/<topic>/<type>/<hash> | bridge: zenoh-bridge-ros2dds
 domain = 0                    # ROS_DOMAIN_ID
+
+# `capskin replay` of ROS 1 (.bag) and ROS 2 (directory, .mcap, .db3) bags recorded by others.
+[bag]
+capacitance_topic = ""        # e.g. "/skin/raw": a *MultiArray, one value per sensor in config order
+capacitance_unit = "pf"       # pf | counts (raw FDC2214 counts, converted with the tank constants)
+capacitance_scale = 1.0       # value * scale first (e.g. 0.001 for fF)
+joint_topic = ""              # e.g. "/joint_states" (sensor_msgs/JointState) or "/tf"
+joint_kind = "joint_state"    # joint_state (names through [joints.map]) | tf (tf2_msgs/TFMessage)
+tf_axis = [0.0, 0.0, 1.0]     # tf: each joint is its frame's rotation about this axis
+[bag.tf_frames]               # tf: joint name = "child_frame_id"
+# j1 = "link1"
 """

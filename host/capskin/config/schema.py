@@ -146,6 +146,30 @@ class OutputsZenohConfig:
     ros2: bool = True  # also standard ROS 2 types (DiagnosticArray, Float32, Bool) and capskin_msgs
 
 
+BAG_CAP_UNITS = ("counts", "pf")
+BAG_JOINT_KINDS = ("joint_state", "tf")
+
+
+@dataclass(frozen=True)
+class BagConfig:
+    """`capskin replay` of ROS 1 / ROS 2 bags: which topics hold the capacitances and the joints.
+
+    The capacitance topic is a std_msgs *MultiArray (or any message with a `data` sequence), one
+    value per configured sensor in config order, raw FDC2214 counts (converted with each sensor's
+    tank constants) or pF, times `capacitance_scale`. Joints: sensor_msgs/JointState (matched by
+    name, [joints.map]) or tf2_msgs/TFMessage (each joint the rotation of a child frame about
+    `tf_axis`). Times are the bag's record times.
+    """
+
+    capacitance_topic: str = ""
+    capacitance_unit: str = "pf"
+    capacitance_scale: float = 1.0
+    joint_topic: str = ""
+    joint_kind: str = "joint_state"
+    tf_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    tf_frames: tuple[tuple[str, str], ...] = ()  # (joint name, child_frame_id)
+
+
 @dataclass(frozen=True)
 class RecordConfig:
     path: str = ""  # "" = not recording
@@ -179,6 +203,7 @@ class Config:
     outputs: OutputsConfig = OutputsConfig()
     model: dict[str, float] = field(default_factory=dict)
     zenoh: ZenohConfig = ZenohConfig()
+    bag: BagConfig = BagConfig()
 
     def sensor_names(self) -> list[str]:
         return [s.name for b in self.boards for s in b.sensors]
@@ -452,6 +477,40 @@ def _zenoh(t: _Table) -> ZenohConfig:
     return z
 
 
+def _bag(t: _Table, joint_names: tuple[str, ...]) -> BagConfig:
+    topics = {}
+    for key in ("capacitance_topic", "joint_topic"):
+        topics[key] = t.get(key, str, "")
+        if topics[key] and not TOPIC_RE.match(topics[key]):
+            raise t.fail(key, f"{topics[key]!r} is not a topic name (/a/b_c)")
+    axis = t.get("tf_axis", list, [0.0, 0.0, 1.0])
+    if (
+        len(axis) != 3
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in axis)
+        or math.hypot(*axis) < 1e-9
+    ):
+        raise t.fail("tf_axis", f"{axis!r} is not a non-zero [x, y, z]")
+    norm = math.hypot(*axis)
+    ft = t.table("tf_frames")
+    frames = []
+    for jn in ft.data:
+        if jn not in joint_names:
+            raise ft.fail(jn, "is not one of joints.names")
+        frames.append((jn, ft.get(jn, str, "")))
+    ft.done()
+    b = BagConfig(
+        capacitance_topic=topics["capacitance_topic"],
+        capacitance_unit=t.choice("capacitance_unit", "pf", BAG_CAP_UNITS),
+        capacitance_scale=t.number("capacitance_scale", 1.0, -1e9, 1e9),
+        joint_topic=topics["joint_topic"],
+        joint_kind=t.choice("joint_kind", "joint_state", BAG_JOINT_KINDS),
+        tf_axis=(axis[0] / norm, axis[1] / norm, axis[2] / norm),
+        tf_frames=tuple(frames),
+    )
+    t.done()
+    return b
+
+
 def _model(t: _Table) -> dict[str, float]:
     """Host thresholds for the pose model / fusion, checked by capskin.model's own validation."""
     from capskin.model.config import configs_from_mapping
@@ -487,6 +546,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         outputs=_outputs(top.table("outputs")),
         model=_model(top.table("model")),
         zenoh=_zenoh(top.table("zenoh")),
+        bag=_bag(top.table("bag"), joints.names),
     )
     top.done()
     return cfg

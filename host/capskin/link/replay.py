@@ -9,7 +9,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from capskin.config import Config, loads_config
@@ -20,7 +20,7 @@ from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.status import ProgressLine
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
-from capskin.record.csv_reader import CsvError, read_csv
+from capskin.record.csv_reader import CsvError, CsvRow, read_csv
 from capskin.record.mcap_reader import Recording, iter_recording
 from capskin.record.mcap_writer import Recorder
 
@@ -112,9 +112,6 @@ def replay_csv_file(
     With `stop_on_error` the first malformed row raises CsvError (naming file and line); otherwise
     each goes to `on_bad_row` (default: a warning in the log) and the replay goes on.
     """
-    from capskin.model.offline import OfflinePipeline
-
-    sensors = [s for b in cfg.boards for s in b.sensors]
     errors: list[CsvError] = []
 
     def report(err: CsvError) -> None:
@@ -124,9 +121,17 @@ def replay_csv_file(
         else:
             log.warning("skipped row: %s", err)
 
+    replay_rows(read_csv(path, stop_on_error=stop_on_error, on_error=report), path, cfg, emit, progress)
+    return len(errors)
+
+
+def replay_rows(rows: Iterable[CsvRow], path: str, cfg: Config, emit: Emit | None, progress: bool) -> int:
+    """Rows (t, pF per sensor, rad per joint: CSV or a ROS bag) through OfflinePipeline; returns rows."""
     from capskin.model import configs_from_mapping
+    from capskin.model.offline import OfflinePipeline
     from capskin.protocol import ChannelConfig
 
+    sensors = [s for b in cfg.boards for s in b.sensors]
     if not cfg.joints.names:
         raise ValueError(
             f"{cfg.source}: joints.names is empty; CSV replay needs the joints of the pose model"
@@ -146,12 +151,14 @@ def replay_csv_file(
         standstill_params=params,
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
-    bar = ProgressLine(os.path.getsize(path)) if progress else None
+    bar = ProgressLine(os.path.getsize(path)) if progress and os.path.isfile(path) else None
+    n_rows = 0
     try:
-        for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
+        for row in rows:
             c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
+            n_rows += 1
             if emit is not None:
                 emit(decisions_to_json(row.t_s, [s.name for s in sensors], c_pf, d))
             if bar is not None and row.line % 256 == 0:
@@ -159,7 +166,16 @@ def replay_csv_file(
     finally:
         if bar is not None:
             bar.close()
-    return len(errors)
+    return n_rows
+
+
+def replay_bag_file(path: str, cfg: Config, emit: Emit | None, progress: bool) -> tuple[int, dict[str, int]]:
+    """A ROS 1 / ROS 2 bag mapped by `[bag]`; returns (rows replayed, skipped messages by reason)."""
+    from capskin.record.bag_reader import BagRows
+
+    bag = BagRows(path, cfg)
+    n = replay_rows(bag.rows(), path, cfg, emit, progress)
+    return n, dict(bag.bad)
 
 
 def decisions_to_json(t_s: float, names: list[str], c_pf: list[float], d: Any) -> dict[str, Any]:
