@@ -102,8 +102,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin replay: {exc}", file=sys.stderr)
         return 1
     print(
-        f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap, .csv, .bag, .db3 "
-        "or a bag directory)",
+        f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap or .csv, "
+        "or a ROS bag: .bag, .db3, a bag directory)",
         file=sys.stderr,
     )
     return 2

@@ -16,6 +16,8 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
+import zenoh
+
 from capskin.config import Config
 from capskin.joints.sources import JointInput, JointMessageError
 from capskin.ros2 import cdr, keys, session
@@ -23,6 +25,7 @@ from capskin.ros2 import cdr, keys, session
 log = logging.getLogger(__name__)
 JOINT_STATE = "sensor_msgs/msg/JointState"
 REASONS = ("type_hash", "malformed", "names", "nan", "old")
+RING = 4096  # joint messages held between two polls (40 s of a 100 Hz /joint_states)
 
 
 class ZenohJointSource:
@@ -38,8 +41,17 @@ class ZenohJointSource:
         self.n_used = 0
         self.bad: Counter[str] = Counter()
         self._session = session.acquire(self.zcfg)
-        self._sub = self._session.declare_subscriber(self.key)
+        # a ring: when the daemon's loop falls behind, the oldest samples are dropped (a gap the
+        # staleness rules see), and Zenoh's network thread is never blocked behind us
+        self._sub = self._session.declare_subscriber(self.key, zenoh.handlers.RingChannel(RING))
         log.info("joints: zenoh %s (%s layout)", self.key, self.layout)
+        for b in cfg.boards:
+            if b.clock == "device":  # its frames are on its own time axis, the stamps on ROS time
+                log.warning(
+                    '%s: clock = "device" keeps the board\'s own time while the joints carry ROS time '
+                    '(with --fast they read stale); clock = "host" puts both on the host clock',
+                    b.name,
+                )
 
     def poll(self) -> int:
         n = 0
