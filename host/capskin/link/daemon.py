@@ -42,6 +42,8 @@ class Daemon:
     board_notes: dict[str, Callable[[], str]] = field(default_factory=dict)  # board -> status remark
     until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
+    view: bool = False  # the live table (outputs.view) instead of the status line
+    console: Any = None  # the rich Console the view and the log share (None: its own, on stderr)
 
     def build(self) -> None:
         cfg = self.cfg
@@ -69,7 +71,11 @@ class Daemon:
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
-        self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
+        self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
+        if self.view:
+            from capskin.outputs.view import LiveView
+
+            self.status_line = LiveView(self.console)
 
     def run(self) -> int:
         self._stop = False
@@ -100,6 +106,9 @@ class Daemon:
                 if self.until is not None and self.until():
                     break
                 if all(s.state == "failed" for s in self.sessions):
+                    break
+                if self.out.ended:
+                    log.debug("stdout closed by its reader: stopping")
                     break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)

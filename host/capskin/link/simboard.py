@@ -143,7 +143,8 @@ class SimBoard:
         return behind_note(self.board)
 
     def describe(self) -> str:
-        if not self.plan.scenario:  # no scenario: no duration either
-            return f"nobody near on {self.port}"
+        """`scenario demo (seed 0, 45 s) on /dev/pts/3`, or `nobody near (until stopped) on ...`."""
+        if self.plan.scenario is None or self.plan.duration_s is None:
+            return f"nobody near (until stopped) on {self.port}"
         what = f"scenario {self.plan.scenario} (seed {self.plan.seed}, {self.plan.duration_s:g} s)"
         return f"{what} on {self.port}"

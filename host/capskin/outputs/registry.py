@@ -11,7 +11,7 @@ import logging
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import IO, Any
 
 from capskin.config import Config
 
@@ -25,6 +25,7 @@ class OutputOptions:
     record_path: str = ""  # overrides [outputs.record] path
     jsonl: bool = False  # --jsonl
     record_profile: str = "capskin"  # --profile: "capskin" (CBOR + JSON channels) or "ros2" (a ROS 2 bag)
+    stdout: IO[str] | None = None  # where JSON lines go (None: sys.stdout)
 
 
 OutputFactory = Callable[[Config, OutputOptions], Any]
@@ -43,9 +44,13 @@ def output(name: str) -> Callable[[OutputFactory], OutputFactory]:
     return add
 
 
-def build_outputs(cfg: Config, options: OutputOptions) -> list[tuple[str, Any]]:
-    """(name, sink) for every output this run switches on, in registration order."""
-    return [(name, sink) for name, factory in OUTPUTS.items() if (sink := factory(cfg, options)) is not None]
+def build_outputs(cfg: Config, options: OutputOptions, skip: tuple[str, ...] = ()) -> list[tuple[str, Any]]:
+    """(name, sink) for every output this run switches on, in registration order, but `skip`."""
+    out = []
+    for name, factory in OUTPUTS.items():
+        if name not in skip and (sink := factory(cfg, options)) is not None:
+            out.append((name, sink))
+    return out
 
 
 @output("record")
@@ -70,14 +75,19 @@ def _udp(cfg: Config, options: OutputOptions) -> Any:
     from capskin.outputs.streams import UdpSink
 
     o = cfg.outputs
-    return UdpSink(o.udp_host, o.udp_port, o.udp_encoding) if o.udp else None
+    if not o.udp:
+        return None
+    log.info("udp: %s:%d (%s)", o.udp_host, o.udp_port, o.udp_encoding)
+    return UdpSink(o.udp_host, o.udp_port, o.udp_encoding)
 
 
 @output("jsonl")
 def _jsonl(cfg: Config, options: OutputOptions) -> Any:
     from capskin.outputs.streams import JsonlSink
 
-    return JsonlSink(sys.stdout) if (options.jsonl or cfg.outputs.jsonl) else None
+    if not (options.jsonl or cfg.outputs.jsonl):
+        return None
+    return JsonlSink(options.stdout if options.stdout is not None else sys.stdout)
 
 
 @output("foxglove")

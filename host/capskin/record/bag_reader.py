@@ -76,7 +76,7 @@ class BagRows:
         if problems:
             raise BagError(f"{self.path}: {'; '.join(problems)}; the bag has: {_topics_text(reader)}")
 
-    def rows(self) -> Iterator[CsvRow]:
+    def _open(self) -> Any:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
 
@@ -89,6 +89,33 @@ class BagRows:
         try:
             self._check(reader)
             check_bag_config(self.cfg)
+        except BagError:
+            reader.close()
+            raise
+        return reader
+
+    def period_s(self, n_steps: int = 1000) -> float:
+        """The capacitance topic's sample period: the median step of its first record times (whole µs)."""
+        reader = self._open()
+        try:
+            conns = [c for c in reader.connections if c.topic == self.bag.capacitance_topic]
+            times: list[int] = []
+            for _, t_ns, _ in reader.messages(connections=conns):
+                times.append(t_ns)
+                if len(times) > n_steps:
+                    break
+        finally:
+            reader.close()
+        steps = sorted(b - a for a, b in zip(times, times[1:], strict=False))
+        if not steps or steps[len(steps) // 2] <= 0:
+            raise BagError(
+                f"{self.path}: fewer than two {self.bag.capacitance_topic} messages: no sample period"
+            )
+        return round(steps[len(steps) // 2] / 1e3) / 1e6
+
+    def rows(self) -> Iterator[CsvRow]:
+        reader = self._open()
+        try:
             joints = self._joints(reader)
             conns = [c for c in reader.connections if c.topic == self.bag.capacitance_topic]
             for i, (conn, t_ns, raw) in enumerate(reader.messages(connections=conns)):
