@@ -277,6 +277,11 @@ def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
     try:
         for robot in ("arm1", "arm2"):
             wait_for(lambda r=robot: any(x.startswith(f"{r}/board0 seq ") for x in list(lines)), robot)
+        view = subprocess.run(  # the live table (rich), leaving its final state on stderr
+            CLI + ["watch", "--view", "--connect", f"tcp/127.0.0.1:{p2}", "--seconds", "4"],
+            capture_output=True, text=True, timeout=120, env=dict(os.environ, COLUMNS="200"),
+        )  # fmt: skip
+        assert view.returncode == 0 and "arm2/board0/s0" in view.stderr, view.stderr
         d1.stop()  # arm1 goes away: the view must say so, arm2 goes on
         wait_for(lambda: any(x.startswith("arm1/board0 SILENT") for x in list(lines)), "arm1 SILENT")
         n = len(lines)

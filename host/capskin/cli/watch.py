@@ -28,6 +28,7 @@ def register(subparsers) -> None:
         "--every-s", type=float, default=0.5, help="at most one line per board this often (0: each)"
     )
     p.add_argument("--silent-s", type=float, default=2.0, help="a board quiet this long is shown SILENT")
+    p.add_argument("--view", action="store_true", help="the live table of `capskin run --view` (rich)")
     p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
     p.set_defaults(func=run)
 
@@ -68,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin watch: {exc}", file=sys.stderr)
         return 1
     view = WatchView(args.silent_s)
+    live = None
+    if args.view:
+        from capskin.outputs.view import LiveView
+
+        live = LiveView(every_s=max(args.every_s, 0.05))
     sub = s.declare_subscriber(args.pattern)
     start = last_print = time.monotonic()
     try:
@@ -77,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
                 view.feed(str(sample.key_expr), sample.payload.to_bytes(), time.monotonic())
                 n += 1
             now = time.monotonic()
-            if now - last_print >= args.every_s:
+            if live is not None:
+                live.update(*view.table(now))
+            elif now - last_print >= args.every_s:
                 for line in view.lines(now):
                     print(line, flush=True)
                 last_print = now
@@ -86,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if live is not None:
+            live.close()
         sub.undeclare()
         session.release(z)
     if view.n_bad:

@@ -2,6 +2,8 @@
 
 Pure: `feed(key, payload, now_s)` takes what a subscriber received, `lines(now_s)` says what to
 print. A board not heard from for `silent_s` is shown SILENT (once), never left looking clear.
+`table(now_s)` gives the same state in the shape of the daemon's live view (`outputs.view`,
+`capskin watch --view`): one board row per robot/board, one sensor row per robot/board/sensor.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from capskin.outputs.status import sensor_state
+from capskin.outputs.status import BoardStatus, sensor_state
 
 
 @dataclass
@@ -43,6 +45,7 @@ class WatchView:
     def __init__(self, silent_s: float = 2.0) -> None:
         self.silent_s = silent_s
         self.boards: dict[tuple[str, str], _Board] = {}
+        self._status: dict[str, BoardStatus] = {}  # kept across calls: BoardStatus keeps the fr/s window
         self.n_bad = 0
 
     def feed(self, key: str, payload: bytes, now_s: float) -> bool:
@@ -77,3 +80,20 @@ class WatchView:
                 )
                 b.silent_shown = True
         return out
+
+    def table(self, now_s: float) -> tuple[list[BoardStatus], dict[str, dict[str, Any]], bool | None]:
+        """(boards, sensors, joints_stale) for `outputs.view`: a silent board is DOWN and its
+        sensors degraded; the joints read stale when any robot's do."""
+        boards, sensors, stale = [], {}, []
+        for (robot, board), b in sorted(self.boards.items()):
+            name = f"{robot}/{board}"
+            silent = now_s - b.heard_s > self.silent_s
+            st = self._status.setdefault(name, BoardStatus(name))
+            st.connected, st.frames = not silent, b.n
+            st.reason = f"silent {now_s - b.heard_s:.1f} s" if silent else ""
+            for sensor, s in b.last.get("sensors", {}).items():
+                sensors[f"{name}/{sensor}"] = dict(s, degraded=True) if silent else s
+            if b.last.get("joints_stale") is not None:
+                stale.append(bool(b.last["joints_stale"]) or silent)
+            boards.append(st)
+        return boards, sensors, (any(stale) if stale else None)

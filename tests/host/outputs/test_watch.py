@@ -38,3 +38,24 @@ def test_decision_keys():
     assert decision_key("capskin/r/b/decisions") == ("r", "b")
     for k in ("capskin/r/decisions", "capskin/r/b/link", "x/r/b/decisions", "capskin/r/b/c/decisions"):
         assert decision_key(k) is None
+
+
+def test_table_for_the_live_view_marks_a_silent_board_down_and_degraded():
+    from capskin.outputs.view import view_renderable
+    from rich.console import Console
+
+    v = WatchView(silent_s=1.0)
+    v.feed("capskin/arm1/b0/decisions", rec(1, proximity=0.2), 0.0)
+    v.feed("capskin/arm2/b0/decisions", rec(5), 0.0)
+    v.feed("capskin/arm2/b0/decisions", rec(6), 1.9)
+    boards, sensors, stale = v.table(2.0)
+    assert [(b.name, b.connected, b.frames) for b in boards] == [("arm1/b0", False, 1), ("arm2/b0", True, 2)]
+    assert sensors["arm1/b0/s0"]["degraded"] and not sensors["arm2/b0/s0"]["degraded"]
+    assert stale is True  # arm1 silent: its joints cannot be vouched for
+    console = Console(record=True, width=160)
+    console.print(view_renderable(boards, sensors, stale))
+    text = console.export_text()
+    assert "arm1/b0" in text and "DOWN (silent 2.0 s)" in text and "arm2/b0/s0" in text
+    v.feed("capskin/arm1/b0/decisions", rec(2), 2.5)
+    boards, _, stale = v.table(2.6)
+    assert all(b.connected for b in boards) and stale is False
