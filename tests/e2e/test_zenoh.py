@@ -197,6 +197,17 @@ def test_rmw_zenoh_joints_in_bad_ones_counted_decisions_out_as_ros2(tmp_path):
             want = m["sensors"][s["name"]]
             assert s["contact"] == want["contact"] and s["degraded"] == want["degraded"]
             assert math.isclose(s["proximity"], want["proximity"], abs_tol=1e-6)
+    seqs: dict[str, list[int]] = {}  # rmw_zenoh's attachment on every ROS 2 message, seq per key
+    gids: dict[str, set[str]] = {}
+    for r in got:
+        if r["kind"] == "ros":
+            assert r["attachment"] is not None, r["key"]
+            seqs.setdefault(r["key"], []).append(r["attachment"][0])
+            gids.setdefault(r["key"], set()).add(r["attachment"][2])
+    assert all(s == sorted(s) and len(set(s)) == len(s) for s in seqs.values())
+    assert all(len(g) == 1 for g in gids.values()) and len({next(iter(g)) for g in gids.values()}) == len(
+        gids
+    )
     by_stamp_ns = {round(m["timestamp"] * 1e9): m for m in d.lines}
     for r in diags:  # level ERROR exactly when the daemon said degraded
         st_ns = r["msg"]["header"]["stamp"]["sec"] * 1_000_000_000 + r["msg"]["header"]["stamp"]["nanosec"]

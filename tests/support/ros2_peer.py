@@ -20,7 +20,7 @@ import sys
 import time
 
 import zenoh
-from capskin.ros2 import cdr, keys
+from capskin.ros2 import attachment, cdr, keys
 
 POISON_RAD = 2.5  # never a good sample's angle (those stay within +-0.5 rad)
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -88,6 +88,9 @@ def subscribe(a: argparse.Namespace) -> int:
         ros_type = ros_type_of(key)
         if ros_type is not None:
             out.update(kind="ros", type=ros_type, msg=plain(cdr.deserialize(data, ros_type)))
+            att = sample.attachment
+            got = attachment.decode(att.to_bytes()) if att is not None else None
+            out["attachment"] = None if got is None else [got[0], got[1], got[2].hex()]
         elif key.endswith("/device"):
             out.update(kind="device", n_bytes=len(data))
         elif key.startswith("capskin/"):

@@ -5,18 +5,21 @@ Keys (`capskin watch 'capskin/**'` shows them all):
 - `capskin/<robot>/<board>/device`: each device message's CBOR payload as received (hello included);
 - `capskin/<robot>/<board>/link`: link events, JSON; `capskin/<robot>/joints`: joint samples, JSON.
 With `ros2 = true` each decision also goes out as ROS 2 messages in CDR (`capskin.ros2.messages`)
-under the `[zenoh] layout` (rmw_zenoh or zenoh-bridge-ros2dds), so any ROS 2 node reads them.
+under the `[zenoh] layout` (rmw_zenoh or zenoh-bridge-ros2dds), so any ROS 2 node reads them; in
+the rmw_zenoh layout each carries rmw_zenoh's attachment (sequence number per topic, source
+timestamp, a stable publisher gid).
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import time
 from typing import Any
 
 from capskin.config import Config
 from capskin.record import schemas
-from capskin.ros2 import cdr, keys, session
+from capskin.ros2 import attachment, cdr, keys, session
 from capskin.ros2.messages import ros_messages
 
 log = logging.getLogger(__name__)
@@ -35,13 +38,15 @@ class ZenohSink:
         self.ros2 = cfg.outputs.zenoh.ros2
         self._session = session.acquire(self.zcfg)
         self._publishers: dict[str, Any] = {}
+        self._ros_seq: dict[str, int] = {}  # rmw_zenoh key -> last sequence number
+        self._zid = str(self._session.zid())
         self.n_sent = 0
 
-    def _put(self, key: str, data: bytes) -> None:
+    def _put(self, key: str, data: bytes, attach: bytes | None = None) -> None:
         pub = self._publishers.get(key)
         if pub is None:
             pub = self._publishers[key] = self._session.declare_publisher(key)
-        pub.put(data)
+        pub.put(data, attachment=attach)
         self.n_sent += 1
 
     def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
@@ -60,7 +65,11 @@ class ZenohSink:
         z = self.zcfg
         for topic, ros_type, m in ros_messages(decision, self.robot):
             key = keys.topic_key(z.layout, z.domain, topic, ros_type, cdr.type_hash(ros_type))
-            self._put(key, cdr.serialize(m, ros_type))
+            attach = None
+            if z.layout == "rmw_zenoh":  # its subscriptions read sequence number and gid from this
+                seq = self._ros_seq[key] = self._ros_seq.get(key, 0) + 1
+                attach = attachment.encode(seq, time.time_ns(), attachment.gid_for(self._zid, key))
+            self._put(key, cdr.serialize(m, ros_type), attach)
 
     def close(self) -> None:
         for pub in self._publishers.values():

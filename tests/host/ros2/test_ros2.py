@@ -171,3 +171,30 @@ def test_any_bytes_never_crash_and_never_push_a_wrong_joint(source, data):
         assert len(src.joints.buffer) == 1 and np.all(np.isfinite(src.joints.buffer.at(0.0).angles_rad))
     else:
         assert len(src.joints.buffer) == 0 and sum(src.bad.values()) == 1
+
+
+@given(
+    st.integers(-(2**63), 2**63 - 1), st.integers(-(2**63), 2**63 - 1), st.binary(min_size=16, max_size=16)
+)
+def test_rmw_zenoh_attachment_round_trips(seq, t_ns, gid):
+    from capskin.ros2 import attachment
+
+    data = attachment.encode(seq, t_ns, gid)
+    assert attachment.decode(data) == (seq, t_ns, gid)
+    assert data.startswith(b"\x0fsequence_number")  # Zenoh's serializer: LEB128 length, then the text
+
+
+@given(st.binary(max_size=80))
+def test_foreign_attachments_are_refused_not_raised(data):
+    from capskin.ros2 import attachment
+
+    got = attachment.decode(data)
+    assert got is None or len(got[2]) == 16
+
+
+def test_gids_are_stable_per_key_and_differ_between_keys():
+    from capskin.ros2 import attachment
+
+    assert attachment.gid_for("z1", "a") == attachment.gid_for("z1", "a") != attachment.gid_for("z1", "b")
+    with pytest.raises(ValueError):
+        attachment.encode(1, 2, b"short")
