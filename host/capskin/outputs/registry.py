@@ -45,11 +45,22 @@ def output(name: str) -> Callable[[OutputFactory], OutputFactory]:
 
 
 def build_outputs(cfg: Config, options: OutputOptions, skip: tuple[str, ...] = ()) -> list[tuple[str, Any]]:
-    """(name, sink) for every output this run switches on, in registration order, but `skip`."""
-    out = []
-    for name, factory in OUTPUTS.items():
-        if name not in skip and (sink := factory(cfg, options)) is not None:
-            out.append((name, sink))
+    """(name, sink) for every output this run switches on, in registration order, but `skip`.
+
+    When one cannot start (a port in use), the ones already started are closed (the recording
+    gets its footer) before the error goes on."""
+    out: list[tuple[str, Any]] = []
+    try:
+        for name, factory in OUTPUTS.items():
+            if name not in skip and (sink := factory(cfg, options)) is not None:
+                out.append((name, sink))
+    except Exception:
+        for name, sink in out:
+            try:
+                sink.close()
+            except Exception as exc:  # the first error is the one to report
+                log.warning("closing %s failed: %s", name, exc)
+        raise
     return out
 
 

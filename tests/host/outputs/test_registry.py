@@ -57,3 +57,19 @@ def test_unknown_joint_source_is_named():
         build_joint_source(JointInput(["j1"], 0.1), bad)
     with pytest.raises(ValueError, match="registered twice"):
         joint_source("udp")(lambda joints, cfg: None)
+
+
+def test_an_output_that_cannot_start_closes_the_ones_started(monkeypatch, tmp_path):
+    from capskin.record.mcap_reader import read_recording
+
+    monkeypatch.setattr(registry, "OUTPUTS", dict(OUTPUTS))
+
+    @output("broken")
+    def _broken(cfg, options):
+        raise OSError("port 1 in use")
+
+    rec = tmp_path / "r.mcap"
+    with pytest.raises(OSError, match="port 1 in use"):
+        registry.build_outputs(loads_config(EXAMPLE_TOML), OutputOptions(record_path=str(rec)))
+    info, _ = read_recording(rec)
+    assert not info.truncated  # the recorder was closed: summary and footer written
