@@ -58,6 +58,11 @@ def test_ros2_profile_recording_reads_as_a_ros2_bag(tmp_path):
     assert joints and all(len(j.position) == len(j.name) >= 1 for j in joints)
     assert set(levels) <= {0, 1, 2}
 
+    # and capskin replays it as its own recording: the same decisions as live, from the device frames
+    r = subprocess.run(CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert [json.loads(x) for x in r.stdout.splitlines()] == live
+
 
 def test_profile_without_a_recording_is_refused():
     r = subprocess.run(CLI + ["run", "--profile", "ros2"], capture_output=True, text=True, timeout=60)

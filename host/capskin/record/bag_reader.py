@@ -29,7 +29,8 @@ class BagError(ValueError):
 
 
 def is_bag(path: str | Path) -> bool:
-    """ROS 1 .bag, ROS 2 .db3 or directory, or an MCAP recorded as ROS 2 (profile ros2)."""
+    """ROS 1 .bag, ROS 2 .db3 or directory, or an MCAP recorded as ROS 2 (profile ros2) by
+    another program (capskin's own `--profile ros2` files replay as capskin recordings)."""
     p = Path(path)
     if p.is_dir() or p.suffix in (".bag", ".db3"):
         return True
@@ -39,7 +40,8 @@ def is_bag(path: str | Path) -> bool:
 
     try:
         with open(p, "rb") as f:
-            return make_reader(f).get_header().profile == "ros2"
+            header = make_reader(f).get_header()
+        return header.profile == "ros2" and not header.library.startswith("capskin/")
     except Exception:  # not readable as MCAP: the capskin reader says what is wrong
         return False
 

@@ -97,9 +97,16 @@ def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[R
                     continue
                 rec.n_messages += 1
                 rec.bytes_read = counting.pos
-                yield RecordedMessage(
-                    ch.topic, ch.message_encoding, record.log_time, record.publish_time, record.data
-                )
+                encoding, data = ch.message_encoding, record.data
+                if encoding == "cdr":  # a `--profile ros2` recording: back to capskin's own payloads
+                    from capskin.record.mcap_ros2 import from_ros2
+
+                    schema = rec.schemas.get(ch.schema_id)
+                    got = from_ros2(ch.topic, schema.name if schema else "", data)
+                    if got is None:
+                        continue  # a decision topic: replay makes the decisions again
+                    encoding, data = got
+                yield RecordedMessage(ch.topic, encoding, record.log_time, record.publish_time, data)
 
 
 def read_recording(path: str | Path) -> tuple[Recording, list[RecordedMessage]]:

@@ -6,6 +6,8 @@ rotation, clean close) with every channel in a ROS 2 type:
 - `/capskin/joints`: sensor_msgs/msg/JointState (the model's joints, as fed to it);
 - `/capskin/<board>/device`: capskin_msgs/msg/DeviceFrame (the CBOR payload byte-exact);
 - `/capskin/<board>/link`: std_msgs/msg/String holding the link event's JSON.
+`from_ros2` turns the last three back into capskin's payloads, so `capskin replay` and `--play`
+read such a file as they read a capskin-profile one (the decisions are made again).
 """
 
 from __future__ import annotations
@@ -112,3 +114,17 @@ def _joint_state(msg: dict[str, Any], names: list[str]) -> Any:
         velocity=np.zeros(0),
         effort=np.zeros(0),
     )
+
+
+def from_ros2(topic: str, ros_type: str, data: bytes) -> tuple[str, bytes] | None:
+    """(encoding, capskin payload) of one recorded CDR message, None for the decision topics."""
+    if ros_type == DEVICE_FRAME:
+        return "cbor", bytes(cdr.deserialize(data, DEVICE_FRAME).cbor)
+    if ros_type == JOINT_STATE and topic == schemas.JOINTS_TOPIC:
+        m = cdr.deserialize(data, JOINT_STATE)
+        t_s = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        msg = {"timestamp": t_s, "angles_rad": dict(zip(m.name, m.position.tolist(), strict=True))}
+        return "json", json.dumps(msg, separators=(",", ":")).encode()
+    if ros_type == STRING and topic.endswith("/link"):
+        return "json", cdr.deserialize(data, STRING).data.encode()
+    return None
