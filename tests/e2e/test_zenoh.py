@@ -272,7 +272,11 @@ def test_daemon_without_a_router_starts_and_ends_cleanly(tmp_path):
 
 
 def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
+    """Two daemons on two virtual boards; `capskin watch` and a rosbags subscriber hear both."""
     p1, p2 = free_port(), free_port()
+    sub_out = tmp_path / "both.jsonl"
+    sub = peer("subscribe", "--connect", f"tcp/127.0.0.1:{p1}", "--connect", f"tcp/127.0.0.1:{p2}",
+               "--key", "0/capskin/**", "--out", str(sub_out))  # fmt: skip
     d1 = daemon(config(tmp_path, "rmw_zenoh", p1, free_port(), robot="arm1", joints=False))
     d2 = daemon(config(tmp_path, "rmw_zenoh", p2, free_port(), robot="arm2", joints=False))
     w = subprocess.Popen(
@@ -288,6 +292,13 @@ def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
     try:
         for robot in ("arm1", "arm2"):
             wait_for(lambda r=robot: any(x.startswith(f"{r}/board0 seq ") for x in list(lines)), robot)
+            wait_for(
+                lambda r=robot: any(
+                    x.get("type") == "capskin_msgs/msg/SkinFrame" and x["msg"]["robot"] == r
+                    for x in records(sub_out)
+                ),
+                f"{robot}'s SkinFrame decoded with rosbags",
+            )
         view = subprocess.run(  # the live table (rich), leaving its final state on stderr
             CLI + ["watch", "--view", "--connect", f"tcp/127.0.0.1:{p2}", "--seconds", "4"],
             capture_output=True, text=True, timeout=120, env=dict(os.environ, COLUMNS="200"),
@@ -306,6 +317,7 @@ def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
         w.send_signal(signal.SIGINT)
         w.wait(timeout=30)
         reader.join(timeout=10)
+        end(sub)
     assert w.returncode == 0, w.stderr.read()
     for x in lines:  # s0..s1 each with a state word; no joints configured: no joints field
         robot_board, _, sensors = x.partition(" | ")
