@@ -1,6 +1,7 @@
-"""Build hook only (the project is declared in pyproject.toml): ship the firmware and the virtual
-board's Node side inside the wheel, under capskin/_shipped/, so an installed capskin can replay,
-score, simulate and flash outside the repository (capskin/paths.py finds them there)."""
+"""Build hook only (the project is declared in pyproject.toml): ship the firmware, the virtual
+board's Node side and the capskin_msgs definitions inside the wheel, under capskin/_shipped/, so
+an installed capskin can replay, score, simulate, flash and publish ROS 2 types outside the
+repository (capskin/paths.py finds them there)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ SHIPPED = {
     "firmware": sorted((ROOT / "firmware").glob("*.py")),
     "js": [ROOT / "tools" / "js" / n for n in ("bridge.mjs", "mp_runner.mjs", "vboard_glue.py")]
     + [ROOT / "tools" / "js" / n for n in ("package.json", "package-lock.json")],
+    "ros2_msgs": sorted((ROOT / "ros2" / "capskin_msgs" / "msg").glob("*.msg")),  # capskin.ros2.cdr
 }
 
 

@@ -26,6 +26,7 @@ REPO_ROOT = _HERE.parents[1]  # a checkout's root (meaningless in an installed w
 FIRMWARE_DIR = SHIPPED_DIR / "firmware" if INSTALLED else REPO_ROOT / "firmware"
 JS_SOURCE_DIR = SHIPPED_DIR / "js" if INSTALLED else REPO_ROOT / "tools" / "js"
 PROTOCOL_DIR = REPO_ROOT / "protocol"
+ROS2_MSG_DIR = SHIPPED_DIR / "ros2_msgs" if INSTALLED else REPO_ROOT / "ros2" / "capskin_msgs" / "msg"
 FIRMWARE_NAMESPACE = "capskin._firmware"
 
 

@@ -46,6 +46,8 @@ def test_the_wheel_carries_the_firmware_and_the_node_side(installed):
     for p in sorted((REPO_ROOT / "firmware").glob("*.py")):
         assert f"capskin/_shipped/firmware/{p.name}" in names
     assert {"capskin/_shipped/js/bridge.mjs", "capskin/_shipped/js/package-lock.json"} <= names
+    for p in (REPO_ROOT / "ros2" / "capskin_msgs" / "msg").glob("*.msg"):  # capskin_msgs for ROS 2 output
+        assert f"capskin/_shipped/ros2_msgs/{p.name}" in names
 
 
 def test_installed_capskin_replays_a_csv_outside_the_repository(installed):
@@ -102,3 +104,11 @@ def test_installed_capskin_simulates_a_board_and_flash_dry_run_reads_it(installe
             sim.wait(timeout=30)
         except subprocess.TimeoutExpired:
             sim.kill()
+
+
+def test_installed_capskin_serialises_capskin_msgs_outside_the_repository(installed):
+    from capskin.ros2 import cdr
+
+    code = "from capskin.ros2 import cdr; print(cdr.type_hash('capskin_msgs/msg/SkinFrame'))"
+    r = _run([str(installed["bin"] / "python"), "-c", code], cwd=installed["cwd"], env=installed["env"])
+    assert r.stdout.strip() == cdr.type_hash("capskin_msgs/msg/SkinFrame")  # the same definitions

@@ -5,9 +5,8 @@ from __future__ import annotations
 from functools import cache
 from typing import Any
 
-from capskin.paths import REPO_ROOT
+from capskin.paths import ROS2_MSG_DIR as MSG_DIR  # ros2/capskin_msgs/msg, or the wheel's copy
 
-MSG_DIR = REPO_ROOT / "ros2" / "capskin_msgs" / "msg"
 CAPSKIN_TYPES = ("capskin_msgs/msg/SensorState", "capskin_msgs/msg/SkinFrame", "capskin_msgs/msg/DeviceFrame")
 
 
