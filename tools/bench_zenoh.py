@@ -92,7 +92,12 @@ def make_cfg(k: int, transport: str):
         boards=(board,),
         joints=JointsConfig(),
         outputs=OutputsConfig(
-            zenoh=OutputsZenohConfig(enabled=True, robot="bench", ros2=transport == "zenoh+ros2")
+            zenoh=OutputsZenohConfig(
+                enabled=True,
+                robot="bench",
+                ros2=transport.startswith("zenoh+ros2"),
+                per_sensor=transport == "zenoh+ros2",
+            )
         ),
     )
 
@@ -161,7 +166,8 @@ def run_case(k: int, transport: str, hello, hb: bytes, data: bytes, paced: bool,
 
 
 TRANSPORTS = (("none", "no output (pipeline alone)"), ("udp", "UDP JSON"), ("zenoh", "Zenoh"),
-              ("zenoh+ros2", "Zenoh + ROS 2 types (CDR)"))  # fmt: skip
+              ("zenoh+ros2", "Zenoh + ROS 2 types (CDR)"),
+              ("zenoh+ros2-frames", "Zenoh + ROS 2 types, per_sensor = false"))  # fmt: skip
 
 
 def main() -> int:

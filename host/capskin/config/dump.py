@@ -122,7 +122,11 @@ def dumps_config(cfg: Config) -> str:
     )
     _table(lines, "[outputs.jsonl]", {"enabled": o.jsonl})
     z = o.zenoh
-    _table(lines, "[outputs.zenoh]", {"enabled": z.enabled, "robot": z.robot, "ros2": z.ros2})
+    _table(
+        lines,
+        "[outputs.zenoh]",
+        {"enabled": z.enabled, "robot": z.robot, "ros2": z.ros2, "per_sensor": z.per_sensor},
+    )
     zs = cfg.zenoh
     session: dict[str, Any] = (
         {"config_file": zs.config_file}

@@ -144,6 +144,7 @@ class OutputsZenohConfig:
     enabled: bool = False
     robot: str = "robot"  # capskin/<robot>/<board>/...: one name per arm on a shared network
     ros2: bool = True  # also standard ROS 2 types (DiagnosticArray, Float32, Bool) and capskin_msgs
+    per_sensor: bool = True  # the per-sensor Float32/Bool topics (2 messages per sensor and frame)
 
 
 BAG_CAP_UNITS = ("counts", "pf")
@@ -443,6 +444,7 @@ def _outputs(t: _Table) -> OutputsConfig:
             enabled=zt.get("enabled", bool, False),
             robot=zt.name("robot", "robot"),
             ros2=zt.get("ros2", bool, True),
+            per_sensor=zt.get("per_sensor", bool, True),
         ),
     )
     for sub in (ft, ut, jt, zt):

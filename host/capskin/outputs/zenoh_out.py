@@ -36,6 +36,7 @@ class ZenohSink:
         self.zcfg = cfg.zenoh
         self.robot = cfg.outputs.zenoh.robot
         self.ros2 = cfg.outputs.zenoh.ros2
+        self.per_sensor = cfg.outputs.zenoh.per_sensor
         self._session = session.acquire(self.zcfg)
         self._publishers: dict[str, Any] = {}
         self._ros_seq: dict[str, int] = {}  # rmw_zenoh key -> last sequence number
@@ -63,7 +64,7 @@ class ZenohSink:
 
     def _ros(self, decision: dict[str, Any]) -> None:
         z = self.zcfg
-        for topic, ros_type, m in ros_messages(decision, self.robot):
+        for topic, ros_type, m in ros_messages(decision, self.robot, self.per_sensor):
             key = keys.topic_key(z.layout, z.domain, topic, ros_type, cdr.type_hash(ros_type))
             attach = None
             if z.layout == "rmw_zenoh":  # its subscriptions read sequence number and gid from this

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import hashlib
 
-from zenoh import ZBytes
-from zenoh.ext import Int64, ZDeserializeError, z_deserialize, z_serialize
+from zenoh.ext import Int64, z_serialize
 
 GID_SIZE = 16  # RMW_GID_STORAGE_SIZE
-_LAYOUT = tuple[str, Int64, str, Int64, str, bytes]
 
 
 def gid_for(session_id: str, key: str) -> bytes:
@@ -37,11 +35,43 @@ def encode(sequence_number: int, source_timestamp_ns: int, gid: bytes) -> bytes:
 
 
 def decode(data: bytes) -> tuple[int, int, bytes] | None:
-    """(sequence number, source timestamp ns, gid), or None when it is not rmw_zenoh's layout."""
-    try:
-        k1, seq, k2, ts, k3, gid = z_deserialize(_LAYOUT, ZBytes(data))
-    except (ZDeserializeError, ValueError, TypeError):
+    """(sequence number, source timestamp ns, gid), or None when it is not rmw_zenoh's layout.
+
+    Parsed here in Python (LEB128 lengths, int64 little-endian): Zenoh's own deserializer aborts
+    the process on some malformed input instead of raising."""
+    pos = 0
+    out: list[object] = []
+    for kind in ("str", "i64", "str", "i64", "str", "buf"):
+        if kind == "i64":
+            if pos + 8 > len(data):
+                return None
+            out.append(int.from_bytes(data[pos : pos + 8], "little", signed=True))
+            pos += 8
+            continue
+        n, shift = 0, 0
+        while True:
+            if pos >= len(data) or shift > 63:
+                return None
+            b = data[pos]
+            pos += 1
+            n |= (b & 0x7F) << shift
+            shift += 7
+            if not b & 0x80:
+                break
+        if pos + n > len(data):
+            return None
+        chunk = bytes(data[pos : pos + n])
+        pos += n
+        if kind == "str":
+            try:
+                out.append(chunk.decode("utf-8"))
+            except UnicodeDecodeError:
+                return None
+        else:
+            out.append(chunk)
+    k1, seq, k2, ts, k3, gid = out
+    if pos != len(data) or (k1, k2, k3) != ("sequence_number", "source_timestamp", "source_gid"):
         return None
-    if (k1, k2, k3) != ("sequence_number", "source_timestamp", "source_gid") or len(gid) != GID_SIZE:
+    if not isinstance(gid, bytes) or len(gid) != GID_SIZE:
         return None
-    return int(seq), int(ts), bytes(gid)
+    return int(seq), int(ts), gid  # type: ignore[arg-type]

@@ -102,13 +102,17 @@ def skin_frame(decision: Mapping[str, Any], robot: str) -> Any:
     )
 
 
-def ros_messages(decision: Mapping[str, Any], robot: str) -> Iterator[tuple[str, str, Any]]:
-    """(topic, type, message) for one decision record."""
+def ros_messages(
+    decision: Mapping[str, Any], robot: str, per_sensor: bool = True
+) -> Iterator[tuple[str, str, Any]]:
+    """(topic, type, message) for one decision record (`per_sensor`: the Float32/Bool topics too)."""
     t = types()
     board = str(decision.get("board", ""))
     base = f"/capskin/{robot}/{board}"
     yield f"{base}/diagnostics", DIAGNOSTIC_ARRAY, diagnostics(decision, robot)
     yield f"{base}/frame", SKIN_FRAME, skin_frame(decision, robot)
+    if not per_sensor:
+        return
     for name, s in decision["sensors"].items():
         yield f"{base}/{name}/proximity", FLOAT32, t[FLOAT32](data=_f32(s.get("proximity")))
         yield f"{base}/{name}/contact", BOOL, t[BOOL](data=bool(s.get("contact", False)))

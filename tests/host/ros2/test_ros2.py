@@ -181,10 +181,22 @@ def test_rmw_zenoh_attachment_round_trips(seq, t_ns, gid):
 
     data = attachment.encode(seq, t_ns, gid)
     assert attachment.decode(data) == (seq, t_ns, gid)
+    from zenoh import ZBytes
+    from zenoh.ext import Int64, z_deserialize
+
+    layout = tuple[str, Int64, str, Int64, str, bytes]  # Zenoh's own reading of it agrees
+    assert z_deserialize(layout, ZBytes(data)) == (
+        "sequence_number",
+        seq,
+        "source_timestamp",
+        t_ns,
+        "source_gid",
+        gid,
+    )
     assert data.startswith(b"\x0fsequence_number")  # Zenoh's serializer: LEB128 length, then the text
 
 
-@given(st.binary(max_size=80))
+@given(st.one_of(st.binary(max_size=80), st.binary(max_size=8).map(lambda b: b"\x0fsequence_number" + b)))
 def test_foreign_attachments_are_refused_not_raised(data):
     from capskin.ros2 import attachment
 
@@ -198,3 +210,10 @@ def test_gids_are_stable_per_key_and_differ_between_keys():
     assert attachment.gid_for("z1", "a") == attachment.gid_for("z1", "a") != attachment.gid_for("z1", "b")
     with pytest.raises(ValueError):
         attachment.encode(1, 2, b"short")
+
+
+def test_per_sensor_topics_can_be_left_out():
+    d = {"timestamp": 1.0, "board": "b0", "seq": 1, "sensors": {"s0": {}, "s1": {}}}
+    every = [t for t, _, _ in ros_messages(d, "arm")]
+    frames = [t for t, _, _ in ros_messages(d, "arm", per_sensor=False)]
+    assert len(every) == 2 + 2 * 2 and frames == ["/capskin/arm/b0/diagnostics", "/capskin/arm/b0/frame"]
