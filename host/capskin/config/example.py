@@ -124,7 +124,7 @@ enabled = false
 enabled = false
 robot = "robot"               # one name per arm on a shared Zenoh network
 ros2 = true                   # also ROS 2 topics (DiagnosticArray, Float32, Bool, capskin_msgs/SkinFrame)
-per_sensor = true             # the per-sensor Float32/Bool topics (measured: most of the ROS 2 cost)
+per_sensor = true             # the per-sensor Float32/Bool topics (40 % of the ROS 2 cost at 64 sensors)
 
 # The Zenoh session (joints.source = "zenoh", [outputs.zenoh]). Loopback unless configured.
 [zenoh]
