@@ -18,12 +18,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import Config
-from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
+from capskin.joints.registry import build_joint_source
+from capskin.joints.sources import JointInput
 from capskin.link.isolation import Faults, safe_text
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
-from capskin.outputs.base import Fanout, RecorderSink
-from capskin.outputs.build import live_sinks
+from capskin.outputs.base import Fanout
+from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
 from capskin.record.mcap_writer import Recorder
 
@@ -35,6 +36,7 @@ IDLE_SLEEP_S = 0.002
 class Daemon:
     cfg: Config
     record_path: str = ""
+    record_profile: str = "capskin"  # or "ros2": the recording as a ROS 2 bag
     jsonl: bool = False
     status: bool = True
     device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
@@ -49,15 +51,14 @@ class Daemon:
     def build(self) -> None:
         cfg = self.cfg
         self.out = Fanout()
-        path = self.record_path or cfg.outputs.record.path
         self.recorder: Recorder | None = None
-        if path:
-            r = cfg.outputs.record
-            self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
-            self.out.add(RecorderSink(self.recorder))
-            self.out.metadata("run", run_metadata(cfg))
-        for sink in live_sinks(cfg.outputs, self.jsonl):
+        options = OutputOptions(self.record_path, self.jsonl, self.record_profile)
+        for name, sink in build_outputs(cfg, options):
             self.out.add(sink)
+            if name == "record":
+                self.recorder = sink.recorder
+        if self.recorder is not None:
+            self.out.metadata("run", run_metadata(cfg))
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
@@ -68,13 +69,8 @@ class Daemon:
         self.pipeline = Pipeline(
             cfg, self.out, self.joints, device_joints=self.device_joints, command=self._command
         )
-        if self.joints is not None:
-            if j.source == "udp":
-                src = UdpJointSource(self.joints, j.udp_host, j.udp_port)
-                log.info("joints: UDP on %s:%d", *src.address)
-                self.sources.append(src)
-            elif j.source == "file":
-                self.sources.append(FileJointSource(self.joints, j.file, time.time()))
+        if self.joints is not None and (src := build_joint_source(self.joints, cfg)) is not None:
+            self.sources.append(src)
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}

@@ -10,7 +10,7 @@ import dataclasses
 import logging
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +22,7 @@ from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
-from capskin.record.csv_reader import CsvError, CsvHeader, read_csv, read_header, sample_period_s
+from capskin.record.csv_reader import CsvError, CsvHeader, CsvRow, read_csv, read_header, sample_period_s
 from capskin.record.mcap_reader import Recording, RecordingError, iter_recording
 from capskin.record.mcap_writer import Recorder
 
@@ -193,10 +193,6 @@ def replay_csv_file(
     With `stop_on_error` the first malformed row raises CsvError (naming file and line); otherwise
     each goes to `on_bad_row` (default: a warning in the log) and the replay goes on.
     """
-    from capskin.model.offline import OfflinePipeline
-
-    cfg = plan.cfg
-    sensors = [s for b in cfg.boards for s in b.sensors]
     errors: list[CsvError] = []
 
     def report(err: CsvError) -> None:
@@ -206,18 +202,31 @@ def replay_csv_file(
         else:
             log.warning("skipped row: %s", err)
 
-    from capskin.model import configs_from_mapping
-    from capskin.protocol import ChannelConfig
-
-    if not cfg.joints.names:
+    if not plan.cfg.joints.names:
         raise ValueError(
             f"{path}: no joint_<name> column (and no joints.names in the config): CSV replay needs "
             "the joint angles of the pose model"
         )
+    bar = ProgressBar(_count_lines(path), f"replay {os.path.basename(path)}", "lines") if progress else None
+    rows = read_csv(path, stop_on_error=stop_on_error, on_error=report)
+    replay_rows(rows, plan.cfg, plan.period_s, emit, bar)
+    return len(errors)
+
+
+def replay_rows(
+    rows: Iterable[CsvRow], cfg: Config, period_s: float, emit: Emit | None, bar: ProgressBar | None = None
+) -> int:
+    """Rows (t, pF per sensor, rad per joint: a CSV or a ROS bag) through OfflinePipeline; returns
+    the rows replayed. `period_s` is the input's real sample period (gamma_s, epsilon_s, settle_s,
+    the window step follow it)."""
+    from capskin.model import configs_from_mapping
+    from capskin.model.offline import OfflinePipeline
+    from capskin.protocol import ChannelConfig
+
+    sensors = [s for b in cfg.boards for s in b.sensors]
     channels = [ChannelConfig(s.name, s.l_nh, s.c_tank_ff, s.f_ref_hz, s.fin_sel) for s in sensors]
     params = dict(cfg.boards[0].params) if cfg.boards else {}
     params.pop("period_us", None)
-    period_s = plan.period_s  # the file's real period: gamma_s, epsilon_s, settle_s, the window step
     model, fusion = configs_from_mapping(cfg.model)
     pipeline = OfflinePipeline(
         [s.name for s in sensors],
@@ -231,13 +240,14 @@ def replay_csv_file(
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     names = [s.name for s in sensors]
-    bar = ProgressBar(_count_lines(path), f"replay {os.path.basename(path)}", "lines") if progress else None
     ended = False
+    n_rows = 0
     try:
-        for row in read_csv(path, stop_on_error=stop_on_error, on_error=report):
+        for row in rows:
             c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
+            n_rows += 1
             if emit is not None and emit(decisions_to_json(row.t_s, names, c_pf, d)) is False:
                 ended = True
                 break
@@ -246,7 +256,20 @@ def replay_csv_file(
     finally:
         if bar is not None:
             bar.close(finished=not ended)
-    return len(errors)
+    return n_rows
+
+
+def replay_bag_file(path: str, cfg: Config, emit: Emit | None) -> tuple[int, dict[str, int]]:
+    """A ROS 1 / ROS 2 bag mapped by `[bag]`; returns (rows replayed, skipped messages by reason)."""
+    from capskin.record.bag_reader import BagRows
+
+    if not cfg.joints.names:
+        raise ValueError(
+            f"{cfg.source}: joints.names is empty: bag replay needs the joints of the pose model"
+        )
+    bag = BagRows(path, cfg)
+    n = replay_rows(bag.rows(), cfg, bag.period_s(), emit)
+    return n, dict(bag.bad)
 
 
 def _count_lines(path: str) -> int:
