@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 
@@ -34,9 +35,9 @@ def test_sigint_closes_the_recording_cleanly(tmp_path):
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     info, msgs = read_recording(rec)
     assert not info.truncated  # summary and footer written
-    seqs = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
-    printed = [m["seq"] for m in frame_records(first + out.splitlines())]
-    assert seqs == printed  # every decision printed is in the file, none lost at the end
+    recorded = [m.json() for m in msgs if m.topic == "/capskin/decisions"]
+    printed = [json.loads(x) for x in first + out.splitlines()]
+    assert recorded == printed  # every record printed (unknown ones too) is in the file, none lost at the end
 
 
 def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
@@ -55,7 +56,7 @@ def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
         info, msgs = read_recording(part)
         assert not info.truncated and "config_toml" in info.metadata["run"]
         assert "board:board0" in info.metadata
-        seqs += [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
+        seqs += [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions" and "link" not in m.json()]
         cmd = CLI + ["replay", str(part), "--jsonl", "--no-progress"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr

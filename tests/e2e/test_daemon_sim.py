@@ -50,7 +50,8 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
         CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True, timeout=120
     )
     assert rp.returncode == 0, rp.stderr
-    assert [json.loads(x) for x in rp.stdout.splitlines()] == live
+    everything = [json.loads(x) for x in r.stdout.splitlines()]  # the unknown records (handshake) too
+    assert [json.loads(x) for x in rp.stdout.splitlines()] == everything
 
 
 def test_unknown_scenario_and_port_with_scenario_are_refused():

@@ -12,7 +12,7 @@ from capskin.ros2 import cdr
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
-from support.daemon_process import CLI
+from support.daemon_process import CLI, frame_records
 
 
 def test_ros2_profile_recording_reads_as_a_ros2_bag(tmp_path):
@@ -23,7 +23,7 @@ def test_ros2_profile_recording_reads_as_a_ros2_bag(tmp_path):
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
-    live = [json.loads(x) for x in r.stdout.splitlines()]
+    live = frame_records(r.stdout.splitlines())  # the unknown records (no seq) are left out here
     assert len(live) >= 150
 
     with open(rec, "rb") as f:  # mcap-ros2-support: decodes from the schemas in the file alone
@@ -32,6 +32,7 @@ def test_ros2_profile_recording_reads_as_a_ros2_bag(tmp_path):
         decoded = [(s, c, m, d) for s, c, m, d in reader.iter_decoded_messages()]
     assert {(s.encoding, c.message_encoding) for s, c, _, _ in decoded} == {("ros2msg", "cdr")}
     frames = [d for _, c, _, d in decoded if c.topic == "/capskin/robot/board0/frame"]
+    frames = [f for f in frames if any(s.mode != "unknown" for s in f.sensors)]
     assert [f.seq for f in frames] == [m["seq"] for m in live]
     for f, m in zip(frames, live, strict=True):
         assert abs(f.header.stamp.sec + f.header.stamp.nanosec * 1e-9 - m["timestamp"]) < 1e-6
@@ -59,6 +60,7 @@ def test_ros2_profile_recording_reads_as_a_ros2_bag(tmp_path):
     assert set(levels) <= {0, 1, 2}
 
     # and capskin replays it as its own recording: the same decisions as live, from the device frames
+    # (its unknown records are ROS 2 types only: replay does not make them again)
     r = subprocess.run(CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert [json.loads(x) for x in r.stdout.splitlines()] == live

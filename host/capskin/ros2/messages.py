@@ -7,7 +7,10 @@ Per board `/capskin/<robot>/<board>/`:
 - `frame` capskin_msgs/msg/SkinFrame: every field of the record;
 per sensor `/capskin/<robot>/<board>/<sensor>/`: `proximity` std_msgs/msg/Float32 (0..1) and
 `contact` std_msgs/msg/Bool. A degraded sensor's contact is its own reading: the degraded flag is
-on the diagnostics, which a safety node must watch (docs/daemon.md).
+on the diagnostics, which a safety node must watch (docs/daemon.md). An unknown record (board not
+live, frames late: no reading at all) publishes no proximity or contact message, since a Bool
+cannot say "unknown" and `false` would read as clear: those topics go silent (a ROS node's topic
+timeout sees it) while diagnostics say ERROR and the SkinFrame says degraded.
 """
 
 from __future__ import annotations
@@ -114,5 +117,7 @@ def ros_messages(
     if not per_sensor:
         return
     for name, s in decision["sensors"].items():
+        if s.get("contact") is None or s.get("proximity") is None:  # unknown: silence, never "false"
+            continue
         yield f"{base}/{name}/proximity", FLOAT32, t[FLOAT32](data=_f32(s.get("proximity")))
         yield f"{base}/{name}/contact", BOOL, t[BOOL](data=bool(s.get("contact", False)))

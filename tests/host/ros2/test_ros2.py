@@ -213,7 +213,21 @@ def test_gids_are_stable_per_key_and_differ_between_keys():
 
 
 def test_per_sensor_topics_can_be_left_out():
-    d = {"timestamp": 1.0, "board": "b0", "seq": 1, "sensors": {"s0": {}, "s1": {}}}
+    reading = {"c": 68.0, "base": 68.0, "proximity": 0.0, "contact": False}
+    reading |= {"mode": "still", "degraded": False}
+    d = {"timestamp": 1.0, "board": "b0", "seq": 1, "sensors": {"s0": reading, "s1": reading}}
     every = [t for t, _, _ in ros_messages(d, "arm")]
     frames = [t for t, _, _ in ros_messages(d, "arm", per_sensor=False)]
     assert len(every) == 2 + 2 * 2 and frames == ["/capskin/arm/b0/diagnostics", "/capskin/arm/b0/frame"]
+
+
+def test_an_unknown_record_is_never_published_as_a_clear_bool():
+    """Board not live: no reading, so no Bool `false` or Float32 on the per-sensor topics (they go
+    silent); diagnostics say ERROR and the frame says degraded."""
+    unknown = {"c": None, "base": None, "proximity": None, "contact": None}
+    unknown |= {"mode": "unknown", "degraded": True}
+    d = {"timestamp": 2.0, "t": 2.0, "board": "b0", "link": "closed", "sensors": {"s0": unknown}}
+    msgs = {t: m for t, _, m in ros_messages(d, "arm")}
+    assert set(msgs) == {"/capskin/arm/b0/diagnostics", "/capskin/arm/b0/frame"}
+    assert [st.level for st in msgs["/capskin/arm/b0/diagnostics"].status] == [ERROR]
+    assert all(x.degraded for x in msgs["/capskin/arm/b0/frame"].sensors)
