@@ -5,12 +5,12 @@ run in simulated time (--fast), so nothing here depends on the machine's speed."
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
 
 import pytest
+from support.daemon_process import frame_records
 
 CLI = [sys.executable, "-m", "capskin"]
 SCENARIO = "demo"  # a hand touches link1 at standstill from about 6 s (45 s, 10 ms period)
@@ -33,7 +33,8 @@ source = "none"
 
 
 def _decisions(path) -> dict[int, dict]:
-    return {m["seq"]: m["sensors"] for m in map(json.loads, path.read_text().splitlines())}
+    """Frame decisions by device seq (the unknown records before the hello have none)."""
+    return {m["seq"]: m["sensors"] for m in frame_records(path.read_text().splitlines())}
 
 
 @pytest.fixture(scope="module")
