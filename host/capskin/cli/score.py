@@ -1,61 +1,131 @@
-"""`capskin score`: run the scenarios through capskin and the two baselines; print the table."""
+"""`capskin score`: run the scenarios (or a family's seeds) through capskin and baselines; print tables."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
+from capskin.outputs.status import ProgressLine
 from capskin.score.methods import METHODS
 from capskin.score.runner import DEFAULT_METHODS, Row, run_scenario, seed_summary, table
-from capskin.sim import scenarios
+from capskin.sim import families, scenarios
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "score",
-        help="score capskin and baselines on simulated scenarios",
-        description="Scenarios:\n" + scenarios.describe(),
+        help="score capskin and baselines on simulated scenarios or scenario families",
+        description="Scenarios:\n"
+        + scenarios.describe()
+        + "\n\nFamilies (--family NAME --seeds N):\n"
+        + families.describe(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--list", action="store_true", help="list the scenarios and families, then exit")
     p.add_argument("--scenario", action="append", choices=scenarios.names(), help="repeatable; default: all")
     p.add_argument("--paper", action="store_true", help="only the paper's experiments (Figs. 12, 13)")
+    p.add_argument("--family", choices=families.names(), help="randomised scenarios: one per seed 0..N-1")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--seeds",
         type=int,
         metavar="N",
-        help="capskin on seeds 0..N-1: per scenario, how many meet the bounds",
+        help="seeds 0..N-1: with --family the distributions; else per scenario how many meet the bounds",
+    )
+    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="with --family: seeds S..S+N-1")
+    p.add_argument(
+        "--jobs", type=int, default=1, metavar="J", help="with --family: worker processes (0: one per CPU)"
     )
     p.add_argument("--method", action="append", choices=list(METHODS), help="repeatable; default: all")
     p.add_argument("--out", type=Path, help="also write the markdown table to this file")
     p.add_argument("--save", type=Path, metavar="DIR", help="write each run's decisions as JSONL (for plot)")
-    p.add_argument("--check", action="store_true", help="exit 1 if capskin misses a bound")
+    p.add_argument("--check", action="store_true", help="exit 1 if capskin misses a bound (family: a goal)")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=run)
 
 
+def list_text() -> str:
+    return (
+        "scenarios:\n"
+        + scenarios.describe()
+        + "\n\nfamilies (--family NAME --seeds N):\n"
+        + families.describe()
+    )
+
+
+def run_family(args: argparse.Namespace) -> int:
+    """`--family NAME --seeds N`: every method on seeds S..S+N-1, distributions and failing seeds."""
+    from capskin.score import families as fam_score
+
+    if args.jobs < 0:
+        print(f"capskin score: --jobs {args.jobs}: need 0 (one per CPU) or more", file=sys.stderr)
+        return 2
+    methods = args.method or list(fam_score.FAMILY_METHODS)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    bar = None if args.no_progress else ProgressLine(len(seeds), label=f"score {args.family}")
+    start = time.monotonic()
+    results = []
+    for r in fam_score.run_family(args.family, seeds, methods, args.jobs):
+        results.append(r)
+        if bar:
+            bar.update(len(results), unit="seeds")
+    if bar:
+        bar.close()
+    elapsed = time.monotonic() - start
+    text = (
+        fam_score.family_table(args.family, results, methods)
+        + "\n\n"
+        + fam_score.failing_seeds_text(results)
+        + f"\n\n`capskin score --family {args.family} --seeds {args.seeds}"
+        + (f" --first-seed {args.first_seed}" if args.first_seed else "")
+        + f"` ({len(results)} seeds, {elapsed:.0f} s with --jobs {args.jobs})\n"
+    )
+    print(text, end="")
+    if args.out:
+        args.out.write_text(text, encoding="utf-8")
+    missed, _ = fam_score.goal_failures(results)
+    return 1 if args.check and missed else 0
+
+
 def run(args: argparse.Namespace) -> int:
-    names = args.scenario or (scenarios.paper_names() if args.paper else scenarios.names())
-    if args.seeds is not None:
-        if args.seeds < 1:
-            print(f"capskin score: --seeds {args.seeds}: need at least 1", file=sys.stderr)
+    if args.list:
+        print(list_text())
+        return 0
+    if args.seeds is not None and args.seeds < 1:
+        print(f"capskin score: --seeds {args.seeds}: need at least 1", file=sys.stderr)
+        return 2
+    if args.family:
+        if args.seeds is None:
+            print("capskin score: --family needs --seeds N", file=sys.stderr)
             return 2
-        text, missed = seed_summary(names, range(args.seeds))
+        return run_family(args)
+    names = args.scenario or (scenarios.paper_names() if args.paper else scenarios.names())
+    bar = None if args.no_progress else ProgressLine(len(names) * (args.seeds or 1), label="score")
+    if args.seeds is not None:
+        text, missed = seed_summary(names, range(args.seeds), progress=bar.update if bar else None)
+        if bar:
+            bar.close()
         print(text + f"\n\n`capskin score --seeds {args.seeds}` (capskin)")
         if args.out:
             args.out.write_text(text + "\n", encoding="utf-8")
         return 1 if args.check and missed else 0
     methods = args.method or list(DEFAULT_METHODS)
     rows: list[Row] = []
-    for name in names:
+    for i, name in enumerate(names):
         r, streams = run_scenario(name, args.seed, methods)
         rows += r
+        if bar:
+            bar.update(i + 1, unit="scenarios")
         if args.save:
             from capskin.plot.stream import write_jsonl
 
             args.save.mkdir(parents=True, exist_ok=True)
             for m, stream in streams.items():
                 write_jsonl(stream, args.save / f"{name}_{m}_seed{args.seed}.jsonl")
+    if bar:
+        bar.close()
     text = table(rows) + f"\n\n`capskin score` seed {args.seed}\n"
     print(text, end="")
     if args.out:

@@ -1,5 +1,6 @@
 """Methods the scorer compares: capskin (the paper's method as built, through OfflinePipeline)
-and two baselines: a fixed reference and a commercial-style long-term average with freeze.
+and baselines: a fixed reference, a commercial-style long-term average with freeze, and the
+paper's pose model read directly (`PaperDirect`).
 
 Every method has `step(t_s, c_pf, angles_rad) -> Step`, one sample of every electrode at a time
 (causal: no method sees the future or the truth).
@@ -7,6 +8,7 @@ Every method has `step(t_s, c_pf, angles_rad) -> Step`, one sample of every elec
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -103,6 +105,110 @@ class LongTermAverage:
         return out
 
 
+def monomials(n_joints: int, degree: int) -> np.ndarray:
+    """Exponents (P x L) of every monomial of total degree <= degree in L variables."""
+    combos = [e for e in itertools.product(range(degree + 1), repeat=n_joints) if sum(e) <= degree]
+    return np.array(sorted(combos, key=lambda e: (sum(e), e)), dtype=np.int64).reshape(-1, n_joints)
+
+
+class PaperDirect:
+    """The paper's pose model read directly (eqs. (10)-(22)), as a new user would write it: plain
+    least squares of the degree-4 polynomial in the joint angles in radians, no ridge, no
+    conditioning, no coverage test, no standstill tracker; the reference is the fit of the window
+    in charge, decisions by eqs. (3)-(4). The window's sums (G, r) make each refit exact and cheap;
+    the solve is a pseudo-inverse (minimum norm where the poses do not determine the fit yet).
+    gamma and epsilon keep the paper's times (7.5 s, 1.5 s: Table I at 0.15 s sampling)."""
+
+    name = "paper"
+
+    def __init__(
+        self,
+        k: int,
+        n_joints: int,
+        period_s: float,
+        degree: int = 4,
+        beta_pf: float = 0.5,
+        gamma_s: float = 7.5,
+        epsilon_s: float = 1.5,
+    ) -> None:
+        self.exps = monomials(n_joints, degree)
+        self.p = len(self.exps)
+        self.beta_pf = beta_pf
+        self.gamma = max(1, round(gamma_s / period_s))
+        self.epsilon = max(1, round(epsilon_s / period_s))
+        self.n_min = 2 * self.p
+        self.k = k
+        self.c0 = np.full(k, np.nan)
+        z = (k, self.p)
+        self.g_win, self.r_win, self.n_win = np.zeros((*z, self.p)), np.zeros(z), np.zeros(k, np.int64)
+        self.g_old, self.r_old, self.n_old = np.zeros((*z, self.p)), np.zeros(z), np.zeros(k, np.int64)
+        self.recent: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # last epsilon (phi, c, learnt)
+        self.split = np.zeros(k, dtype=bool)
+        self.gap = np.zeros(k, np.int64)
+        self.scores = np.zeros((k, 3), np.int64)  # old, new, draw
+
+    def _fit(self, g: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return np.einsum("kij,kj->ki", np.linalg.pinv(g, rcond=1e-12, hermitian=True), r)
+
+    def step(self, t_s: float, c_pf: np.ndarray, angles_rad: np.ndarray) -> Step:
+        c = np.asarray(c_pf, dtype=float)
+        q = np.asarray(angles_rad, dtype=float)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(c))):
+            nan = np.full(self.k, np.nan)
+            return Step(nan, np.zeros(self.k), np.zeros(self.k, dtype=bool), ("paused",) * self.k)
+        first = np.isnan(self.c0)
+        self.c0[first] = c[first]
+        y = c - self.c0
+        phi = np.prod(q[None, :] ** self.exps, axis=1)
+        g = self._fit(self.g_win, self.r_win) @ phi  # eq. (10), a priori
+        o = np.where(self.split, self._fit(self.g_old, self.r_old) @ phi, g)
+        ref = np.where(self.split, o, g)
+        n_ref = np.where(self.split, self.n_old, self.n_win)
+        base = np.where(n_ref >= self.n_min, ref + self.c0, np.nan)
+        level, contact = decide(c, base)
+        modes = tuple(
+            "arbitrating" if s else ("moving" if n >= self.n_min else "learning")
+            for s, n in zip(self.split, n_ref, strict=True)
+        )
+        scoring = self.split & (self.gap == 0) & (self.n_win > 0)
+        d_old, d_new = np.abs(o - y), np.abs(g - y)  # eqs. (14), (15)
+        old_wins = scoring & (d_new > d_old) & (self.beta_pf > d_old)  # eqs. (16)-(18)
+        new_wins = scoring & ~old_wins & (d_old > d_new) & (self.beta_pf > d_new)  # eqs. (19)-(21)
+        self.scores[:, 0] += old_wins
+        self.scores[:, 1] += new_wins
+        self.scores[:, 2] += scoring & ~old_wins & ~new_wins  # eq. (22)
+        ending = self.split & (self.gap > 0)
+        self.gap[ending] -= 1
+        restart = ending & (self.gap == 0)  # the new window starts after the gap
+        self.g_win[restart], self.r_win[restart], self.n_win[restart] = 0.0, 0.0, 0
+        trig = ~self.split & (self.n_win >= self.n_min) & (np.abs(y - g) > self.beta_pf)  # eq. (11)
+        for k in np.flatnonzero(trig):  # eqs. (12)-(13): the old window without the last epsilon
+            self.g_old[k], self.r_old[k], self.n_old[k] = self.g_win[k], self.r_win[k], self.n_win[k]
+            for p_j, c_j, l_j in self.recent[-self.epsilon :]:
+                if l_j[k]:
+                    self.g_old[k] -= np.outer(p_j, p_j)
+                    self.r_old[k] -= p_j * c_j[k]
+                    self.n_old[k] -= 1
+        self.split |= trig
+        self.gap[trig] = self.epsilon
+        self.scores[trig] = 0
+        adopted = ~trig & (self.scores[:, 1] > self.gamma)
+        kept = ~trig & ~adopted & (self.scores[:, 0] > self.gamma)
+        draw = ~trig & ~adopted & ~kept & (self.scores[:, 2] > self.gamma)
+        self.split[adopted | kept] = False
+        for k in np.flatnonzero(kept):
+            self.g_win[k], self.r_win[k], self.n_win[k] = self.g_old[k], self.r_old[k], self.n_old[k]
+        self.g_win[draw], self.r_win[draw], self.n_win[draw] = 0.0, 0.0, 0
+        self.scores[adopted | kept | draw] = 0
+        learnt = ~(self.split & (self.gap > 0))
+        self.g_win[learnt] += np.outer(phi, phi)
+        self.r_win[learnt] += phi[None, :] * y[learnt, None]
+        self.n_win[learnt] += 1
+        self.recent.append((phi, y, learnt))
+        del self.recent[: -self.epsilon]
+        return Step(base, level, contact, modes)
+
+
 class PipelineMethod:
     """capskin itself: `capskin.model.offline.OfflinePipeline` (firmware standstill tracker in
     process, then the host Fusion). Built from the source's metadata."""
@@ -141,4 +247,5 @@ METHODS: dict[str, MethodFactory] = {
     "capskin": capskin_method,
     "fixed": lambda src: FixedReference(len(src.electrode_names)),
     "lta": lambda src: LongTermAverage(len(src.electrode_names)),
+    "paper": lambda src: PaperDirect(len(src.electrode_names), len(src.joint_names), src.period_s),
 }

@@ -41,6 +41,9 @@ summed or pooled over the electrodes of the scenario; docs/scores.md repeats the
   being carried in reads as something near the link, and a method that holds its reference there
   (the paper's window, a freeze) reports proximity and a reference error by design; what is judged
   is that the update comes within the allowance (update delay) and that nothing is left after it.
+- **reference error after learning** (`learnt_s`, the scenario's `first_sweep_s`): the reference
+  error over the samples from learnt_s on that are outside every change allowance. A pose model
+  cannot know a pose before it has seen it; after the first sweep it has seen every pose.
 """
 
 from __future__ import annotations
@@ -87,6 +90,7 @@ class Score:
     prox_false_outside: float = math.nan  # outside the change allowances; NaN without changes
     contact_time: float = math.nan  # NaN without contact events
     ref_rms_outside_pf: float = math.nan
+    ref_rms_learnt_pf: float = math.nan  # from learnt_s on, outside the change allowances
 
     @property
     def contact_recall(self) -> float:
@@ -167,12 +171,14 @@ def score(
     unsure: np.ndarray | None = None,
     settled_s: Sequence[float] = (),
     changes_s: Sequence[tuple[float, float]] = (),
+    learnt_s: float = 0.0,
 ) -> Score:
     """Score decisions (T x K arrays) against the truth (T x K); see the module docstring.
 
     `unsure` (T x K bool) marks samples the method is unsure of besides those without a reference
     (NaN base_pf); `settled_s` are the times scripted environment changes are complete, `changes_s`
-    their (start, complete) for the allowance (default: none)."""
+    their (start, complete) for the allowance (default: none); `learnt_s` starts the reference
+    error after learning."""
     t_s = np.asarray(t_s, dtype=float)
     contact = np.asarray(contact, dtype=bool)
     base_pf = np.asarray(base_pf, dtype=float)
@@ -211,6 +217,7 @@ def score(
         none_out = none_mask & outside[:, None]
         pf_out = float(reported[none_out].mean()) if none_out.any() else math.nan
         rms_out = _rms(signed[outside])
+    learnt = (t_s >= learnt_s) & ~allowance_mask(t_s, changes_s)
     return Score(
         contact_events=events,
         contact_detected=detected,
@@ -226,6 +233,7 @@ def score(
         prox_false_outside=pf_out,
         contact_time=held / held_of if held_of else math.nan,
         ref_rms_outside_pf=rms_out,
+        ref_rms_learnt_pf=_rms(signed[learnt]),
     )
 
 

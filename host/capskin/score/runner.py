@@ -7,7 +7,7 @@ identical signal; the truth comes from the same samples.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +78,7 @@ def score_stream(
     human_pf: np.ndarray,
     settled_s: Sequence[float] = (),
     changes_s: Sequence[tuple[float, float]] = (),
+    learnt_s: float = 0.0,
 ) -> Score:
     assert stream.state is not None and stream.ref_pf is not None
     return score(
@@ -91,6 +92,7 @@ def score_stream(
         unsure=stream.unsure(),
         settled_s=settled_s,
         changes_s=changes_s,
+        learnt_s=learnt_s,
     )
 
 
@@ -165,18 +167,23 @@ def table(rows: Sequence[Row]) -> str:
     return "\n".join(lines)
 
 
-def seed_summary(names: Sequence[str], seeds: Sequence[int]) -> tuple[str, int]:
+def seed_summary(
+    names: Sequence[str], seeds: Sequence[int], progress: Callable[..., None] | None = None
+) -> tuple[str, int]:
     """capskin over several seeds per scenario: a markdown table (passes, failing seeds, the mean
     proximity false rate) and the number of scenarios with a failing seed."""
     lines = [
         "| scenario | seeds within bounds | failing seeds | prox false rate, mean | contact time, worst |",
         "|---|---|---|---|---|",
     ]
-    missed = 0
+    missed = done = 0
     for name in names:
         fails, pf, ct = [], [], []
         for seed in seeds:
             (row,), _ = run_scenario(name, seed, ("capskin",))
+            done += 1
+            if progress:
+                progress(done, unit="runs")
             if row.failures or row.score is None:
                 fails.append(seed)
             if row.score is not None:

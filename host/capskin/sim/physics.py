@@ -11,6 +11,13 @@ Model (units: mm, rad, pF, s), all in the arm's vertical x-z plane:
 - a hand at distance d from an electrode adds `0.55 pF * (12 / (12 + d))**1.5` (paper Fig. 3:
   small at 50 mm, about +0.5 pF just before touch), and a sharp jump to `contact_pf` at d <= 0;
   physiological tremor (8-12 Hz, sub-mm) moves the hand, and modulates pressure in contact;
+- pose curves set directly (`PoseBump`: sharp or gentle bumps and edges of a joint angle);
+- direction (`direction_frac`, off by default): cable and fabric hysteresis, so a pose reads
+  differently going up and going down. Each joint's `DirectionState` (+1 after moving up, -1 after
+  moving down) adds `direction_frac / 2 * swing` per electrode, where swing is the electrode's
+  pose swing over that joint's scripted range: the up and down sweeps of one pose differ by
+  `direction_frac` of the swing (a real FDC2214 recording of a finger sweeping 20-125 degrees:
+  about 0.15);
 - thermal drift, white noise, and interference spikes that disturb one conversion.
 """
 
@@ -22,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capskin.sim.physics_paths import HandPath, JointPath
-from capskin.sim.physics_world import Arm, Block, Drift, Plane, Spikes, couple_pf
+from capskin.sim.physics_paths import DirectionState, HandPath, JointPath
+from capskin.sim.physics_world import Arm, Block, Drift, Plane, PoseBump, Spikes, couple_pf
 
 NONE, PROXIMITY, CONTACT = 0, 1, 2
 STATE_NAMES = ("none", "proximity", "contact")
@@ -31,6 +38,8 @@ PROX_RANGE_MM = 50.0  # paper: proximity level 0 at about 5 cm
 HAND_PEAK_PF = 0.55
 HAND_D0_MM = 12.0
 HAND_RADIUS_MM = 40.0
+DIRECTION_RELAX_RAD = 0.15  # travel after a turn over which the cable's state turns over (1/e)
+SWING_GRID = 64  # poses per joint range to measure an electrode's pose swing
 
 
 def hand_pf(d_mm: np.ndarray | float, contact_pf: float) -> np.ndarray:
@@ -64,7 +73,7 @@ class SkinSource:
 
     name: str
     arm: Arm
-    world: Sequence[Plane | Block]
+    world: Sequence[Plane | Block | PoseBump]
     joints: Sequence[JointPath]
     hands: Sequence[HandPath] = ()
     drift: Drift = field(default_factory=Drift)
@@ -76,6 +85,7 @@ class SkinSource:
     noise_pf: float = 0.01
     contact_pf: float = 1.8
     tremor_mm: float = 0.4
+    direction_frac: float = 0.0  # up/down difference as a fraction of the pose swing (0: none)
 
     def __post_init__(self) -> None:
         if len(self.joints) != len(self.arm.joint_names):
@@ -94,6 +104,10 @@ class SkinSource:
         self._tremor_phase = rng.uniform(0, 2 * math.pi, 3)
         self._hand_idx = [names.index(h.electrode) for h in self.hands]
         self._last_t: float | None = None
+        self._direction = [DirectionState(j, DIRECTION_RELAX_RAD) for j in self.joints]
+        self._direction_pf = np.zeros((k, len(self.joints)))
+        if self.direction_frac:
+            self._direction_pf = self.direction_frac / 2.0 * self.pose_swing_pf()
 
     # metadata (the contract: names, joints, link of each electrode, period)
     @property
@@ -123,19 +137,61 @@ class SkinSource:
         update delay and the settled reference error from here."""
         return tuple(sorted({done for _, done in self.env_changes_s}))
 
+    @property
+    def first_sweep_s(self) -> float:
+        """When every joint has first reached both ends of its scripted range (0 for a still arm):
+        until then a pose model has not seen the poses, so the reference error is judged after."""
+        done = 0.0
+        for path in self.joints:
+            a, t = np.asarray(path.angle_rad), np.asarray(path.t_s)
+            if a.max() == a.min():
+                continue
+            done = max(done, float(t[np.argmax(a == a.max())]), float(t[np.argmax(a == a.min())]))
+        return done
+
     def angles_rad(self, t_s: float) -> np.ndarray:
         return np.array([j.at(t_s) for j in self.joints], dtype=float)
 
     def moving(self, t_s: float) -> bool:
         return any(j.moving(t_s) for j in self.joints)
 
-    def reference_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
-        """Noise-free capacitance without the hand: self, world, other links, drift."""
+    def pose_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
+        """Noise-free capacitance without hand and drift: self, world, pose curves, other links."""
         pts, _, _ = self.arm.geometry(angles_rad)
         c = np.array([e.c_self_pf for e in self.arm.electrodes], dtype=float)
         for obj in self.world:
-            c += obj.weight(t_s) * couple_pf(pts, obj)
-        c += self.arm.mutual_pf(pts)
+            if isinstance(obj, PoseBump):
+                c[obj.electrode] += obj.pf(angles_rad)
+            else:
+                c += obj.weight(t_s) * couple_pf(pts, obj)
+        return c + self.arm.mutual_pf(pts)
+
+    def pose_swing_pf(self) -> np.ndarray:
+        """Per electrode and joint: the range of the pose-dependent capacitance over the joint's
+        scripted range (other joints at their first keyframe, the world at t = 0)."""
+        q0 = np.array([j.angle_rad[0] for j in self.joints], dtype=float)
+        out = np.zeros((len(self.arm.electrodes), len(self.joints)))
+        for jn, path in enumerate(self.joints):
+            grid = np.linspace(min(path.angle_rad), max(path.angle_rad), SWING_GRID)
+            curve = []
+            for a in grid:
+                q = q0.copy()
+                q[jn] = a
+                curve.append(self.pose_pf(0.0, q))
+            c = np.array(curve)
+            out[:, jn] = c.max(axis=0) - c.min(axis=0)
+        return out
+
+    def direction_pf(self, t_s: float) -> np.ndarray:
+        """The direction effect's share of each electrode's reference at t (zero when off)."""
+        if not self.direction_frac:
+            return np.zeros(len(self.arm.electrodes))
+        s = np.array([d.at(t_s) for d in self._direction])
+        return self._direction_pf @ s
+
+    def reference_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
+        """Noise-free capacitance without the hand: self, world, other links, direction, drift."""
+        c = self.pose_pf(t_s, angles_rad) + self.direction_pf(t_s)
         c += self._drift_scale * self.drift.at(t_s) + self.drift.wobble_pf * np.sin(
             2 * math.pi * t_s / 97.0 + self._drift_phase
         )

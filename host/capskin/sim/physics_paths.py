@@ -54,6 +54,42 @@ class JointPath:
         return 0 < i < len(ts) and self.angle_rad[i - 1] != self.angle_rad[i]
 
 
+@dataclass(frozen=True)
+class DirectionState:
+    """Which way a joint last moved, as the cable and fabric remember it: +1 after travelling up,
+    -1 after travelling down, relaxing from one to the other exponentially over `relax_rad` of
+    travel after a turn (a play-type hysteresis). A pure function of time, like the path: each
+    keyframe segment is monotone (cosine blend), so the state at a segment's start is carried by
+    a table and inside a segment it depends only on the angle travelled since that start."""
+
+    path: JointPath
+    relax_rad: float = 0.15
+
+    def __post_init__(self) -> None:
+        if not self.relax_rad > 0:
+            raise ValueError(f"relax_rad must be > 0, got {self.relax_rad}")
+        s = [0.0]  # before any motion the state is neutral
+        a = self.path.angle_rad
+        for i in range(len(a) - 1):
+            s.append(self._after(s[-1], a[i], a[i + 1]))
+        object.__setattr__(self, "_at_keys", tuple(s))
+
+    def _after(self, s0: float, a0: float, a1: float) -> float:
+        if a1 == a0:
+            return s0
+        d = 1.0 if a1 > a0 else -1.0
+        return d + (s0 - d) * math.exp(-abs(a1 - a0) / self.relax_rad)
+
+    def at(self, t_s: float) -> float:
+        ts, keys = self.path.t_s, self._at_keys  # type: ignore[attr-defined]
+        i = int(np.searchsorted(ts, t_s, side="right"))
+        if i == 0:
+            return 0.0
+        if i >= len(ts):
+            return keys[-1]
+        return self._after(keys[i - 1], self.path.angle_rad[i - 1], self.path.at(t_s))
+
+
 def sweep(
     t0_s: float, t1_s: float, lo_rad: float, hi_rad: float, period_s: float, start_rad: float
 ) -> list[tuple[float, float]]:

@@ -138,6 +138,47 @@ class Block:
         return np.hypot(inplane, self.y_mm)
 
 
+@dataclass(frozen=True)
+class PoseBump:
+    """A pose-dependent part of one electrode's reference set directly as a curve of the joint
+    angles (a fixture, cable loop or machine part the link passes close to in a narrow part of
+    its swing), so scenario families can draw sharp and gentle curves of known width and height.
+
+    The curve's argument is `sum(weights[j] * angle[j])` (weights (1, 1) follow a link's absolute
+    angle in the planar chain); `width_rad` is the full width at half height of "gauss" and
+    "cosine" and the 10-90 % rise of "edge" (an object seen from one side on)."""
+
+    electrode: int
+    weights: tuple[float, ...]
+    centre_rad: float
+    width_rad: float
+    amplitude_pf: float
+    shape: str = "gauss"  # "gauss", "cosine" (compact raised cosine) or "edge" (logistic step)
+
+    def __post_init__(self) -> None:
+        if self.shape not in BUMP_SHAPES:
+            raise ValueError(f"PoseBump shape {self.shape!r}; known: {', '.join(BUMP_SHAPES)}")
+        if not self.width_rad > 0:
+            raise ValueError(f"PoseBump width_rad must be > 0, got {self.width_rad}")
+
+    def weight(self, t_s: float) -> float:
+        return 1.0
+
+    def pf(self, angles_rad: np.ndarray) -> float:
+        """This bump's capacitance on its electrode at a pose."""
+        x = float(np.dot(self.weights, angles_rad[: len(self.weights)])) - self.centre_rad
+        if self.shape == "gauss":
+            return self.amplitude_pf * math.exp(-4.0 * math.log(2.0) * (x / self.width_rad) ** 2)
+        if self.shape == "cosine":
+            u = x / self.width_rad  # half height at |u| = 0.5, zero beyond |u| = 1
+            return self.amplitude_pf * (0.5 * (1.0 + math.cos(math.pi * u)) if abs(u) < 1.0 else 0.0)
+        z = 2.0 * math.log(9.0) * x / self.width_rad  # logistic: 10 % to 90 % over width_rad
+        return self.amplitude_pf / (1.0 + math.exp(-max(min(z, 50.0), -50.0)))
+
+
+BUMP_SHAPES = ("gauss", "cosine", "edge")
+
+
 def couple_pf(pts: np.ndarray, obj: Plane | Block) -> np.ndarray:
     """Per-electrode coupling to one object: gain * mean over points of (d0 / (d0 + dist))**order."""
     dist = obj.distance_mm(pts)
@@ -197,6 +238,23 @@ def two_link_one_joint(base_mm: Sequence[float] = (0.0, 120.0), link_mm: float =
         joint_names=("joint1",),
         base_mm=(float(base_mm[0]), float(base_mm[1])),
     )
+
+
+def chain_arm(n_joints: int, base_mm: Sequence[float] = (0.0, 120.0)) -> Arm:
+    """The arm of a scenario with 1-3 joints: one joint is the paper's arm (Link1 fixed), two is
+    `two_link_two_joint`, three adds a 100 mm Link3 on joint3; one electrode per link."""
+    if n_joints == 1:
+        return two_link_one_joint(base_mm)
+    if n_joints == 2:
+        return two_link_two_joint(base_mm)
+    if n_joints == 3:
+        return Arm(
+            links=(Link("link1", 150.0, 0), Link("link2", 150.0, 1), Link("link3", 100.0, 2)),
+            electrodes=(Electrode("link1", 0), Electrode("link2", 1), Electrode("link3", 2)),
+            joint_names=("joint1", "joint2", "joint3"),
+            base_mm=(float(base_mm[0]), float(base_mm[1])),
+        )
+    raise ValueError(f"chain_arm: 1 to 3 joints, got {n_joints}")
 
 
 def two_link_two_joint(base_mm: Sequence[float] = (0.0, 120.0), link_mm: float = 150.0) -> Arm:
