@@ -112,6 +112,7 @@ def run_family(
     if jobs == 1 or len(work) < 2:
         yield from map(_run_one, work)
         return
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # one BLAS thread per worker: jobs = cores
     ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per worker: no forked state
     with ctx.Pool(min(jobs, len(work))) as pool:
         yield from pool.imap_unordered(_run_one, work)

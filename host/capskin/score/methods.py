@@ -116,7 +116,7 @@ class PaperDirect:
     least squares of the degree-4 polynomial in the joint angles in radians, no ridge, no
     conditioning, no coverage test, no standstill tracker; the reference is the fit of the window
     in charge, decisions by eqs. (3)-(4). The window's sums (G, r) make each refit exact and cheap;
-    the solve is a pseudo-inverse (minimum norm where the poses do not determine the fit yet).
+    the minimum-norm solution where the poses do not determine the fit yet (`_fit`).
     gamma and epsilon keep the paper's times (7.5 s, 1.5 s: Table I at 0.15 s sampling)."""
 
     name = "paper"
@@ -142,13 +142,25 @@ class PaperDirect:
         z = (k, self.p)
         self.g_win, self.r_win, self.n_win = np.zeros((*z, self.p)), np.zeros(z), np.zeros(k, np.int64)
         self.g_old, self.r_old, self.n_old = np.zeros((*z, self.p)), np.zeros(z), np.zeros(k, np.int64)
+        self.theta_old = np.zeros(z)  # the old window is frozen while it is in charge: fitted once
         self.recent: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # last epsilon (phi, c, learnt)
         self.split = np.zeros(k, dtype=bool)
         self.gap = np.zeros(k, np.int64)
         self.scores = np.zeros((k, 3), np.int64)  # old, new, draw
 
     def _fit(self, g: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return np.einsum("kij,kj->ki", np.linalg.pinv(g, rcond=1e-12, hermitian=True), r)
+        """Least squares from the window sums, columns scaled to unit diagonal first (as a least
+        squares solver scales them; the solution is the same where the poses determine the fit):
+        the normal equations where they are positive definite, else the pseudo-inverse solution."""
+        d = np.sqrt(np.einsum("kii->ki", g))
+        d = np.where(d > 0, d, 1.0)
+        gs, rs = g / (d[:, :, None] * d[:, None, :]), r / d
+        try:
+            np.linalg.cholesky(gs)
+            theta = np.linalg.solve(gs, rs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            theta = np.einsum("kij,kj->ki", np.linalg.pinv(gs, rcond=1e-12, hermitian=True), rs)
+        return theta / d
 
     def step(self, t_s: float, c_pf: np.ndarray, angles_rad: np.ndarray) -> Step:
         c = np.asarray(c_pf, dtype=float)
@@ -161,7 +173,7 @@ class PaperDirect:
         y = c - self.c0
         phi = np.prod(q[None, :] ** self.exps, axis=1)
         g = self._fit(self.g_win, self.r_win) @ phi  # eq. (10), a priori
-        o = np.where(self.split, self._fit(self.g_old, self.r_old) @ phi, g)
+        o = np.where(self.split, self.theta_old @ phi, g)
         ref = np.where(self.split, o, g)
         n_ref = np.where(self.split, self.n_old, self.n_win)
         base = np.where(n_ref >= self.n_min, ref + self.c0, np.nan)
@@ -189,6 +201,8 @@ class PaperDirect:
                     self.g_old[k] -= np.outer(p_j, p_j)
                     self.r_old[k] -= p_j * c_j[k]
                     self.n_old[k] -= 1
+        if trig.any():
+            self.theta_old[trig] = self._fit(self.g_old[trig], self.r_old[trig])
         self.split |= trig
         self.gap[trig] = self.epsilon
         self.scores[trig] = 0

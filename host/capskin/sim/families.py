@@ -7,7 +7,8 @@ tuned to a seed:
 
 - 1-3 joints (`chain_arm`), sampling every 10 ms or 150 ms, noise 0.01-0.05 pF;
 - per joint a swing of +-0.05 rad to +-pi centred anywhere in -pi..pi; moves between the ends (or
-  to a point inside) at 0.1-3 rad/s, pauses of 0.5-8 s; the first sweep covers the whole range;
+  to a point inside) at a peak speed of 0.1-3 rad/s, pauses of 0.5-8 s; the first sweep covers
+  the whole range;
 - pose curves per electrode: 0-2 bumps or edges (`PoseBump`) of a joint angle or of the link's
   absolute angle, width 0.1-1 rad, amplitude 0.1-3 pF (one in five negative), over the geometric
   world (table, wall, the other links);
@@ -56,10 +57,10 @@ class Draw:
     n_joints: int
     lo_rad: tuple[float, ...]
     hi_rad: tuple[float, ...]
-    speeds_rad_s: tuple[float, ...]  # mean speed of every move, all joints
+    speeds_rad_s: tuple[float, ...]  # peak speed of every move, all joints
     pauses_s: tuple[float, ...]
     bumps: tuple[PoseBump, ...]
-    touch_kinds: tuple[str, ...]  # "moving", "turn", "pause", "still" per touch
+    touch_kinds: tuple[str, ...]  # "moving", "turn", "pause", "still" or "any" per touch
     hovers: int
     blocks: int
     drift_pf: float
@@ -126,7 +127,7 @@ class _Motion:
 
     def move(self, rng: np.random.Generator, target: float, typical_rad_s: float) -> None:
         speed = float(np.clip(typical_rad_s * rng.uniform(0.7, 1.4), *SPEED_RAD_S))
-        dur = max(abs(target - self.angle) / speed, 0.05)
+        dur = max(0.5 * math.pi * abs(target - self.angle) / speed, 0.05)  # cosine blend: peak speed
         self.speeds.append(speed)
         self.moves.append((self.t, self.t + dur))
         self.keys.append((self.t + dur, target))
@@ -247,7 +248,7 @@ def _hands(
             break
         hands.append(path)
         if what == "touch":
-            touch_kinds.append(kind if later or kind == "still" else "still")
+            touch_kinds.append(kind if later or kind == "still" else "any")  # no anchor left: any time
         else:
             hovers += 1
         cursor = path.end_s + float(rng.uniform(2.0, 6.0))

@@ -155,15 +155,19 @@ class SkinSource:
     def moving(self, t_s: float) -> bool:
         return any(j.moving(t_s) for j in self.joints)
 
-    def pose_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
-        """Noise-free capacitance without hand and drift: self, world, pose curves, other links."""
-        pts, _, _ = self.arm.geometry(angles_rad)
-        c = np.array([e.c_self_pf for e in self.arm.electrodes], dtype=float)
+    def pose_pf(self, t_s: np.ndarray, angles_rad: np.ndarray, pts: np.ndarray | None = None) -> np.ndarray:
+        """Noise-free capacitance without hand and drift at T times and poses (T x L; pts: the
+        arm's geometry there, if already known): self, world, pose curves, other links (T x K)."""
+        t = np.asarray(t_s, dtype=float)
+        q = np.asarray(angles_rad, dtype=float)
+        if pts is None:
+            pts = self.arm.geometry_many(q)[0]
+        c = np.tile(np.array([e.c_self_pf for e in self.arm.electrodes], dtype=float), (len(t), 1))
         for obj in self.world:
             if isinstance(obj, PoseBump):
-                c[obj.electrode] += obj.pf(angles_rad)
+                c[:, obj.electrode] += obj.pf(q)
             else:
-                c += obj.weight(t_s) * couple_pf(pts, obj)
+                c += obj.weights(t)[:, None] * couple_pf(pts, obj)
         return c + self.arm.mutual_pf(pts)
 
     def pose_swing_pf(self) -> np.ndarray:
@@ -172,30 +176,33 @@ class SkinSource:
         q0 = np.array([j.angle_rad[0] for j in self.joints], dtype=float)
         out = np.zeros((len(self.arm.electrodes), len(self.joints)))
         for jn, path in enumerate(self.joints):
-            grid = np.linspace(min(path.angle_rad), max(path.angle_rad), SWING_GRID)
-            curve = []
-            for a in grid:
-                q = q0.copy()
-                q[jn] = a
-                curve.append(self.pose_pf(0.0, q))
-            c = np.array(curve)
+            q = np.tile(q0, (SWING_GRID, 1))
+            q[:, jn] = np.linspace(min(path.angle_rad), max(path.angle_rad), SWING_GRID)
+            c = self.pose_pf(np.zeros(SWING_GRID), q)
             out[:, jn] = c.max(axis=0) - c.min(axis=0)
         return out
 
-    def direction_pf(self, t_s: float) -> np.ndarray:
-        """The direction effect's share of each electrode's reference at t (zero when off)."""
+    def direction_pf(self, t_s: np.ndarray) -> np.ndarray:
+        """The direction effect's share of each electrode's reference at T times (T x K)."""
+        t = np.asarray(t_s, dtype=float)
         if not self.direction_frac:
-            return np.zeros(len(self.arm.electrodes))
-        s = np.array([d.at(t_s) for d in self._direction])
-        return self._direction_pf @ s
+            return np.zeros((len(t), len(self.arm.electrodes)))
+        s = np.stack([d.at_many(t) for d in self._direction], axis=1)  # T x L
+        return s @ self._direction_pf.T
+
+    def reference_many(
+        self, t_s: np.ndarray, angles_rad: np.ndarray, pts: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Noise-free capacitance without the hand at T times (T x K): pose, direction, drift."""
+        t = np.asarray(t_s, dtype=float)
+        c = self.pose_pf(t, angles_rad, pts) + self.direction_pf(t)
+        drift = np.asarray(self.drift.at(t), dtype=float).reshape(-1, 1)
+        wobble = np.sin(2 * math.pi * t[:, None] / 97.0 + self._drift_phase[None, :])
+        return c + self._drift_scale[None, :] * drift + self.drift.wobble_pf * wobble
 
     def reference_pf(self, t_s: float, angles_rad: np.ndarray) -> np.ndarray:
         """Noise-free capacitance without the hand: self, world, other links, direction, drift."""
-        c = self.pose_pf(t_s, angles_rad) + self.direction_pf(t_s)
-        c += self._drift_scale * self.drift.at(t_s) + self.drift.wobble_pf * np.sin(
-            2 * math.pi * t_s / 97.0 + self._drift_phase
-        )
-        return c
+        return self.reference_many(np.array([t_s]), np.asarray(angles_rad, dtype=float)[None, :])[0]
 
     def _tremor_mm(self, t_s: float) -> float:
         f, p = self._tremor_f_hz, self._tremor_phase
@@ -225,27 +232,26 @@ class SkinSource:
         state = np.where(touching, CONTACT, np.where(dist < PROX_RANGE_MM, PROXIMITY, NONE)).astype(np.int8)
         return human, state
 
-    def _spikes_pf(self, t_s: float) -> np.ndarray:
-        k = len(self.arm.electrodes)
-        out = np.zeros(k)
-        if self.spikes is None:
+    def _spikes_many(self, t_s: np.ndarray, t_prev_s: float) -> np.ndarray:
+        """Spike disturbance per sample (T x K): each spike hits the first sample at or after it,
+        after t_prev_s (the sample before the first one)."""
+        out = np.zeros((len(t_s), len(self.arm.electrodes)))
+        if self.spikes is None or not len(t_s):
             return out
-        t_prev = self._last_t if self._last_t is not None and self._last_t < t_s else t_s - self.period_s
-        for t_k, amp in self.spikes.events(self.seed, t_prev, t_s, k):
-            del t_k
-            out += amp
+        for t_k, amp in self.spikes.events(self.seed, t_prev_s, float(t_s[-1]), out.shape[1]):
+            out[int(np.searchsorted(t_s, t_k, side="left"))] += amp
         return out
 
-    def sample(self, t_s: float) -> SkinSample:
-        angles = self.angles_rad(t_s)
-        pts, centres, normals = self.arm.geometry(angles)
-        ref = self.reference_pf(t_s, angles)
-        human, state = self._human(t_s, pts, centres, normals)
+    def _noise_pf(self, t_s: float) -> np.ndarray:
         rng = np.random.default_rng([self.seed, 1, int(round(t_s * 1e6))])
-        noise = rng.standard_normal(len(ref)) * self.noise_pf * self._noise_scale
-        c = ref + human + noise + self._spikes_pf(t_s)
-        self._last_t = t_s
-        return SkinSample(t_s, c, angles, ref, human, state, self.moving(t_s))
+        return rng.standard_normal(len(self.arm.electrodes)) * self.noise_pf * self._noise_scale
+
+    def sample(self, t_s: float) -> SkinSample:
+        t_prev = self._last_t if self._last_t is not None and self._last_t < t_s else t_s - self.period_s
+        tr = record(self, np.array([t_s]), t_prev_s=t_prev)
+        return SkinSample(
+            t_s, tr.c_pf[0], tr.angles_rad[0], tr.ref_pf[0], tr.human_pf[0], tr.state[0], bool(tr.moving[0])
+        )
 
 
 @dataclass(frozen=True)
@@ -263,19 +269,37 @@ class Trace:
     joint_names: tuple[str, ...]
 
 
-def record(source: SkinSource, t_s: np.ndarray | None = None) -> Trace:
-    """Sample a source at its period over its duration (or at the given times)."""
-    if t_s is None:
-        t_s = np.arange(0.0, source.duration_s, source.period_s)
-    samples = [source.sample(float(t)) for t in t_s]
+def record(source: SkinSource, t_s: np.ndarray | None = None, t_prev_s: float | None = None) -> Trace:
+    """Sample a source at its period over its duration (or at the given increasing times), all
+    samples at once; the same values as `sample` at each time in turn. t_prev_s: the time of the
+    sample before the first (spikes after it land on the first sample; default one period before)."""
+    t = np.arange(0.0, source.duration_s, source.period_s) if t_s is None else np.asarray(t_s, dtype=float)
+    t = np.atleast_1d(t)
+    angles = np.stack([j.at_many(t) for j in source.joints], axis=1)
+    moving = np.any(np.stack([j.moving_many(t) for j in source.joints], axis=1), axis=1)
+    pts, centres, normals = source.arm.geometry_many(angles)
+    ref = source.reference_many(t, angles, pts)
+    k = len(source.arm.electrodes)
+    human = np.zeros((len(t), k))
+    state = np.zeros((len(t), k), dtype=np.int8)
+    active = np.zeros(len(t), dtype=bool)
+    for h in source.hands:
+        active |= (t >= h.t_s[0]) & (t <= h.t_s[-1])
+    for i in np.flatnonzero(active):
+        human[i], state[i] = source._human(float(t[i]), pts[i], centres[i], normals[i])
+    noise = np.array([source._noise_pf(float(x)) for x in t]).reshape(len(t), k)
+    first_prev = (float(t[0]) - source.period_s) if t_prev_s is None else t_prev_s
+    c = ref + human + noise + source._spikes_many(t, first_prev)
+    if len(t):
+        source._last_t = float(t[-1])
     return Trace(
-        t_s=np.asarray(t_s, dtype=float),
-        c_pf=np.array([s.c_pf for s in samples]),
-        angles_rad=np.array([s.angles_rad for s in samples]),
-        ref_pf=np.array([s.ref_pf for s in samples]),
-        human_pf=np.array([s.human_pf for s in samples]),
-        state=np.array([s.state for s in samples]),
-        moving=np.array([s.moving for s in samples]),
+        t_s=t,
+        c_pf=c,
+        angles_rad=angles,
+        ref_pf=ref,
+        human_pf=human,
+        state=state,
+        moving=moving,
         electrode_names=source.electrode_names,
         joint_names=source.joint_names,
     )

@@ -47,6 +47,24 @@ class JointPath:
         u = (t_s - ts[i - 1]) / (ts[i] - ts[i - 1])
         return a + (b - a) * 0.5 * (1.0 - math.cos(math.pi * u))
 
+    def at_many(self, t_s: np.ndarray) -> np.ndarray:
+        """`at` for an array of times."""
+        ts, a = np.asarray(self.t_s), np.asarray(self.angle_rad)
+        t = np.asarray(t_s, dtype=float)
+        if len(ts) == 1:
+            return np.full(t.shape, a[0])
+        i = np.clip(np.searchsorted(ts, t, side="right"), 1, len(ts) - 1)
+        u = np.clip((t - ts[i - 1]) / (ts[i] - ts[i - 1]), 0.0, 1.0)
+        return a[i - 1] + (a[i] - a[i - 1]) * 0.5 * (1.0 - np.cos(np.pi * u))
+
+    def moving_many(self, t_s: np.ndarray) -> np.ndarray:
+        """`moving` for an array of times."""
+        ts, a = np.asarray(self.t_s), np.asarray(self.angle_rad)
+        i = np.searchsorted(ts, np.asarray(t_s, dtype=float), side="right")
+        inside = (i > 0) & (i < len(ts))
+        j = np.clip(i, 1, max(len(ts) - 1, 1))
+        return inside & (a[j - 1] != a[np.minimum(j, len(ts) - 1)])
+
     def moving(self, t_s: float) -> bool:
         """True while the joint is between two different keyframes (truth for start/stop)."""
         ts = self.t_s
@@ -81,13 +99,22 @@ class DirectionState:
         return d + (s0 - d) * math.exp(-abs(a1 - a0) / self.relax_rad)
 
     def at(self, t_s: float) -> float:
-        ts, keys = self.path.t_s, self._at_keys  # type: ignore[attr-defined]
-        i = int(np.searchsorted(ts, t_s, side="right"))
-        if i == 0:
-            return 0.0
-        if i >= len(ts):
-            return keys[-1]
-        return self._after(keys[i - 1], self.path.angle_rad[i - 1], self.path.at(t_s))
+        return float(self.at_many(np.array([t_s]))[0])
+
+    def at_many(self, t_s: np.ndarray) -> np.ndarray:
+        """The state at an array of times."""
+        ts, a = np.asarray(self.path.t_s), np.asarray(self.path.angle_rad)
+        keys = np.asarray(self._at_keys)  # type: ignore[attr-defined]
+        t = np.asarray(t_s, dtype=float)
+        i = np.searchsorted(ts, t, side="right")
+        if len(ts) == 1:
+            return np.zeros(t.shape)
+        j = np.clip(i, 1, len(ts) - 1)
+        a0, a1, s0 = a[j - 1], a[j], keys[j - 1]
+        d = np.sign(a1 - a0)
+        travelled = np.abs(self.path.at_many(t) - a0)
+        inside = np.where(d == 0, s0, d + (s0 - d) * np.exp(-travelled / self.relax_rad))
+        return np.where(i == 0, 0.0, np.where(i >= len(ts), keys[-1], inside))
 
 
 def sweep(

@@ -52,37 +52,47 @@ class Arm:
 
     def geometry(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Electrode points (K, P, 2), centres (K, 2) and unit normals (K, 2) at a pose."""
-        origin = np.array(self.base_mm, dtype=float)
-        phi = 0.0
+        pts, centres, normals = self.geometry_many(np.asarray(angles_rad, dtype=float)[None, :])
+        return pts[0], centres[0], normals[0]
+
+    def geometry_many(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`geometry` at T poses (T x L angles): points (T, K, P, 2), centres and normals (T, K, 2)."""
+        q = np.asarray(angles_rad, dtype=float)
+        origin = np.broadcast_to(np.asarray(self.base_mm, dtype=float), (q.shape[0], 2))
+        phi = np.zeros(q.shape[0])
         starts, dirs = [], []
         for lk in self.links:
-            phi += lk.offset_rad + (float(angles_rad[lk.joint]) if lk.joint is not None else 0.0)
-            d = np.array([math.cos(phi), math.sin(phi)])
+            phi = phi + lk.offset_rad + (q[:, lk.joint] if lk.joint is not None else 0.0)
+            d = np.stack([np.cos(phi), np.sin(phi)], axis=1)
             starts.append(origin)
             dirs.append(d * lk.length_mm)
             origin = origin + d * lk.length_mm
         u = np.linspace(0.0, 1.0, POINTS_PER_ELECTRODE)
-        pts = np.empty((len(self.electrodes), POINTS_PER_ELECTRODE, 2))
-        normals = np.empty((len(self.electrodes), 2))
+        pts = np.empty((q.shape[0], len(self.electrodes), POINTS_PER_ELECTRODE, 2))
+        normals = np.empty((q.shape[0], len(self.electrodes), 2))
         for k, e in enumerate(self.electrodes):
             frac = e.start_frac + (e.end_frac - e.start_frac) * u
-            pts[k] = starts[e.link] + frac[:, None] * dirs[e.link]
-            d = dirs[e.link] / np.linalg.norm(dirs[e.link])
-            normals[k] = (-d[1], d[0])
-        return pts, pts.mean(axis=1), normals
+            pts[:, k] = starts[e.link][:, None, :] + frac[None, :, None] * dirs[e.link][:, None, :]
+            d = dirs[e.link] / self.links[e.link].length_mm
+            normals[:, k] = np.stack([-d[:, 1], d[:, 0]], axis=1)
+        return pts, pts.mean(axis=2), normals
 
     def mutual_pf(self, pts: np.ndarray) -> np.ndarray:
-        """Coupling of each electrode to the electrodes on other links (pose dependent)."""
+        """Coupling of each electrode to the electrodes on other links (pose dependent); pts is
+        (K, P, 2) or (T, K, P, 2), the result (K,) or (T, K)."""
+        many = pts[None] if pts.ndim == 3 else pts
         k = len(self.electrodes)
-        out = np.zeros(k)
+        out = np.zeros((many.shape[0], k))
         links = [e.link for e in self.electrodes]
         for a in range(k):
             for b in range(k):
                 if links[a] == links[b]:
                     continue
-                dist = np.linalg.norm(pts[a][:, None, :] - pts[b][None, :, :], axis=2)
-                out[a] += self.mutual_gain_pf * float(np.mean(self.mutual_d0_mm / (self.mutual_d0_mm + dist)))
-        return out
+                dist = np.linalg.norm(many[:, a, :, None, :] - many[:, b, None, :, :], axis=-1)
+                out[:, a] += self.mutual_gain_pf * np.mean(
+                    self.mutual_d0_mm / (self.mutual_d0_mm + dist), axis=(1, 2)
+                )
+        return out[0] if pts.ndim == 3 else out
 
 
 def _ramp(t_s: float, t0_s: float, ramp_s: float) -> float:
@@ -108,6 +118,9 @@ class Plane:
     def weight(self, t_s: float) -> float:
         return 1.0
 
+    def weights(self, t_s: np.ndarray) -> np.ndarray:
+        return np.ones(len(t_s))
+
     def distance_mm(self, pts: np.ndarray) -> np.ndarray:
         return np.abs(pts @ np.asarray(self.normal, dtype=float) - self.offset_mm)
 
@@ -131,6 +144,9 @@ class Block:
 
     def weight(self, t_s: float) -> float:
         return _ramp(t_s, self.t_on_s, self.ramp_s) * (1.0 - _ramp(t_s, self.t_off_s, self.ramp_s))
+
+    def weights(self, t_s: np.ndarray) -> np.ndarray:
+        return np.array([self.weight(float(t)) for t in t_s])
 
     def distance_mm(self, pts: np.ndarray) -> np.ndarray:
         q = np.abs(pts - np.asarray(self.centre_mm)) - np.asarray(self.half_mm)
@@ -161,28 +177,27 @@ class PoseBump:
         if not self.width_rad > 0:
             raise ValueError(f"PoseBump width_rad must be > 0, got {self.width_rad}")
 
-    def weight(self, t_s: float) -> float:
-        return 1.0
-
-    def pf(self, angles_rad: np.ndarray) -> float:
-        """This bump's capacitance on its electrode at a pose."""
-        x = float(np.dot(self.weights, angles_rad[: len(self.weights)])) - self.centre_rad
+    def pf(self, angles_rad: np.ndarray) -> np.ndarray:
+        """This bump's capacitance on its electrode at a pose (L angles) or at T poses (T x L)."""
+        q = np.asarray(angles_rad, dtype=float)
+        x = q[..., : len(self.weights)] @ np.asarray(self.weights) - self.centre_rad
         if self.shape == "gauss":
-            return self.amplitude_pf * math.exp(-4.0 * math.log(2.0) * (x / self.width_rad) ** 2)
+            return self.amplitude_pf * np.exp(-4.0 * math.log(2.0) * (x / self.width_rad) ** 2)
         if self.shape == "cosine":
             u = x / self.width_rad  # half height at |u| = 0.5, zero beyond |u| = 1
-            return self.amplitude_pf * (0.5 * (1.0 + math.cos(math.pi * u)) if abs(u) < 1.0 else 0.0)
+            return self.amplitude_pf * np.where(np.abs(u) < 1.0, 0.5 * (1.0 + np.cos(np.pi * u)), 0.0)
         z = 2.0 * math.log(9.0) * x / self.width_rad  # logistic: 10 % to 90 % over width_rad
-        return self.amplitude_pf / (1.0 + math.exp(-max(min(z, 50.0), -50.0)))
+        return self.amplitude_pf / (1.0 + np.exp(-np.clip(z, -50.0, 50.0)))
 
 
 BUMP_SHAPES = ("gauss", "cosine", "edge")
 
 
 def couple_pf(pts: np.ndarray, obj: Plane | Block) -> np.ndarray:
-    """Per-electrode coupling to one object: gain * mean over points of (d0 / (d0 + dist))**order."""
+    """Per-electrode coupling to one object: gain * mean over points of (d0 / (d0 + dist))**order
+    (pts (K, P, 2) or (T, K, P, 2))."""
     dist = obj.distance_mm(pts)
-    return obj.gain_pf * np.mean((obj.d0_mm / (obj.d0_mm + dist)) ** obj.order, axis=1)
+    return obj.gain_pf * np.mean((obj.d0_mm / (obj.d0_mm + dist)) ** obj.order, axis=-1)
 
 
 @dataclass(frozen=True)
@@ -194,9 +209,12 @@ class Drift:
     rate_pf_per_s: float = 0.0
     wobble_pf: float = 0.01
 
-    def at(self, t_s: float) -> float:
-        settle = self.total_pf * (1.0 - math.exp(-max(t_s, 0.0) / self.tau_s)) if self.total_pf else 0.0
-        return settle + self.rate_pf_per_s * t_s
+    def at(self, t_s: float | np.ndarray) -> float | np.ndarray:
+        """Drift at t (a time or an array of times)."""
+        t = np.asarray(t_s, dtype=float)
+        settle = self.total_pf * (1.0 - np.exp(-np.maximum(t, 0.0) / self.tau_s)) if self.total_pf else 0.0
+        out = settle + self.rate_pf_per_s * t
+        return float(out) if np.ndim(out) == 0 else out
 
 
 @dataclass(frozen=True)
