@@ -44,7 +44,8 @@ HALF_SWING_RAD = (0.05, math.pi)
 BUMP_WIDTH_RAD = (0.1, 1.0)
 BUMP_PF = (0.1, 3.0)
 DIRECTION_FRAC = (0.10, 0.20)
-START_STILL_S = (3.0, 6.0)  # every scenario starts still: devices calibrate, baselines initialise
+START_STILL_S = (3.0, 6.0)
+MAX_WAIT_S = 30.0  # a hand waits at most this long for its kind of moment (else: any time)  # every scenario starts still: devices calibrate, baselines initialise
 
 
 @dataclass(frozen=True)
@@ -215,12 +216,14 @@ def _hands(
         anchors["moving"] += [float(rng.uniform(a, b)) for a, b in m.moves if b - a > 0.3]
         anchors["turn"] += m.turns
         anchors["pause"] += [float(rng.uniform(a, max(a, b - 1.0))) for a, b in m.pauses if b - a > 1.5]
-    kinds = ["still"] if family == "still" else ["moving", "turn", "pause"]
-    if family == "mixed":
-        kinds.append("still")
+        anchors["still"] += [float(rng.uniform(a + 1.0, b - 4.0)) for a, b in m.pauses if b - a >= 5.0]
+    kinds = {"still": ["still"], "moving": ["moving", "turn", "pause"]}.get(
+        family, ["moving", "turn", "pause", "still"]
+    )
     n_touch, n_hover = int(rng.integers(2, 6)), int(rng.integers(1, 3))
-    plan = ["touch"] * n_touch + ["hover"] * n_hover
-    rng.shuffle(plan)
+    rest = ["touch"] * (n_touch - 1) + ["hover"] * (n_hover - 1)
+    rng.shuffle(rest)
+    plan = [*rng.permutation(["touch", "hover"]), *rest]  # at least one of each comes first
     hands: list[HandPath] = []
     touch_kinds: list[str] = []
     hovers = 0
@@ -228,27 +231,25 @@ def _hands(
     for what in plan:
         approach = float(rng.uniform(1.0, 4.0))
         kind = str(rng.choice(kinds))
-        later = [t for t in anchors.get(kind, []) if t > cursor + approach]
-        onset = min(later) if later and kind != "still" else cursor + approach + float(rng.uniform(0.0, 3.0))
         electrode = str(rng.choice(electrodes))
-        if what == "touch":
-            touch_s = float(rng.uniform(0.5, 3.0))
-            path = approach_touch(
-                electrode, onset - approach, approach, touch_s, from_mm=float(rng.uniform(60, 120))
-            )
+        touch_s, from_mm = float(rng.uniform(0.5, 3.0)), float(rng.uniform(60.0, 120.0))
+        hover_mm, hover_s = float(rng.uniform(2.0, 10.0)), float(rng.uniform(2.0, 6.0))
+        free = cursor + approach + float(rng.uniform(0.0, 3.0))
+        aimed = [t for t in anchors[kind] if cursor + approach < t < cursor + approach + MAX_WAIT_S]
+        if family == "still":
+            aimed = [free]
+        for onset in ([min(aimed)] if aimed else []) + [free]:  # the moment aimed at, else any time
+            if what == "touch":
+                path = approach_touch(electrode, onset - approach, approach, touch_s, from_mm=from_mm)
+            else:
+                path = hold_near(electrode, onset - approach, approach, hover_mm, hover_s)
+            if path.end_s <= t1:
+                break
         else:
-            path = hold_near(
-                electrode,
-                onset - approach,
-                approach,
-                float(rng.uniform(2.0, 10.0)),
-                float(rng.uniform(2.0, 6.0)),
-            )
-        if path.end_s > t1:
-            break
+            continue  # does not fit before the end: the next (shorter or other) event may
         hands.append(path)
         if what == "touch":
-            touch_kinds.append(kind if later or kind == "still" else "any")  # no anchor left: any time
+            touch_kinds.append(kind if aimed and onset == min(aimed) else "any")
         else:
             hovers += 1
         cursor = path.end_s + float(rng.uniform(2.0, 6.0))
