@@ -152,7 +152,7 @@ class PaperDirect:
         """Least squares from the window sums, columns scaled to unit diagonal first (as a least
         squares solver scales them; the solution is the same where the poses determine the fit):
         the normal equations where they are positive definite, else the pseudo-inverse solution."""
-        d = np.sqrt(np.einsum("kii->ki", g))
+        d = np.sqrt(np.maximum(np.einsum("kii->ki", g), 0.0))  # removing samples can leave -0
         d = np.where(d > 0, d, 1.0)
         gs, rs = g / (d[:, :, None] * d[:, None, :]), r / d
         try:

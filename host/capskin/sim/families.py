@@ -44,8 +44,8 @@ HALF_SWING_RAD = (0.05, math.pi)
 BUMP_WIDTH_RAD = (0.1, 1.0)
 BUMP_PF = (0.1, 3.0)
 DIRECTION_FRAC = (0.10, 0.20)
-START_STILL_S = (3.0, 6.0)
-MAX_WAIT_S = 30.0  # a hand waits at most this long for its kind of moment (else: any time)  # every scenario starts still: devices calibrate, baselines initialise
+START_STILL_S = (3.0, 6.0)  # every scenario starts still: devices calibrate, baselines initialise
+MAX_WAIT_S = 30.0  # a hand waits at most this long for its kind of moment (else: any time)
 
 
 @dataclass(frozen=True)
