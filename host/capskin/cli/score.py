@@ -77,6 +77,8 @@ def run_family(args: argparse.Namespace) -> int:
     text = (
         fam_score.family_table(args.family, results, methods)
         + "\n\n"
+        + fam_score.short_table(args.family, results, methods)
+        + "\n\n"
         + fam_score.failing_seeds_text(results)
         + f"\n\n`capskin score --family {args.family} --seeds {args.seeds}"
         + (f" --first-seed {args.first_seed}" if args.first_seed else "")

@@ -209,6 +209,42 @@ def family_table(family: str, results: Sequence[SeedResult], methods: Sequence[s
     return "\n".join(lines)
 
 
+SHORT_HEADER = (
+    "| family | method | seeds | contact recall, worst | seeds with false contacts (most) "
+    "| prox recall p5 (worst) | prox false rate p95 (worst) | ref RMS p95 (worst), pF | latency p95, s |"
+)
+
+
+def short_rows(
+    family: str, results: Sequence[SeedResult], methods: Sequence[str] = FAMILY_METHODS
+) -> list[str]:
+    """One markdown row per method for the README: each goal's metric at the seed it is judged on."""
+    out = []
+    for m in methods:
+        rows = sorted((r for r in results if m in r.values), key=lambda r: r.seed)
+        seeds = [r.seed for r in rows]
+        col = {metric.name: [r.values[m][i] for r in rows] for i, metric in enumerate(METRICS)}
+        d = {
+            metric.name: distribution(col[metric.name], seeds, metric.higher_is_better) for metric in METRICS
+        }
+        false = col["false contact events"]
+        recall, prox, pf = d["contact recall"], d["prox recall"], d["prox false rate"]
+        rms, lat = d["ref RMS after first sweep (pF)"], d["contact latency max (s)"]
+        out.append(
+            f"| {family} | {m} | {len(rows)} | {_f(recall.worst, '.2f')} | "
+            f"{sum(1 for x in false if x > 0)} ({_f(max(false, default=math.nan), '.0f')}) | "
+            f"{_f(prox.p5, '.3f')} ({_f(prox.worst, '.3f')}) | {_f(pf.p95, '.3f')} ({_f(pf.worst, '.3f')}) | "
+            f"{_f(rms.p95, '.3f')} ({_f(rms.worst, '.3f')}) | {_f(lat.p95, '.2f')} |"
+        )
+    return out
+
+
+def short_table(family: str, results: Sequence[SeedResult], methods: Sequence[str] = FAMILY_METHODS) -> str:
+    return "\n".join(
+        [SHORT_HEADER, "|" + "---|" * (SHORT_HEADER.count("|") - 1), *short_rows(family, results, methods)]
+    )
+
+
 def failing_seeds_text(results: Sequence[SeedResult], method: str = "capskin") -> str:
     """The goals missed and one line per failing seed with what it drew."""
     texts, seeds = goal_failures(results, method)

@@ -61,6 +61,8 @@ def test_a_few_seeds_score_into_distributions_for_every_method() -> None:
         for m in fam_score.FAMILY_METHODS:
             assert f"| {metric.name} | {m} | 2 |" in text
     assert "goals missed" in fam_score.failing_seeds_text(results)
+    short = fam_score.short_table("moving", results).splitlines()
+    assert [row.split(" | ")[1] for row in short[2:]] == list(fam_score.FAMILY_METHODS)
 
 
 def test_a_detector_that_is_wrong_on_purpose_scores_badly(monkeypatch: pytest.MonkeyPatch) -> None:
