@@ -210,7 +210,7 @@ def family_table(family: str, results: Sequence[SeedResult], methods: Sequence[s
 
 
 SHORT_HEADER = (
-    "| family | method | seeds | contact recall, worst | seeds with false contacts (most) "
+    "| family | method | seeds | contact recall, worst | false contacts median / p95 / worst "
     "| prox recall p5 (worst) | prox false rate p95 (worst) | ref RMS p95 (worst), pF | latency p95, s |"
 )
 
@@ -223,16 +223,15 @@ def short_rows(
     for m in methods:
         rows = sorted((r for r in results if m in r.values), key=lambda r: r.seed)
         seeds = [r.seed for r in rows]
-        col = {metric.name: [r.values[m][i] for r in rows] for i, metric in enumerate(METRICS)}
         d = {
-            metric.name: distribution(col[metric.name], seeds, metric.higher_is_better) for metric in METRICS
+            metric.name: distribution([r.values[m][i] for r in rows], seeds, metric.higher_is_better)
+            for i, metric in enumerate(METRICS)
         }
-        false = col["false contact events"]
-        recall, prox, pf = d["contact recall"], d["prox recall"], d["prox false rate"]
-        rms, lat = d["ref RMS after first sweep (pF)"], d["contact latency max (s)"]
+        recall, false, prox = d["contact recall"], d["false contact events"], d["prox recall"]
+        pf, rms, lat = d["prox false rate"], d["ref RMS after first sweep (pF)"], d["contact latency max (s)"]
         out.append(
             f"| {family} | {m} | {len(rows)} | {_f(recall.worst, '.2f')} | "
-            f"{sum(1 for x in false if x > 0)} ({_f(max(false, default=math.nan), '.0f')}) | "
+            f"{_f(false.median, '.0f')} / {_f(false.p95, '.0f')} / {_f(false.worst, '.0f')} | "
             f"{_f(prox.p5, '.3f')} ({_f(prox.worst, '.3f')}) | {_f(pf.p95, '.3f')} ({_f(pf.worst, '.3f')}) | "
             f"{_f(rms.p95, '.3f')} ({_f(rms.worst, '.3f')}) | {_f(lat.p95, '.2f')} |"
         )
