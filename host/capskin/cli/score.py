@@ -40,6 +40,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--method", action="append", choices=list(METHODS), help="repeatable; default: all")
     p.add_argument("--out", type=Path, help="also write the markdown table to this file")
+    p.add_argument(
+        "--seeds-out", type=Path, metavar="FILE", help="with --family: one JSON line per seed as it finishes"
+    )
     p.add_argument("--save", type=Path, metavar="DIR", help="write each run's decisions as JSONL (for plot)")
     p.add_argument("--check", action="store_true", help="exit 1 if capskin misses a bound (family: a goal)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
@@ -67,10 +70,16 @@ def run_family(args: argparse.Namespace) -> int:
     bar = None if args.no_progress else ProgressLine(len(seeds), label=f"score {args.family}")
     start = time.monotonic()
     results = []
+    lines = args.seeds_out.open("w", encoding="utf-8") if args.seeds_out else None
     for r in fam_score.run_family(args.family, seeds, methods, args.jobs):
         results.append(r)
+        if lines:  # kept as they come: an interrupted run keeps what it measured
+            lines.write(fam_score.seed_json(r) + "\n")
+            lines.flush()
         if bar:
             bar.update(len(results), unit="seeds")
+    if lines:
+        lines.close()
     if bar:
         bar.close()
     elapsed = time.monotonic() - start

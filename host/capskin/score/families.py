@@ -7,6 +7,7 @@ processes (`jobs`) and come back as plain numbers; the table lists every seed th
 
 from __future__ import annotations
 
+import json
 import math
 import multiprocessing
 import os
@@ -97,6 +98,18 @@ def run_seed(family: str, seed: int, methods: Sequence[str] = FAMILY_METHODS) ->
         )
         values[m] = tuple(float(metric.read(s)) for metric in METRICS)
     return SeedResult(family, seed, draw.summary(), values, errors)
+
+
+def seed_json(r: SeedResult) -> str:
+    """One seed as a JSON line (metric names as keys, null where a seed could not measure one)."""
+    names = [m.name for m in METRICS]
+    values = {
+        m: {n: (None if math.isnan(v) else v) for n, v in zip(names, vals, strict=True)}
+        for m, vals in r.values.items()
+    }
+    return json.dumps(
+        {"family": r.family, "seed": r.seed, "drew": r.summary, "values": values, "errors": r.errors}
+    )
 
 
 def _run_one(job: tuple[str, int, tuple[str, ...]]) -> SeedResult:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -146,11 +147,14 @@ def test_family_needs_seeds_and_sane_jobs(capsys: pytest.CaptureFixture[str]) ->
 
 
 def test_family_score_shows_progress_on_stderr_and_the_table_on_stdout(
-    capsys: pytest.CaptureFixture[str],
+    capsys: pytest.CaptureFixture[str], tmp_path
 ) -> None:
     seed = _fast_seeds("still", 1)[0]
     args = ["score", "--family", "still", "--seeds", "1", "--first-seed", str(seed), "--method", "fixed"]
-    assert main(args) == 0
+    assert main([*args, "--seeds-out", str(tmp_path / "seeds.jsonl")]) == 0
     out, err = capsys.readouterr()
     assert "score still:" in err and "1/1 seeds" in err
     assert "| contact recall | fixed | 1 |" in out and f"--first-seed {seed}" in out
+    (line,) = (tmp_path / "seeds.jsonl").read_text().splitlines()
+    got = json.loads(line)
+    assert got["seed"] == seed and set(got["values"]["fixed"]) == {m.name for m in fam_score.METRICS}
