@@ -10,6 +10,7 @@ import dataclasses
 import logging
 import sys
 
+from capskin.cli.output_flags import add_output_flags, with_output_flags
 from capskin.config import Config, ConfigError, default_config, load_config
 
 
@@ -25,10 +26,20 @@ def register(subparsers) -> None:
         "without it the board is simulated",
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
-    p.add_argument("--jsonl", action="store_true", help="one JSON object per frame on stdout")
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="a live per-sensor table in the terminal instead of the status line",
+    )
     p.add_argument("--log-level", choices=["debug", "info", "warning", "error"], help="overrides the config")
-    p.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0 = until Ctrl-C)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=0.0,
+        help="stop after this long (0 = until Ctrl-C); with a simulated board, simulated seconds",
+    )
+    add_output_flags(p, "one JSON object per frame on stdout")
     sim = p.add_argument_group("simulated board (no --port)")
     sim.add_argument(
         "--scenario", help="skin scenario driving it (see `capskin score --list`); ends the run when over"
@@ -40,7 +51,7 @@ def register(subparsers) -> None:
 
 
 def resolve(args: argparse.Namespace) -> Config:
-    """Config with --port overrides applied (pure; raises ConfigError)."""
+    """Config with --port and output flags applied (pure; raises ConfigError)."""
     cfg = load_config(args.config) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
         raise ConfigError(
@@ -49,7 +60,7 @@ def resolve(args: argparse.Namespace) -> Config:
     boards = list(cfg.boards)
     for i, url in enumerate(args.port):
         boards[i] = dataclasses.replace(boards[i], port=url)
-    return dataclasses.replace(cfg, boards=tuple(boards))
+    return with_output_flags(dataclasses.replace(cfg, boards=tuple(boards)), args)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,13 +76,21 @@ def run(args: argparse.Namespace) -> int:
     except KeyError as exc:
         print(f"capskin run: {exc.args[0]}", file=sys.stderr)
         return 2
-    logging.basicConfig(
-        level=(args.log_level or cfg.log_level).upper(),
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
+    level = (args.log_level or cfg.log_level).upper()
+    console = None
+    if args.view:  # the log prints above the live table, through the same console
+        from rich.console import Console
+        from rich.logging import RichHandler
+
+        console = Console(stderr=True)
+        handler = RichHandler(console=console, show_path=False, markup=False, rich_tracebacks=False)
+        logging.basicConfig(level=level, format="%(name)s: %(message)s", handlers=[handler])
+    else:
+        logging.basicConfig(
+            level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr
+        )
     if plan is None:
-        return _daemon(cfg, args)
+        return _daemon(cfg, args, console=console)
     from capskin.link.simboard import SimBoard, with_port
     from capskin.sim.virtual_board import VirtualBoardError
 
@@ -86,7 +105,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin run: simulated board {sim.describe()}", file=sys.stderr)
         cfg = with_port(cfg, plan.index, sim.port)
         arm = {cfg.boards[plan.index].name: sim.joint_angles_rad} if cfg.joints.source == "sim" else {}
-        rc = _daemon(cfg, args, device_joints=arm, until=sim.done)
+        name = cfg.boards[plan.index].name
+        rc = _daemon(
+            cfg,
+            args,
+            console=console,
+            device_joints=arm,
+            until=sim.done,
+            stop_clock="board",
+            board_notes={name: sim.note},
+        )
     finally:
         sim.__exit__()
     if sim.board.error is not None:
@@ -95,15 +123,16 @@ def run(args: argparse.Namespace) -> int:
     return rc
 
 
-def _daemon(cfg: Config, args: argparse.Namespace, **sim) -> int:
+def _daemon(cfg: Config, args: argparse.Namespace, console=None, **sim) -> int:
     from capskin.link.daemon import Daemon
 
     d = Daemon(
         cfg,
         record_path=args.record,
-        jsonl=args.jsonl,
         status=not args.no_status,
         stop_after_s=args.seconds,
+        view=args.view,
+        console=console,
         **sim,
     )
     try:
