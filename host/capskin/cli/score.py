@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from capskin.outputs.status import ProgressLine
+from capskin.outputs.progress import ProgressBar
 from capskin.score.methods import METHODS
 from capskin.score.runner import DEFAULT_METHODS, Row, run_scenario, seed_summary, table
 from capskin.sim import families, scenarios
@@ -67,7 +67,7 @@ def run_family(args: argparse.Namespace) -> int:
         return 2
     methods = args.method or list(fam_score.FAMILY_METHODS)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    bar = None if args.no_progress else ProgressLine(len(seeds), label=f"score {args.family}")
+    bar = None if args.no_progress else ProgressBar(len(seeds), f"score {args.family}", "seeds")
     start = time.monotonic()
     results = []
     lines = args.seeds_out.open("w", encoding="utf-8") if args.seeds_out else None
@@ -77,7 +77,7 @@ def run_family(args: argparse.Namespace) -> int:
             lines.write(fam_score.seed_json(r) + "\n")
             lines.flush()
         if bar:
-            bar.update(len(results), unit="seeds")
+            bar.update(len(results))
     if lines:
         lines.close()
     if bar:
@@ -113,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
             return 2
         return run_family(args)
     names = args.scenario or (scenarios.paper_names() if args.paper else scenarios.names())
-    bar = None if args.no_progress else ProgressLine(len(names) * (args.seeds or 1), label="score")
+    runs = len(names) * (args.seeds or 1)
+    bar = None if args.no_progress else ProgressBar(runs, "score", "runs" if args.seeds else "scenarios")
     if args.seeds is not None:
         text, missed = seed_summary(names, range(args.seeds), progress=bar.update if bar else None)
         if bar:
@@ -128,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         r, streams = run_scenario(name, args.seed, methods)
         rows += r
         if bar:
-            bar.update(i + 1, unit="scenarios")
+            bar.update(i + 1)
         if args.save:
             from capskin.plot.stream import write_jsonl
 

@@ -183,7 +183,7 @@ def seed_summary(
             (row,), _ = run_scenario(name, seed, ("capskin",))
             done += 1
             if progress:
-                progress(done, unit="runs")
+                progress(done)
             if row.failures or row.score is None:
                 fails.append(seed)
             if row.score is not None:

@@ -153,7 +153,7 @@ def test_family_score_shows_progress_on_stderr_and_the_table_on_stdout(
     args = ["score", "--family", "still", "--seeds", "1", "--first-seed", str(seed), "--method", "fixed"]
     assert main([*args, "--seeds-out", str(tmp_path / "seeds.jsonl")]) == 0
     out, err = capsys.readouterr()
-    assert "score still:" in err and "1/1 seeds" in err
+    assert "score still" in err and "1/1 seeds" in err  # the shared progress bar, written once in a pipe
     assert "| contact recall | fixed | 1 |" in out and f"--first-seed {seed}" in out
     (line,) = (tmp_path / "seeds.jsonl").read_text().splitlines()
     got = json.loads(line)
