@@ -34,6 +34,9 @@ def register(subparsers) -> None:
         metavar="N",
         help="seeds 0..N-1: with --family the distributions; else per scenario how many meet the bounds",
     )
+    p.add_argument(
+        "--from-seeds", type=Path, metavar="FILE", help="with --family: the tables from a --seeds-out file"
+    )
     p.add_argument("--first-seed", type=int, default=0, metavar="S", help="with --family: seeds S..S+N-1")
     p.add_argument(
         "--jobs", type=int, default=1, metavar="J", help="with --family: worker processes (0: one per CPU)"
@@ -66,6 +69,8 @@ def run_family(args: argparse.Namespace) -> int:
         print(f"capskin score: --jobs {args.jobs}: need 0 (one per CPU) or more", file=sys.stderr)
         return 2
     methods = args.method or list(fam_score.FAMILY_METHODS)
+    if args.from_seeds:
+        return tables_from_seeds(args, methods)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     bar = None if args.no_progress else ProgressBar(len(seeds), f"score {args.family}", "seeds")
     start = time.monotonic()
@@ -83,21 +88,47 @@ def run_family(args: argparse.Namespace) -> int:
     if bar:
         bar.close()
     elapsed = time.monotonic() - start
+    command = f"--seeds {args.seeds}" + (f" --first-seed {args.first_seed}" if args.first_seed else "")
+    _print_family(
+        args, results, methods, command, f"{len(results)} seeds, {elapsed:.0f} s with --jobs {args.jobs}"
+    )
+    missed, _ = fam_score.goal_failures(results)
+    return 1 if args.check and missed else 0
+
+
+def _print_family(
+    args: argparse.Namespace, results: list, methods: list[str], command: str, note: str
+) -> None:
+    """The distributions, the README row per method, the failing seeds and how they were made."""
+    from capskin.score import families as fam_score
+
     text = (
         fam_score.family_table(args.family, results, methods)
         + "\n\n"
         + fam_score.short_table(args.family, results, methods)
         + "\n\n"
         + fam_score.failing_seeds_text(results)
-        + f"\n\n`capskin score --family {args.family} --seeds {args.seeds}"
-        + (f" --first-seed {args.first_seed}" if args.first_seed else "")
-        + f"` ({len(results)} seeds, {elapsed:.0f} s with --jobs {args.jobs})\n"
+        + f"\n\n`capskin score --family {args.family} {command}` ({note})\n"
     )
     print(text, end="")
     if args.out:
         args.out.write_text(text, encoding="utf-8")
-    missed, _ = fam_score.goal_failures(results)
-    return 1 if args.check and missed else 0
+
+
+def tables_from_seeds(args: argparse.Namespace, methods: list[str]) -> int:
+    """`--family F --from-seeds FILE`: the tables of the seeds a (possibly interrupted) run kept."""
+    from capskin.score import families as fam_score
+
+    try:
+        with args.from_seeds.open(encoding="utf-8") as f:
+            results = [r for r in fam_score.load_seeds(f) if r.family == args.family]
+    except (OSError, ValueError) as exc:
+        print(f"capskin score: {args.from_seeds}: {exc}", file=sys.stderr)
+        return 2
+    seeds = sorted(r.seed for r in results)
+    span = f"seeds {seeds[0]}-{seeds[-1]}" if seeds else "no seeds"
+    _print_family(args, results, methods, f"--from-seeds {args.from_seeds.name}", f"{len(results)} {span}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,6 +139,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"capskin score: --seeds {args.seeds}: need at least 1", file=sys.stderr)
         return 2
     if args.family:
+        if args.from_seeds:
+            return run_family(args)
         if args.seeds is None:
             print("capskin score: --family needs --seeds N", file=sys.stderr)
             return 2

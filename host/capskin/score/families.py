@@ -112,6 +112,27 @@ def seed_json(r: SeedResult) -> str:
     )
 
 
+def load_seeds(lines: Iterable[str]) -> list[SeedResult]:
+    """SeedResults back from `seed_json` lines (e.g. an interrupted run's --seeds-out file)."""
+    names = [m.name for m in METRICS]
+    out = []
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+            values = {
+                m: tuple(math.nan if v.get(k) is None else float(v[k]) for k in names)
+                for m, v in d["values"].items()
+            }
+            out.append(
+                SeedResult(str(d["family"]), int(d["seed"]), str(d["drew"]), values, dict(d["errors"]))
+            )
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"line {n}: not a seed result ({type(exc).__name__}: {exc})") from None
+    return out
+
+
 def _run_one(job: tuple[str, int, tuple[str, ...]]) -> SeedResult:
     return run_seed(*job)
 

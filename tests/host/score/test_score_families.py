@@ -158,3 +158,21 @@ def test_family_score_shows_progress_on_stderr_and_the_table_on_stdout(
     (line,) = (tmp_path / "seeds.jsonl").read_text().splitlines()
     got = json.loads(line)
     assert got["seed"] == seed and set(got["values"]["fixed"]) == {m.name for m in fam_score.METRICS}
+    # the tables again from the kept seeds, without scoring
+    assert (
+        main(
+            ["score", "--family", "still", "--from-seeds", str(tmp_path / "seeds.jsonl"), "--method", "fixed"]
+        )
+        == 0
+    )
+    again = capsys.readouterr().out
+    assert again.split("\n\n")[0] == out.split("\n\n")[0]  # the same distributions table
+
+
+def test_seed_results_survive_their_json_lines() -> None:
+    r = fam_score.SeedResult(
+        "moving", 7, "1j, 150 ms", {"capskin": (1.0, 0.0, math.nan, 0.01, 0.2, 0.3)}, {"paper": "x"}
+    )
+    assert fam_score.load_seeds([fam_score.seed_json(r)])[0].values == r.values
+    with pytest.raises(ValueError, match="line 1: not a seed result"):
+        fam_score.load_seeds(['{"seed": 1}'])
