@@ -9,7 +9,7 @@ import time
 
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, read_lines, stop, touch_pf
+from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
 
 LINES_TIMEOUT_S = 30.0
 
@@ -27,11 +27,13 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
     rec = tmp_path / "live.mcap"
     with FakeBoard(touch_pf) as fb:
         p = _start(fb, tmp_path, "--record", str(rec))
-        first = read_lines(p, 150, LINES_TIMEOUT_S)
+        first = read_lines(p, 200, LINES_TIMEOUT_S)  # a few "unknown" records before the hello
         out, err = stop(p, signal.SIGTERM)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in first + out.splitlines()]
+    everything = [json.loads(x) for x in first + out.splitlines()]
+    live = frame_records(first + out.splitlines())
     assert len(live) >= 150 and any(m["sensors"]["s0"]["contact"] for m in live)
+    assert any("link" in m for m in everything)  # unknown while the handshake ran
     info, msgs = read_recording(rec)
     assert not info.truncated  # SIGTERM closed the file cleanly (summary + footer)
     assert "config_toml" in info.metadata["run"] and info.metadata["board:board0"]["fw_version"] == "fake-0.1"
@@ -41,7 +43,7 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     replayed = [json.loads(x) for x in r.stdout.splitlines()]
-    assert replayed == live  # same decisions, same times, same order
+    assert replayed == everything  # same decisions and unknown records, same times, same order
 
 
 def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
@@ -59,7 +61,7 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     info, msgs = read_recording(rec)
     assert info.truncated
     decided = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
-    live_seqs = [json.loads(x)["seq"] for x in lines]
+    live_seqs = [m["seq"] for m in frame_records(lines)]
     assert decided[: len(live_seqs)] == live_seqs  # everything printed before the last flush is there
     r = subprocess.run(
         CLI + ["replay", str(rec), "--no-progress"], capture_output=True, text=True, timeout=60

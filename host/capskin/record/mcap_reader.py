@@ -65,6 +65,24 @@ class _CountingFile:
 def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[RecordedMessage]:
     """Yield messages in file order; fill `rec` with metadata, schemas, channels and truncation."""
     rec = rec if rec is not None else Recording(str(path))
+    for record in iter_records(path, rec):
+        if isinstance(record, Message):
+            ch = rec.channels[record.channel_id]
+            encoding, data = ch.message_encoding, record.data
+            if encoding == "cdr":  # a `--profile ros2` recording: back to capskin's own payloads
+                from capskin.record.mcap_ros2 import from_ros2
+
+                schema = rec.schemas.get(ch.schema_id)
+                got = from_ros2(ch.topic, schema.name if schema else "", data)
+                if got is None:
+                    continue  # a decision topic: replay makes the decisions again
+                encoding, data = got
+            yield RecordedMessage(ch.topic, encoding, record.log_time, record.publish_time, data)
+
+
+def iter_records(path: str | Path, rec: Recording) -> Iterator[Schema | Channel | Metadata | Message]:
+    """The file's Schema, Channel, Metadata and Message records in file order, up to a torn tail
+    (`rec.truncated`); messages of a channel never declared are left out."""
     try:
         fh = open(path, "rb")
     except OSError as exc:
@@ -92,14 +110,13 @@ def iter_recording(path: str | Path, rec: Recording | None = None) -> Iterator[R
             elif isinstance(record, Metadata):
                 rec.metadata[record.name] = dict(record.metadata)
             elif isinstance(record, Message):
-                ch = rec.channels.get(record.channel_id)
-                if ch is None:
+                if record.channel_id not in rec.channels:
                     continue
                 rec.n_messages += 1
                 rec.bytes_read = counting.pos
-                yield RecordedMessage(
-                    ch.topic, ch.message_encoding, record.log_time, record.publish_time, record.data
-                )
+            else:
+                continue
+            yield record
 
 
 def read_recording(path: str | Path) -> tuple[Recording, list[RecordedMessage]]:
