@@ -55,7 +55,7 @@ class ModelStep:
     score_draw: np.ndarray  # p_{k,draw}, eq. (22)
     event: np.ndarray  # EVENT_* this frame
     pose_ok: bool  # the joint angles were finite
-    above: np.ndarray | None = None  # learning fit, sample above its prediction + hold_above_pf
+    above: np.ndarray | None = None  # learning fit, sample off its prediction by > hold_above_pf
 
     @property
     def ok(self) -> np.ndarray:
@@ -150,8 +150,9 @@ class PoseModelBank:
         `learn` (all sensors or one flag per sensor) False: evaluate only, the sample is not learnt.
         `hold_above_pf` (None: the paper, learn everything): where the fit in charge is not yet
         trusted (not ready or pose not seen: no eq. (11) judges the sample), a sample more than this
-        above the fit's a priori prediction is not learnt (`above` in the step): the paper assumes the
-        environment unchanged while it learns, and a hand arriving then must not become the reference.
+        above or below the fit's a priori prediction is not learnt (`above` in the step): the paper
+        assumes the environment unchanged while it learns, and a hand arriving then must not become
+        the reference; nor may a negative spike, which an unshrunk fit of few poses would follow.
         `release` True for a sensor: such samples are still reported `above` but learnt (Fusion: a
         level that stays is the environment).
         `hold_candidate` True for a sensor (None: the paper): its arbitration scores nothing this
@@ -217,9 +218,9 @@ class PoseModelBank:
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
         above = np.zeros(self.n_sensors, dtype=bool)
         if hold_above_pf is not None:  # learning, nothing judges the sample: do not learn a rise
-            with np.errstate(invalid="ignore"):
-                rise = c_safe - pred_g > hold_above_pf
-            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
+            with np.errstate(invalid="ignore"):  # a drop too: one outlier must not bend a fit of few poses
+                off = np.abs(c_safe - pred_g) > hold_above_pf
+            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & off
         # eqs. (14)-(22): score old fit, candidate, or draw
         scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
         if hold_candidate is not None:  # the arbitration waits: no points for old, candidate or draw

@@ -14,6 +14,7 @@ from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.basis import exponents, legendre_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support.pose_curves import direction_states
 
 NO_TRIGGER = dict(beta_pf=1e9)  # the window is then simply every valid sample
 
@@ -97,6 +98,39 @@ def test_incremental_equals_oracle_with_velocity_terms(run):
     for t, q, c in zip(run["t"], run["angles"], run["c"], strict=True):
         bank.update(c, q, t_s=t)
     assert_matches_oracle(bank, run["angles"], run["c"], np.isfinite(run["c"]), run["t"])
+
+
+@settings(max_examples=15, deadline=None)
+@given(runs(), st.sampled_from([0.0, 0.1, 0.3]))
+def test_incremental_equals_oracle_with_direction_terms(run, relax_rad):
+    """Direction terms: the oracle's rows take each joint's state from support.pose_curves (its own
+    implementation of the play-type state). Tolerance 1e-5: joints that always turn together give
+    equal direction columns, a problem only the ridge makes unique (so rounding weighs more)."""
+    cfg = ModelConfig(
+        degree=min(run["degree"], 3), direction_terms=True, direction_relax_rad=relax_rad, **NO_TRIGGER
+    )
+    bank = PoseModelBank(run["c"].shape[1], run["angles"].shape[1], cfg)
+    for q, c in zip(run["angles"], run["c"], strict=True):
+        bank.update(c, q)
+    b = bank.basis
+    states = direction_states(run["angles"], relax_rad) if relax_rad else sign_states(run["angles"])
+    rows = np.array([b.features(b.fit_u(q), None, s) for q, s in zip(run["angles"], states, strict=True)])
+    valid = np.isfinite(run["c"])
+    theta = bank.active_coefficients()
+    for k in range(bank.n_sensors):
+        want = ridge_oracle(
+            rows[valid[:, k]] * bank.fits.tmask[k], run["c"][valid[:, k], k] - bank.c0_pf[k], cfg.ridge
+        )
+        np.testing.assert_allclose(theta[k], want, rtol=0, atol=1e-5 * max(1.0, np.max(np.abs(want))) + 1e-9)
+
+
+def sign_states(q: np.ndarray) -> np.ndarray:
+    """relax 0: the sign of the last move, kept while a joint stands still."""
+    out = np.zeros_like(q)
+    for i in range(1, q.shape[0]):
+        step = np.sign(q[i] - q[i - 1])
+        out[i] = np.where(step != 0, step, out[i - 1])
+    return out
 
 
 def test_fit_recovers_a_known_polynomial_of_the_pose():
