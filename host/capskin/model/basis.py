@@ -26,6 +26,13 @@ The concerns that once kept the scale fixed, and how each is met:
 * the scale changes while the model learns: it only ever grows (at most about
   log(grid span / initial span) / log(1.25) times per joint, ~15 for -pi..pi), and each change is
   an exact change of basis.
+Which terms (measured over generated curves, docs/daemon.md "Pose model basis"): total degree 4
+with all joint products, each sensor on the joints that move its link. Products are needed where a
+link's environment depends on two joints together (additive terms read 0.5 pF low there); degree 3
+is worse everywhere and degree 6 with pairwise products overfits one sweep of a multi-joint path.
+Direction terms (`DirectionState`) are optional: better at the median on curves with hysteresis,
+much worse on their worst seed, so off by default.
+
 Without the old ridge a fit is no longer shrunk towards 0 away from its data, so a priori
 predictions are made at the pose clipped to the box of poses that fit has learnt (bank.py): a pose
 past the data reads the fit at the data's edge instead of a degree-4 extrapolation.
