@@ -10,7 +10,8 @@ log_level = "info"            # debug | info | warning | error
 [[boards]]
 name = "board0"
 # port: a device path (/dev/ttyACM0), or any pyserial URL (socket://127.0.0.1:5000, loop://).
-# Empty or "sim" = the simulated board (real firmware on MicroPython).
+# Empty or "sim" = the simulated board (real firmware on MicroPython). "linux:/dev/i2c-1" (or
+# "linux:/etc/capskin/capskin_board.json") = the firmware run in this process on a Linux board.
 port = ""
 baudrate = 115200             # ignored by USB CDC, used by real UARTs
 reconnect_s = 1.0             # wait between reconnect attempts after an unplug
@@ -31,7 +32,9 @@ max_offset_ff = 500           # c_max = base + this, fF
 touch_offset_ff = 1000        # c_touch = base + this, fF
 period_us = 10000             # sample period, us
 freeze = 1                    # hold reference updates in proximity/contact
-# debounce = 3                # contact must persist this many samples (the host's contact too)
+# debounce_us = 20000         # contact must persist this long (the host's contact too): 20 ms is
+#                             # 3 conversions at 100 Hz, the floor at the paper's 150 ms
+# debounce = 2                # ... and at least this many conversions (a one-conversion spike is none)
 # hysteresis_ff = 150         # contact clears below touch - this, fF (the host's contact too)
 # absorb, absorb_pct, drift_ff, report_ff, freeze_ff, stuck_timeout: see firmware/DESIGN.md
 

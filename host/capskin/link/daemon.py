@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import signal
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +20,8 @@ from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.outputs.build import live_sinks
 from capskin.outputs.status import StatusLine, render
-from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -37,8 +36,12 @@ class Daemon:
     status: bool = True
     device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
     stop_after_s: float = 0.0  # 0 = run until signalled
+    stop_clock: str = "wall"  # what stop_after_s counts: "wall" time, or "board" time decided (simulated)
+    board_notes: dict[str, Callable[[], str]] = field(default_factory=dict)  # board -> status remark
     until: Callable[[], bool] | None = None  # e.g. "the simulated scenario is over"
     sessions: list[BoardSession] = field(default_factory=list)
+    view: bool = False  # the live table (outputs.view) instead of the status line
+    console: Any = None  # the rich Console the view and the log share (None: its own, on stderr)
 
     def build(self) -> None:
         cfg = self.cfg
@@ -50,16 +53,8 @@ class Daemon:
             self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
             self.out.add(RecorderSink(self.recorder))
             self.out.metadata("run", run_metadata(cfg))
-        if cfg.outputs.udp:
-            self.out.add(UdpSink(cfg.outputs.udp_host, cfg.outputs.udp_port, cfg.outputs.udp_encoding))
-        if self.jsonl or cfg.outputs.jsonl:
-            self.out.add(JsonlSink(sys.stdout))
-        if cfg.outputs.foxglove:
-            from capskin.outputs.foxglove_ws import FoxgloveSink
-
-            fox = FoxgloveSink(cfg.outputs.foxglove_host, cfg.outputs.foxglove_port)
-            log.info("foxglove: ws://%s:%d", fox.host, fox.port)
-            self.out.add(fox)
+        for sink in live_sinks(cfg.outputs, self.jsonl):
+            self.out.add(sink)
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
@@ -80,7 +75,11 @@ class Daemon:
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
-        self.status_line = StatusLine() if (self.status and cfg.outputs.status) else None
+        self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
+        if self.view:
+            from capskin.outputs.view import LiveView
+
+            self.status_line = LiveView(self.console)
 
     def run(self) -> int:
         self._stop = False
@@ -98,15 +97,22 @@ class Daemon:
                     n += src.poll()
                 for s in self.sessions:
                     n += s.poll()
+                for s in self.sessions:
+                    note = self.board_notes.get(s.cfg.name)
+                    if note is not None:
+                        s.status.note = note()
                 if self.status_line is not None:
                     self.status_line.update(
                         [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
                     )
-                if self.stop_after_s and time.monotonic() - start >= self.stop_after_s:
+                if self.stop_after_s and self._elapsed_s(start) >= self.stop_after_s:
                     break
                 if self.until is not None and self.until():
                     break
                 if all(s.state == "failed" for s in self.sessions):
+                    break
+                if self.out.ended:
+                    log.debug("stdout closed by its reader: stopping")
                     break
                 if n == 0:
                     time.sleep(IDLE_SLEEP_S)
@@ -118,6 +124,11 @@ class Daemon:
         if failed:
             log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
+
+    def _elapsed_s(self, start: float) -> float:
+        if self.stop_clock == "board":  # simulated time: a loaded machine makes the run longer, not shorter
+            return self.pipeline.decided_span_s()
+        return time.monotonic() - start
 
     def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:
         """The pipeline's requests (recalibrate, set_motion_mode) go out on that board's link."""
