@@ -321,7 +321,9 @@ class PoseModelBank:
         idx = np.flatnonzero(out)
         rows = phik.copy()
         b = self.basis
-        rows[idx] = b.features_rows(b.fit_u(np.clip(qg, lo[idx], hi[idx])), v, d) * self.fits.tmask[idx]
+        # sensors of one window share one box: evaluate each distinct clipped pose once
+        poses, which = np.unique(np.clip(qg, lo[idx], hi[idx]), axis=0, return_inverse=True)
+        rows[idx] = b.features_rows(b.fit_u(poses), v, d)[which.reshape(idx.size)] * self.fits.tmask[idx]
         return rows
 
     def _rebase(self, a: np.ndarray) -> None:

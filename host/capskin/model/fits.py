@@ -152,18 +152,17 @@ class GrowingFits:
     ) -> None:
         """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor, pose q on
         the grid) with weight w (1 learn, 0 skip)."""
-        learn = w > 0
-        if learn.any():
-            self.lo[learn] = np.minimum(self.lo[learn], q)
-            self.hi[learn] = np.maximum(self.hi[learn], q)
+        learn = (w > 0)[:, None]
+        np.minimum(self.lo, q, out=self.lo, where=learn)
+        np.maximum(self.hi, q, out=self.hi, where=learn)
         if self.ring_len:  # the frame leaving the ring joins the lagged box
             j = self._ring_pos
-            out = self._ring_w[j] > 0
-            if out.any():
-                self.lag_lo[out] = np.minimum(self.lag_lo[out], self._ring_q[j])
-                self.lag_hi[out] = np.maximum(self.lag_hi[out], self._ring_q[j])
-        elif learn.any():
-            self.lag_lo[learn], self.lag_hi[learn] = self.lo[learn], self.hi[learn]
+            out = (self._ring_w[j] > 0)[:, None]
+            np.minimum(self.lag_lo, self._ring_q[j], out=self.lag_lo, where=out)
+            np.maximum(self.lag_hi, self._ring_q[j], out=self.lag_hi, where=out)
+        else:
+            np.copyto(self.lag_lo, self.lo, where=learn)
+            np.copyto(self.lag_hi, self.hi, where=learn)
         if np.any(w):
             self._split_mixed(w)
             ng, pos = self._index(), self.g
