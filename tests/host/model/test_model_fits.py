@@ -105,8 +105,9 @@ def test_incremental_equals_oracle_with_velocity_terms(run):
 @given(runs(), st.sampled_from([0.0, 0.1, 0.3]))
 def test_incremental_equals_oracle_with_direction_terms(run, relax_rad):
     """Direction terms: the oracle's rows take each joint's state from support.pose_curves (its own
-    implementation of the play-type state). Tolerance 1e-5: joints that always turn together give
-    equal direction columns, a problem only the ridge makes unique (so rounding weighs more)."""
+    implementation of the play-type state). Compared on the fitted values at every pose learnt
+    (1e-6 pF): joints that always turn together give equal direction columns, which only the ridge
+    separates, so single coefficients are ill-determined while the fitted function is not."""
     cfg = ModelConfig(
         degree=min(run["degree"], 3), direction_terms=True, direction_relax_rad=relax_rad, **NO_TRIGGER
     )
@@ -122,7 +123,8 @@ def test_incremental_equals_oracle_with_direction_terms(run, relax_rad):
         want = ridge_oracle(
             rows[valid[:, k]] * bank.fits.tmask[k], run["c"][valid[:, k], k] - bank.c0_pf[k], cfg.ridge
         )
-        np.testing.assert_allclose(theta[k], want, rtol=0, atol=1e-5 * max(1.0, np.max(np.abs(want))) + 1e-9)
+        fitted = rows[valid[:, k]] * bank.fits.tmask[k]
+        np.testing.assert_allclose(fitted @ theta[k], fitted @ want, rtol=0, atol=1e-6)
 
 
 def sign_states(q: np.ndarray) -> np.ndarray:
