@@ -9,7 +9,7 @@ import subprocess
 from capskin.config import EXAMPLE_TOML
 from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, read_lines, stop, touch_pf
+from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
 
 LINES_TIMEOUT_S = 40.0
 
@@ -35,9 +35,9 @@ def test_sigint_closes_the_recording_cleanly(tmp_path):
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     info, msgs = read_recording(rec)
     assert not info.truncated  # summary and footer written
-    seqs = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
-    printed = [json.loads(x)["seq"] for x in first + out.splitlines()]
-    assert seqs == printed  # every decision printed is in the file, none lost at the end
+    recorded = [m.json() for m in msgs if m.topic == "/capskin/decisions"]
+    printed = [json.loads(x) for x in first + out.splitlines()]
+    assert recorded == printed  # every record printed (unknown ones too) is in the file, none lost at the end
 
 
 def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
@@ -48,7 +48,7 @@ def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
         p = _run(cfg, "--port", fb.url, "--record", str(rec), "--seconds", "3.5")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in out.splitlines()]
+    live = frame_records(out.splitlines())
     parts = [rec] + sorted(tmp_path.glob("rot.0*.mcap"))
     assert len(parts) >= 3, parts
     seqs = []
@@ -56,7 +56,7 @@ def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
         info, msgs = read_recording(part)
         assert not info.truncated and "config_toml" in info.metadata["run"]
         assert "board:board0" in info.metadata
-        seqs += [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
+        seqs += [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions" and "link" not in m.json()]
         cmd = CLI + ["replay", str(part), "--jsonl", "--no-progress"]
         r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
@@ -94,7 +94,7 @@ def test_two_boards_at_once(tmp_path):
         p = _run(cfg, "--port", left.url, "--port", right.url, "--record", str(rec), "--seconds", "3")
         out, err = p.communicate(timeout=60)
     assert p.returncode == 0, err
-    live = [json.loads(x) for x in out.splitlines()]
+    live = frame_records(out.splitlines())
     by_board = {b: [m for m in live if m["board"] == b] for b in ("left", "right")}
     assert len(by_board["left"]) > 50 and len(by_board["right"]) > 50
     assert all(set(m["sensors"]) == {"l0", "l1"} for m in by_board["left"])

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 from capskin.record.mcap_reader import read_recording
+from support.daemon_process import frame_records
 
 CLI = [sys.executable, "-m", "capskin"]
 
@@ -25,7 +26,7 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
     )
     assert r.returncode == 0, r.stderr[-2000:]
     assert "simulated board scenario demo" in r.stderr and "connected: capskin firmware" in r.stderr
-    live = [json.loads(x) for x in r.stdout.splitlines()]
+    live = frame_records(r.stdout.splitlines())
     assert len(live) >= 890, r.stderr[-2000:]  # 9 s of 10 ms frames
     assert live[-1]["t"] - live[0]["t"] >= 9.0 - 1e-6
     seqs = [m["seq"] for m in live]
@@ -49,7 +50,8 @@ def test_run_without_port_drives_the_virtual_board_and_detects_the_contact(tmp_p
         CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True, timeout=120
     )
     assert rp.returncode == 0, rp.stderr
-    assert [json.loads(x) for x in rp.stdout.splitlines()] == live
+    everything = [json.loads(x) for x in r.stdout.splitlines()]  # the unknown records (handshake) too
+    assert [json.loads(x) for x in rp.stdout.splitlines()] == everything
 
 
 def test_unknown_scenario_and_port_with_scenario_are_refused():

@@ -24,7 +24,9 @@ log = logging.getLogger(__name__)
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("replay", help="decisions from a recording (.mcap) or CSV file")
-    p.add_argument("file", help="FILE.mcap or FILE.csv")
+    p.add_argument(
+        "file", help="FILE.mcap, FILE.csv, or a ROS bag (FILE.bag, a ROS 2 bag directory, .db3, ROS 2 .mcap)"
+    )
     p.add_argument("--config", metavar="FILE", help="configuration (sensors, joints, model thresholds)")
     p.add_argument("--jsonl", action="store_true", help="one JSON object per input sample on stdout")
     p.add_argument("--record", metavar="OUT.mcap", default="", help="write the replayed decisions to MCAP")
@@ -50,7 +52,9 @@ def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progres
     n, problem = replay_recording(path, cfg, JsonLines().write if jsonl else None, record, progress)
     if problem:
         print(
-            f"capskin replay: {path}: recording ends early ({problem}); {n} frames replayed", file=sys.stderr
+            f"capskin replay: {path}: recording ends early ({problem}); {n} frames replayed; "
+            f"`capskin recover {path}` rewrites it into a complete MCAP file other readers open",
+            file=sys.stderr,
         )
     return 0
 
@@ -72,6 +76,17 @@ def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress:
     return 1 if n_errors and stop else 0
 
 
+def replay_bag(path: str, cfg: Config | None, jsonl: bool) -> int:
+    from capskin.config import default_config
+    from capskin.link.replay import replay_bag_file
+
+    n, bad = replay_bag_file(path, cfg or default_config(), JsonLines().write if jsonl else None)
+    if bad:
+        text = ", ".join(f"{k} {v}" for k, v in sorted(bad.items()))
+        print(f"capskin replay: {path}: {n} samples replayed; messages skipped: {text}", file=sys.stderr)
+    return 0
+
+
 def play(path: str, cfg: Config | None, args: argparse.Namespace) -> int:
     """`--play`: the recorded messages to the outputs the config and the flags switch on."""
     from capskin.link.player import Player
@@ -84,13 +99,13 @@ def play(path: str, cfg: Config | None, args: argparse.Namespace) -> int:
         return 2
     cfg = with_output_flags(cfg or config_of_recording(path), args)
     o = cfg.outputs
-    if not (o.foxglove or o.udp or o.jsonl):
+    if not (o.foxglove or o.udp or o.jsonl or o.zenoh.enabled):
         print(
             "capskin replay: --play needs an output: --foxglove, --udp or --jsonl (or [outputs] in --config)",
             file=sys.stderr,
         )
         return 2
-    out = Fanout(live_sinks(o))
+    out = Fanout(live_sinks(cfg))
     try:
         where = ", ".join(
             w
@@ -98,6 +113,7 @@ def play(path: str, cfg: Config | None, args: argparse.Namespace) -> int:
                 (f"Foxglove ws://{o.foxglove_host}:{o.foxglove_port}", o.foxglove),
                 (f"UDP {o.udp_host}:{o.udp_port}", o.udp),
                 ("JSON lines on stdout", o.jsonl),
+                (f"Zenoh capskin/{o.zenoh.robot}/...", o.zenoh.enabled),
             )
             if on
         )
@@ -118,6 +134,17 @@ def run(args: argparse.Namespace) -> int:
         return 2
     ext = os.path.splitext(args.file)[1].lower()
     progress = not args.no_progress
+    from capskin.record.bag_reader import BagError, is_bag
+
+    if is_bag(args.file) and not args.play:
+        try:
+            return replay_bag(args.file, cfg, args.jsonl)
+        except BagError as exc:
+            print(f"capskin replay: {exc}", file=sys.stderr)
+            return 2
+        except ValueError as exc:
+            print(f"capskin replay: {exc}", file=sys.stderr)
+            return 1
     if args.play and ext != ".mcap":
         print(f"capskin replay: {args.file}: --play needs a recording (.mcap)", file=sys.stderr)
         return 2
@@ -131,5 +158,9 @@ def run(args: argparse.Namespace) -> int:
     except (RecordingError, CsvError, ValueError) as exc:
         print(f"capskin replay: {exc}", file=sys.stderr)
         return 1
-    print(f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap or .csv)", file=sys.stderr)
+    print(
+        f"capskin replay: {args.file}: unknown file type {ext!r} (expected .mcap or .csv, "
+        "or a ROS bag: .bag, .db3, a bag directory)",
+        file=sys.stderr,
+    )
     return 2

@@ -12,6 +12,7 @@ import sys
 
 from capskin.cli.output_flags import add_output_flags, with_output_flags
 from capskin.config import Config, ConfigError, default_config, load_config
+from capskin.config.schema import require_boards
 
 
 def register(subparsers) -> None:
@@ -26,6 +27,12 @@ def register(subparsers) -> None:
         "without it the board is simulated",
     )
     p.add_argument("--record", metavar="FILE.mcap", default="", help="record to an MCAP file")
+    p.add_argument(
+        "--profile",
+        choices=["capskin", "ros2"],
+        default="capskin",
+        help="recording layout: capskin (CBOR + JSON channels) or ros2 (ros2msg schemas, cdr: a ROS 2 bag)",
+    )
     p.add_argument("--no-status", action="store_true", help="no live status line on stderr")
     p.add_argument(
         "--view",
@@ -52,7 +59,7 @@ def register(subparsers) -> None:
 
 def resolve(args: argparse.Namespace) -> Config:
     """Config with --port and output flags applied (pure; raises ConfigError)."""
-    cfg = load_config(args.config) if args.config else default_config()
+    cfg = require_boards(load_config(args.config)) if args.config else default_config()
     if len(args.port) > len(cfg.boards):
         raise ConfigError(
             cfg.source, "boards", f"{len(args.port)} --port given, config has {len(cfg.boards)} board(s)"
@@ -70,6 +77,10 @@ def run(args: argparse.Namespace) -> int:
         cfg, plan = plan_sim(resolve(args), args.scenario, args.seed, own_config=bool(args.config))
         if args.speed <= 0:
             raise ConfigError("--speed", "", f"{args.speed} is not positive")
+        if args.profile != "capskin" and not (args.record or cfg.outputs.record.path):
+            raise ConfigError(
+                "--profile", "", "needs a recording (--record FILE.mcap or [outputs.record] path)"
+            )
     except ConfigError as exc:
         print(f"capskin run: {exc}", file=sys.stderr)
         return 2
@@ -129,6 +140,7 @@ def _daemon(cfg: Config, args: argparse.Namespace, console=None, **sim) -> int:
     d = Daemon(
         cfg,
         record_path=args.record,
+        record_profile=args.profile,
         status=not args.no_status,
         stop_after_s=args.seconds,
         view=args.view,

@@ -3,7 +3,9 @@
 One thread, non-blocking polls, a short sleep when nothing arrived. SIGINT and SIGTERM end the
 loop; the outputs (and so the MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
-there is nothing left to serve and the run ends at once.
+there is nothing left to serve and the run ends at once. Each input's poll is an isolation boundary:
+an exception from one board or joint source is counted (`faults`) and the loop goes on; boards that
+are not live get "unknown" records on every output (`Pipeline.tick`).
 """
 
 from __future__ import annotations
@@ -16,11 +18,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from capskin.config import Config
-from capskin.joints.sources import FileJointSource, JointInput, UdpJointSource
+from capskin.joints.registry import build_joint_source
+from capskin.joints.sources import JointInput
+from capskin.link.isolation import Faults, safe_text
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
-from capskin.outputs.base import Fanout, RecorderSink
-from capskin.outputs.build import live_sinks
+from capskin.outputs.base import Fanout
+from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
 from capskin.record.mcap_writer import Recorder
 
@@ -32,6 +36,7 @@ IDLE_SLEEP_S = 0.002
 class Daemon:
     cfg: Config
     record_path: str = ""
+    record_profile: str = "capskin"  # or "ros2": the recording as a ROS 2 bag
     jsonl: bool = False
     status: bool = True
     device_joints: dict[str, Callable[[int], Sequence[float]]] = field(default_factory=dict)  # simulated arm
@@ -46,15 +51,14 @@ class Daemon:
     def build(self) -> None:
         cfg = self.cfg
         self.out = Fanout()
-        path = self.record_path or cfg.outputs.record.path
         self.recorder: Recorder | None = None
-        if path:
-            r = cfg.outputs.record
-            self.recorder = Recorder(path, r.flush_s, r.chunk_kb, r.rotate_mb, r.rotate_s)
-            self.out.add(RecorderSink(self.recorder))
-            self.out.metadata("run", run_metadata(cfg))
-        for sink in live_sinks(cfg.outputs, self.jsonl):
+        options = OutputOptions(self.record_path, self.jsonl, self.record_profile)
+        for name, sink in build_outputs(cfg, options):
             self.out.add(sink)
+            if name == "record":
+                self.recorder = sink.recorder
+        if self.recorder is not None:
+            self.out.metadata("run", run_metadata(cfg))
         self.joints: JointInput | None = None
         self.sources: list[Any] = []
         j = cfg.joints
@@ -65,16 +69,12 @@ class Daemon:
         self.pipeline = Pipeline(
             cfg, self.out, self.joints, device_joints=self.device_joints, command=self._command
         )
-        if self.joints is not None:
-            if j.source == "udp":
-                src = UdpJointSource(self.joints, j.udp_host, j.udp_port)
-                log.info("joints: UDP on %s:%d", *src.address)
-                self.sources.append(src)
-            elif j.source == "file":
-                self.sources.append(FileJointSource(self.joints, j.file, time.time()))
+        if self.joints is not None and (src := build_joint_source(self.joints, cfg)) is not None:
+            self.sources.append(src)
         for b in cfg.boards:
             self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
         self._by_name = {s.cfg.name: s for s in self.sessions}
+        self.faults = Faults("daemon")
         self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
         if self.view:
             from capskin.outputs.view import LiveView
@@ -92,19 +92,7 @@ class Daemon:
         failed: list[str] = []
         try:
             while not self._stop:
-                n = 0
-                for src in self.sources:
-                    n += src.poll()
-                for s in self.sessions:
-                    n += s.poll()
-                for s in self.sessions:
-                    note = self.board_notes.get(s.cfg.name)
-                    if note is not None:
-                        s.status.note = note()
-                if self.status_line is not None:
-                    self.status_line.update(
-                        [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
-                    )
+                n = self.step()
                 if self.stop_after_s and self._elapsed_s(start) >= self.stop_after_s:
                     break
                 if self.until is not None and self.until():
@@ -124,6 +112,32 @@ class Daemon:
         if failed:
             log.error("refused: %s (see the errors above)", ", ".join(failed))
         return 3 if failed else 0
+
+    def step(self) -> int:
+        """One pass of the loop: every input polled, unknown records, the status line; returns the
+        number of messages handled (0: the loop sleeps a little)."""
+        n = 0
+        for src in self.sources:
+            n += self._poll(src, type(src).__name__)
+        for s in self.sessions:
+            n += self._poll(s, s.cfg.name)
+        self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
+        for s in self.sessions:
+            note = self.board_notes.get(s.cfg.name)
+            if note is not None:
+                s.status.note = note()
+        if self.status_line is not None:
+            self.status_line.update(
+                [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
+            )
+        return n
+
+    def _poll(self, source: Any, name: str) -> int:
+        try:
+            return int(source.poll())
+        except Exception as exc:  # noqa: BLE001 - one input's failure never ends the run
+            self.faults.add(f"{name} poll failed", safe_text(exc))
+            return 0
 
     def _elapsed_s(self, start: float) -> float:
         if self.stop_clock == "board":  # simulated time: a loaded machine makes the run longer, not shorter
