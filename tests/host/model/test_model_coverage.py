@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from capskin.model import ModelConfig, PoseModelBank
+from capskin.model.basis import NEAR_CELL
 from capskin.model.fusion import MODE_LEARNING, MODE_MOVING, Fusion
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -49,17 +50,19 @@ def visits(draw):
     return poses, queries, links, draw(st.integers(1, 3))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(visits())
 def test_seen_implies_a_learnt_pose_in_the_same_coarse_cell(case):
-    """Invariant: if a pose is seen, some learnt pose is within one combination cell (span /
-    combo_bins) of it on every joint that moves the sensor at once (not joint by joint)."""
+    """Invariant: if a pose is seen, some learnt pose is within 1 + NEAR_CELL combination cells
+    (span / combo_bins) of it on every joint that moves the sensor at once (not joint by joint): its
+    own cell, or the cell across a boundary it is within NEAR_CELL of (basis.near_cells). The bound
+    was one cell before, which the near-boundary rule never kept (hypothesis found 1.03 cells)."""
     poses, queries, links, min_seen = case
     cfg = ModelConfig(min_seen=min_seen, min_samples=1, **NO_TRIGGER)
     bank = PoseModelBank(2, poses.shape[1], cfg, sensor_links=links)
     for q in poses:
         bank.update([68.0, 70.0], q)
-    cell_rad = SPAN_RAD / cfg.combo_bins
+    cell_rad = (1 + NEAR_CELL) * SPAN_RAD / cfg.combo_bins
     for q in queries:
         step = bank.update([68.0, 70.0], q, learn=False)
         for k in range(2):
