@@ -60,7 +60,8 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     assert len(lines) == 100
     info, msgs = read_recording(rec)
     assert info.truncated
-    decided = [m.json()["seq"] for m in msgs if m.topic == "/capskin/decisions"]
+    recorded = [m.json() for m in msgs if m.topic == "/capskin/decisions"]
+    decided = [d["seq"] for d in recorded if "link" not in d]  # frame decisions (unknown ones have no seq)
     live_seqs = [m["seq"] for m in frame_records(lines)]
     assert decided[: len(live_seqs)] == live_seqs  # everything printed before the last flush is there
     r = subprocess.run(

@@ -94,7 +94,7 @@ def test_two_chip_board_reference_updates_and_chip_ids(tmp_path):
         CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 0, r.stderr
-    assert [json.loads(x) for x in r.stdout.splitlines()] == decisions
+    assert [json.loads(x) for x in r.stdout.splitlines()] == [json.loads(x) for x in live]  # unknown too
 
 
 def test_a_sensor_on_a_channel_the_board_lacks_is_refused(tmp_path):

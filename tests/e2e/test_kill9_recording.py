@@ -95,6 +95,7 @@ def test_kill_9_at_several_moments_then_recover(tmp_path, after_first_frame, del
         (m.topic, m.log_time_ns, m.data) for m in msgs
     ]
     recorded = [m.json() for m in msgs if m.topic == "/capskin/decisions"]
+    recorded = [d for d in recorded if "link" not in d]  # frame decisions (unknown records have no seq)
     assert [d["seq"] for d in recorded] == [d["seq"] for d in printed[: len(recorded)]]  # a prefix
     if printed:
         newest_recorded = recorded[-1]["timestamp"] if recorded else None
@@ -114,6 +115,6 @@ def test_kill_9_at_several_moments_then_recover(tmp_path, after_first_frame, del
             timeout=120,
         )
         assert b.returncode == 0 and a.stdout == b.stdout
-        replayed = [json.loads(x) for x in b.stdout.splitlines()]
+        replayed = [d for d in map(json.loads, b.stdout.splitlines()) if "link" not in d]
         assert replayed[: len(recorded)] == recorded  # (+1 if the cut fell between a frame and its decision)
         assert "capskin recover" in a.stderr  # the cut is detected and the way out named

@@ -108,18 +108,23 @@ def wait_for(cond, what: str, timeout_s: float = WAIT_S):
 
 
 class DaemonLines:
-    """The daemon's --jsonl decisions, read as they come (its stdout must keep draining)."""
+    """The daemon's --jsonl frame decisions, read as they come (its stdout must keep draining);
+    `unknown` counts its unknown records (board not live yet, or late), which have no seq."""
 
     def __init__(self, p: subprocess.Popen) -> None:
         import threading
 
-        self.p, self.lines = p, []
+        self.p, self.lines, self.unknown = p, [], 0
         self.t = threading.Thread(target=self._read, daemon=True)
         self.t.start()
 
     def _read(self) -> None:
         for line in self.p.stdout:
-            self.lines.append(json.loads(line))
+            m = json.loads(line)
+            if "link" in m:
+                self.unknown += 1
+            else:
+                self.lines.append(m)
 
     def stop(self) -> str:
         self.p.send_signal(signal.SIGINT)
@@ -184,6 +189,7 @@ def test_rmw_zenoh_joints_in_bad_ones_counted_decisions_out_as_ros2(tmp_path):
 
     by_seq = {m["seq"]: m for m in d.lines}
     frames = [r for r in got if r.get("type") == "capskin_msgs/msg/SkinFrame"]
+    frames = [r for r in frames if any(s["mode"] != "unknown" for s in r["msg"]["sensors"])]
     diags = [r for r in got if r.get("type") == "diagnostic_msgs/msg/DiagnosticArray"]
     assert frames and diags
     assert frames[0]["key"].startswith(
@@ -246,8 +252,9 @@ def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
             end(late)
     assert d.p.returncode == 0, err
     e, lt = records(early_out), records(late_out)
+    e = [r for r in e if "link" not in r.get("msg", {})]  # frame decisions (unknown records have no seq)
     e_dec = {(r["msg"]["seq"], r["msg"]["timestamp"]): r["msg"] for r in e if r["key"].endswith("/decisions")}
-    l_dec = [r["msg"] for r in lt]
+    l_dec = [r["msg"] for r in lt if "link" not in r["msg"]]
     assert all(r["key"] == "capskin/arm1/board0/decisions" for r in lt)
     assert l_dec[0]["seq"] > joined_after - 50  # it joined late: it never saw the start
     both = [m for m in l_dec if (m["seq"], m["timestamp"]) in e_dec]
@@ -323,8 +330,8 @@ def test_watch_shows_every_robot_and_says_when_one_falls_silent(tmp_path):
         robot_board, _, sensors = x.partition(" | ")
         assert robot_board.split(" ")[0] in ("arm1/board0", "arm2/board0")
         if " seq " in robot_board:
-            assert all(w_.split(":")[1] in ("clear", "prox", "CONTACT", "DEGRADED", "prox?", "CONTACT?")
-                       for w_ in sensors.split())  # fmt: skip
+            words = ("clear", "prox", "CONTACT", "DEGRADED", "prox?", "CONTACT?", "UNKNOWN")
+            assert all(w_.split(":")[1] in words for w_ in sensors.split())
 
 
 def test_watch_refuses_a_bad_pattern_and_endpoint():

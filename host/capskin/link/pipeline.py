@@ -237,6 +237,8 @@ class Pipeline:
         self.latest.update(sensors)
         self.n_unknown += 1
         msg = {"timestamp": now_s, "t": now_s, "board": board.name, "link": link, "sensors": sensors}
+        if self.joints is not None:  # the same fields as a frame's record; never known fresh here
+            msg["joints_stale"] = True if self.joints_stale is None else self.joints_stale
         self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(now_s))
 
     def _on_device(self, board: _Board, dm: DeviceMessage) -> dict[str, Any] | None:
