@@ -67,14 +67,11 @@ def direct_cost(history: int, rng: np.random.Generator, frames: int = 5) -> floa
     """Refit-every-sample baseline with `history` samples already in its window."""
     m = DirectPaperModel(1, N_JOINTS, CFG)
     for i in range(history):
-        q = pose(i)
-        u, _ = m.basis.grid_u(q)
-        m.basis.observe(q)
-        m.q.append(m.basis.on_grid(q))
+        u, _ = m.basis.scale(pose(i))
+        m.phi.append(m.basis.features(u))
         m.bins.append(m.basis.bin_of(u))
         m.cells.append(m.basis.cell_of(u))
         m.cc.append(rng.normal(0, 0.01, 1))
-    m.phi = [m.basis.features(m.basis.fit_u(q)) for q in m.q]
     m.win[0] = list(range(history))
     m.c0[:], m.has_c0[:], m.i = 68.0, True, history
     t0 = time.perf_counter()

@@ -74,9 +74,9 @@ max_age_s = 0.1               # joints older than this (or missing) pause the mo
 udp_host = "127.0.0.1"        # where the UDP joint listener binds
 udp_port = 9871
 file = ""                     # CSV file when source = "file"
-# range_rad = [[-2.9, 2.9]]     # [lo, hi] per joint, optional: the span of the model's coverage grid
-                              # (default -pi..pi; poses outside are never "seen"). The fit needs no
-                              # range: it scales itself to the poses seen (docs/daemon.md).
+# range_rad = [[-2.9, 2.9]]     # [lo, hi] per joint: the arm's working range (the pose polynomial is
+                              # scaled to it; default -pi..pi). Measured: a 2-joint sweep of +-0.5 rad
+                              # fits far better with it (README), but more poses read as "learning".
 
 [joints.zenoh]                # source = "zenoh": joints matched by name (JointState.name, [joints.map])
 topic = "/joint_states"

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capskin.model.basis import DirectionState, PoseBasis, default_masks
+from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
 
@@ -55,7 +55,7 @@ class ModelStep:
     score_draw: np.ndarray  # p_{k,draw}, eq. (22)
     event: np.ndarray  # EVENT_* this frame
     pose_ok: bool  # the joint angles were finite
-    above: np.ndarray | None = None  # learning fit, sample off its prediction by > hold_above_pf
+    above: np.ndarray | None = None  # learning fit, sample above its prediction + hold_above_pf
 
     @property
     def ok(self) -> np.ndarray:
@@ -101,7 +101,6 @@ class PoseModelBank:
             cfg.coverage_bins,
             cfg.combo_bins,
             cfg.combo_cells,
-            cfg.direction_terms,
         )
         k, p, nj, nb = n_sensors, self.basis.n_terms, n_joints, cfg.coverage_bins
         self.n_sensors, self.n_joints, self.n_terms = k, nj, p
@@ -123,8 +122,6 @@ class PoseModelBank:
             np.zeros(k),
             np.zeros((k, nj, nb)),
             np.zeros((k, nc), np.float32),
-            np.full((k, nj), np.inf),
-            np.full((k, nj), -np.inf),
         )
         self.i = 0  # index of the next frame
         self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
@@ -133,7 +130,6 @@ class PoseModelBank:
         self.i_resume = np.full(k, -1, dtype=np.int64)  # kept fit resumed here (gap since i_e^-)
         self._prev_q: np.ndarray | None = None
         self._prev_t: float | None = None
-        self._direction = DirectionState(nj, cfg.direction_relax_rad) if cfg.direction_terms else None
 
     def update(
         self,
@@ -150,9 +146,8 @@ class PoseModelBank:
         `learn` (all sensors or one flag per sensor) False: evaluate only, the sample is not learnt.
         `hold_above_pf` (None: the paper, learn everything): where the fit in charge is not yet
         trusted (not ready or pose not seen: no eq. (11) judges the sample), a sample more than this
-        above or below the fit's a priori prediction is not learnt (`above` in the step): the paper
-        assumes the environment unchanged while it learns, and a hand arriving then must not become
-        the reference; nor may a negative spike, which an unshrunk fit of few poses would follow.
+        above the fit's a priori prediction is not learnt (`above` in the step): the paper assumes the
+        environment unchanged while it learns, and a hand arriving then must not become the reference.
         `release` True for a sensor: such samples are still reported `above` but learnt (Fusion: a
         level that stays is the environment).
         `hold_candidate` True for a sensor (None: the paper): its arbitration scores nothing this
@@ -171,20 +166,12 @@ class PoseModelBank:
         if cfg.velocity_terms and t_s is None:
             raise ValueError("velocity_terms needs t_s on every update")
         pose_ok = bool(np.all(np.isfinite(q)))
-        v = d = None
-        qg = np.zeros(self.n_joints)
         if pose_ok:
-            u, inside = b.grid_u(q)
+            u, inside = b.scale(q)
+            phi = b.features(u, self._velocity(q, t_s))
             bins = b.bin_of(u)
             cell = b.cell_of(u)
             near = b.near_cells(u)
-            rebase = b.observe(q)
-            if rebase is not None:
-                self._rebase(rebase)
-            v = self._velocity(q, t_s)
-            d = None if self._direction is None else self._direction.step(q)
-            qg = b.on_grid(q)
-            phi = b.features(b.fit_u(q), v, d)
         else:
             phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
             bins = np.zeros(self.n_joints, dtype=np.int64)
@@ -199,15 +186,9 @@ class PoseModelBank:
         cc = np.where(valid, c - self.c0_pf, 0.0)
         c_safe = np.where(valid, c, self.c0_pf)
 
+        pred_g = self.c0_pf + self.fits.predict(phik)
+        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
         split, fits = self.split, self.fits
-        # a priori, each fit at the pose clipped to the box of poses it has learnt (basis.py)
-        phik_g, phik_o = phik, phik
-        if pose_ok:
-            phik_g = self._rows_in_box(phik, qg, fits.lo, fits.hi, v, d)
-            if split.any():
-                phik_o = self._rows_in_box(phik, qg, self.old.lo, self.old.hi, v, d)
-        pred_g = self.c0_pf + fits.predict(phik_g)
-        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik_o, self.theta_old)
         seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, near)
         if split.any():
             seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, near)
@@ -218,9 +199,9 @@ class PoseModelBank:
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
         above = np.zeros(self.n_sensors, dtype=bool)
         if hold_above_pf is not None:  # learning, nothing judges the sample: do not learn a rise
-            with np.errstate(invalid="ignore"):  # a drop too: one outlier must not bend a fit of few poses
-                off = np.abs(c_safe - pred_g) > hold_above_pf
-            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & off
+            with np.errstate(invalid="ignore"):
+                rise = c_safe - pred_g > hold_above_pf
+            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
         # eqs. (14)-(22): score old fit, candidate, or draw
         scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
         if hold_candidate is not None:  # the arbitration waits: no points for old, candidate or draw
@@ -258,7 +239,7 @@ class PoseModelBank:
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
             & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
         )
-        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64), qg)
+        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64))
         self.i += 1
         return step
 
@@ -274,7 +255,6 @@ class PoseModelBank:
             self.theta_old[t], _ = fits.solve(t, st)
             self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
             self.old.cells[t] = st.cells
-            self.old.lo[t], self.old.hi[t] = st.lo, st.hi
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -291,7 +271,13 @@ class PoseModelBank:
             self._clear_scores(won_new)
             event[won_new] = EVENT_ADOPTED
         if won_old.size:  # old fit kept; samples after i_e^- are ignored, learning resumes now
-            st = self._old_stats(won_old)
+            st = FitStats(
+                self.old.gd[won_old],
+                self.old.r[won_old],
+                self.old.n[won_old],
+                self.old.hist[won_old].copy(),
+                self.old.cells[won_old].copy(),
+            )
             theta, inv = fits.solve(won_old, st)
             fits.restore(won_old, st, theta, inv)
             self.split[won_old] = False
@@ -303,44 +289,6 @@ class PoseModelBank:
             self.i_e_plus[draw] = i
             self._clear_scores(draw)
             event[draw] = EVENT_DRAW
-
-    def _rows_in_box(
-        self,
-        phik: np.ndarray,
-        qg: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-        v: np.ndarray | None,
-        d: np.ndarray | None,
-    ) -> np.ndarray:
-        """phi_k at the pose clipped to each sensor's box (rows of sensors whose box holds the pose,
-        or that have learnt nothing, are phik's)."""
-        out = np.any((qg < lo) | (qg > hi), axis=1) & np.all(lo <= hi, axis=1)
-        if not out.any():
-            return phik
-        idx = np.flatnonzero(out)
-        rows = phik.copy()
-        b = self.basis
-        # sensors of one window share one box: evaluate each distinct clipped pose once
-        poses, which = np.unique(np.clip(qg, lo[idx], hi[idx]), axis=0, return_inverse=True)
-        rows[idx] = b.features_rows(b.fit_u(poses), v, d)[which.reshape(idx.size)] * self.fits.tmask[idx]
-        return rows
-
-    def _rebase(self, a: np.ndarray) -> None:
-        """The basis grew (phi_new = A phi_old): carry the growing and the frozen fits over exactly."""
-        self.fits.rebase(a)
-        at = a.T
-        self.old.gd = a @ self.old.gd @ at
-        self.old.r = (self.old.r @ at) * self.fits.tmask
-        frozen = np.flatnonzero(self.split)
-        if frozen.size:
-            self.theta_old[frozen], _ = self.fits.solve(frozen, self._old_stats(frozen))
-
-    def _old_stats(self, idx: np.ndarray) -> FitStats:
-        o = self.old
-        return FitStats(
-            o.gd[idx], o.r[idx], o.n[idx], o.hist[idx].copy(), o.cells[idx].copy(), o.lo[idx], o.hi[idx]
-        )
 
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0

@@ -49,11 +49,9 @@ class ModelConfig:
     epsilon_s: float | None = None  # epsilon in seconds (paper: 1.5 s)
     degree: int = 4  # total degree of the polynomial in the scaled joint angles
     max_interaction: int | None = None  # most joints in one term (None: all; 1: additive model)
-    ridge: float = 1e-4  # ridge weight on every coefficient, in units of one unit-feature sample (basis.py)
+    ridge: float = 1e-2  # ridge weight on every coefficient, in units of one unit-feature sample
     velocity_terms: bool = False  # add one linear term per joint in scaled joint velocity
     velocity_scale_rad_s: float = 1.0  # joint speed mapped to feature value 1 (clipped at +-1)
-    direction_terms: bool = False  # add one term per joint: its direction of travel (basis.DirectionState)
-    direction_relax_rad: float = 0.1  # travel after a turn over which the direction turns over (0: a sign)
     coverage_bins: int = 32  # bins over each joint's range for "has the model seen this pose"
     min_seen: int = 3  # samples in the pose's bin (or a neighbour) for the pose to count as seen
     combo_bins: int = 8  # joint-combination grid: cells per joint over a sensor's joints ("seen together")
@@ -78,7 +76,6 @@ class ModelConfig:
             _int_at_least("max_interaction", self.max_interaction, 1)
         _positive("ridge", self.ridge)
         _positive("velocity_scale_rad_s", self.velocity_scale_rad_s)
-        _non_negative("direction_relax_rad", self.direction_relax_rad)
         _int_in("coverage_bins", self.coverage_bins, 1, MAX_BINS)
         _int_at_least("min_seen", self.min_seen, 0)
         _int_in("combo_bins", self.combo_bins, 1, MAX_COMBO_BINS)

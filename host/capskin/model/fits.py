@@ -1,9 +1,5 @@
 """Batched incremental ridge least squares: one growing fit per sensor, updated for all K at once.
 
-The ridge is tiny (ModelConfig.ridge): it only keeps directions the data has not excited at 0;
-the basis is conditioned by following the poses seen (basis.py), and `rebase` carries every
-statistic exactly through a change of that basis.
-
 Each sensor has one fit that grows with new samples (the active fit f_{k;i_s,i} of eq. (10), or
 the candidate f_{k;i_e^+,i} of eq. (15) while arbitrating). Two forms are kept:
 
@@ -36,8 +32,6 @@ class FitStats:
     n: np.ndarray  # (m,) samples
     hist: np.ndarray  # (m, L, B) samples per coverage bin per joint
     cells: np.ndarray  # (m, C) samples per joint-combination cell (float32 counts)
-    lo: np.ndarray  # (m, L) box of the poses learnt (on the grid); empty: lo = inf > hi = -inf
-    hi: np.ndarray
 
 
 class GrowingFits:
@@ -73,9 +67,6 @@ class GrowingFits:
         self.n = np.zeros(k)
         self.hist = np.zeros((k, n_joints, bins))
         self.cells = np.zeros((k, n_cells), dtype=np.float32)
-        self.lo, self.hi = np.full((k, n_joints), np.inf), np.full((k, n_joints), -np.inf)
-        # the same box without the samples still in the ring (the box of `split_off`'s window)
-        self.lag_lo, self.lag_hi = self.lo.copy(), self.hi.copy()
         self._rows = np.arange(k)
         # groups: sensor k uses offset gs[g[k]] (window G = gc - gs) and inverse gpinv[g[k]]
         masks, first = np.unique(self.tmask, axis=0, return_inverse=True)
@@ -95,7 +86,6 @@ class GrowingFits:
         self._ring_c = np.zeros((ring_len, k))
         self._ring_bin = np.zeros((ring_len, n_joints), dtype=np.int64)
         self._ring_cell = np.zeros((ring_len, k), dtype=np.int64)
-        self._ring_q = np.zeros((ring_len, n_joints))
         self._ring_pos = 0
         self.refresh = refresh if refresh > 0 else max(1, math.ceil(k / 256))
         self._cursor = 0
@@ -148,21 +138,9 @@ class GrowingFits:
         cell: np.ndarray,
         cc: np.ndarray,
         w: np.ndarray,
-        q: np.ndarray,
     ) -> None:
-        """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor, pose q on
-        the grid) with weight w (1 learn, 0 skip)."""
-        learn = (w > 0)[:, None]
-        np.minimum(self.lo, q, out=self.lo, where=learn)
-        np.maximum(self.hi, q, out=self.hi, where=learn)
-        if self.ring_len:  # the frame leaving the ring joins the lagged box
-            j = self._ring_pos
-            out = (self._ring_w[j] > 0)[:, None]
-            np.minimum(self.lag_lo, self._ring_q[j], out=self.lag_lo, where=out)
-            np.maximum(self.lag_hi, self._ring_q[j], out=self.lag_hi, where=out)
-        else:
-            np.copyto(self.lag_lo, self.lo, where=learn)
-            np.copyto(self.lag_hi, self.hi, where=learn)
+        """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor) with weight
+        w (1 learn, 0 skip)."""
         if np.any(w):
             self._split_mixed(w)
             ng, pos = self._index(), self.g
@@ -196,7 +174,6 @@ class GrowingFits:
             self._ring_c[j] = cc
             self._ring_bin[j] = bins
             self._ring_cell[j] = cell
-            self._ring_q[j] = q
             self._ring_pos = (j + 1) % self.ring_len
         self._refresh_some()
 
@@ -221,8 +198,7 @@ class GrowingFits:
     def window(self, idx: np.ndarray) -> FitStats:
         """Sufficient statistics of the current growing window of sensors idx."""
         gd = self.gc[None] - self.gs[self.g[idx]]
-        r = self.rc[idx] - self.rs[idx]
-        return FitStats(gd, r, self.n[idx], self.hist[idx], self.cells[idx], self.lo[idx], self.hi[idx])
+        return FitStats(gd, self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx], self.cells[idx])
 
     def split_off(self, idx: np.ndarray) -> FitStats:
         """Statistics of the window without its last ring_len samples (eq. 12: up to i_e^- = i - eps)."""
@@ -233,7 +209,6 @@ class GrowingFits:
             st.gd = st.gd - np.einsum("jm,jpq->mpq", w, outer)
             st.r = st.r - np.einsum("jm,jp->mp", w * self._ring_c[:, idx], self._ring_phi) * self.tmask[idx]
             st.n = st.n - w.sum(axis=0)
-            st.lo, st.hi = self.lag_lo[idx], self.lag_hi[idx]
             st.hist = st.hist.copy()
             st.cells = st.cells.copy()
             rows = np.arange(idx.size)
@@ -261,8 +236,6 @@ class GrowingFits:
         self.n[idx] = 0.0
         self.hist[idx] = 0.0
         self.cells[idx] = 0.0
-        self.lo[idx], self.hi[idx] = np.inf, -np.inf
-        self.lag_lo[idx], self.lag_hi[idx] = np.inf, -np.inf
         self._ring_w[:, idx] = 0.0
 
     def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
@@ -277,25 +250,7 @@ class GrowingFits:
         self.n[idx] = st.n
         self.hist[idx] = st.hist
         self.cells[idx] = st.cells
-        self.lo[idx], self.hi[idx] = st.lo, st.hi
-        self.lag_lo[idx], self.lag_hi[idx] = st.lo, st.hi
         self._ring_w[:, idx] = 0.0
-
-    def rebase(self, a: np.ndarray) -> None:
-        """The basis changed to phi_new = A phi_old (`PoseBasis.observe`): carry the statistics over
-        exactly (G -> A G A^T, r_k -> mask_k (A r_k): A maps a term only to terms on its own
-        joints, so a sensor's masked terms stay its own), then re-solve every fit from them."""
-        at = a.T
-        self.gc = a @ self.gc @ at
-        self.gs = a @ self.gs @ at
-        self.rc = (self.rc @ at) * self.tmask
-        self.rs = (self.rs @ at) * self.tmask
-        self._ring_phi = self._ring_phi @ at
-        self._index()
-        groups, rep, pos = np.unique(self.g, return_index=True, return_inverse=True)
-        _, inv = self.solve(rep, self.window(rep))
-        self.gpinv[groups] = inv
-        self.theta = np.einsum("kpq,kq->kp", inv[pos.reshape(self.k)], self.rc - self.rs)
 
     def _refresh_some(self) -> None:
         """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).

@@ -201,8 +201,8 @@ class Fusion:
             learn = self.bank.config.learn_while_still
             if device is not None:  # do not learn what the device sees as an object (cf. its freeze)
                 learn = learn & ~(device.contact | (device.proximity > 0))
-        # While learning nothing judges a sample (no eq. 11): a sample more than beta off the running
-        # fit (above or below), or in contact, is held out, so a hand arriving then is not learnt as the
+        # While learning nothing judges a sample (no eq. 11): a sample rising more than beta above the
+        # running fit, or in contact, is held out, so a hand arriving then is not learnt as the
         # environment (the paper's assumption made safe); one that stays gamma samples is the
         # environment after all (as the arbitration would adopt it, eqs. 18-22) and is learnt.
         mcfg = self.bank.config

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from capskin.model.bank import EVENT_ADOPTED, EVENT_DRAW, EVENT_KEPT, EVENT_TRIGGER, ModelStep, PoseModelBank
-from capskin.model.basis import DirectionState
 from capskin.model.config import ModelConfig
 
 
@@ -22,13 +21,9 @@ class DirectPaperModel:
         probe = PoseModelBank(n_sensors, n_joints, config, **kw)  # same basis, masks, validation
         if probe.config.velocity_terms:
             raise ValueError("DirectPaperModel has no velocity terms; use the bank")
-        cfg = probe.config
-        self._direction = DirectionState(n_joints, cfg.direction_relax_rad) if cfg.direction_terms else None
-        self.d: list[np.ndarray | None] = []  # direction state per frame (None: no direction terms)
         self.config, self.basis, self.n_min = probe.config, probe.basis, probe.n_min
         self.k, self.p = n_sensors, probe.n_terms
         self.tmask = probe.fits.tmask
-        self.q: list[np.ndarray | None] = []  # poses on the grid (phi is re-evaluated when the basis grows)
         self.phi: list[np.ndarray] = []
         self.bins: list[np.ndarray] = []
         self.cells: list[np.ndarray] = []  # joint-combination cell per sensor per frame
@@ -49,19 +44,6 @@ class DirectPaperModel:
         y = np.array([self.cc[j][k] for j in window])
         a = np.vstack([rows, np.sqrt(lam) * np.eye(self.p)])
         return np.linalg.lstsq(a, np.concatenate([y, np.zeros(self.p)]), rcond=None)[0]
-
-    def _at(
-        self, q: np.ndarray, window: list[int], phi: np.ndarray, k: int, d: np.ndarray | None
-    ) -> np.ndarray:
-        """phi_k at the pose clipped to the box of the window's poses (phi if it is in it or empty)."""
-        if not window or not np.all(np.isfinite(q)):
-            return phi * self.tmask[k]
-        poses = np.array([self.q[j] for j in window])
-        qg = self.basis.on_grid(q)
-        qc = np.clip(qg, poses.min(axis=0), poses.max(axis=0))
-        if np.array_equal(qc, qg):
-            return phi * self.tmask[k]
-        return self.basis.features(self.basis.fit_u(qc), None, d) * self.tmask[k]
 
     def _seen(
         self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, near: np.ndarray
@@ -89,18 +71,10 @@ class DirectPaperModel:
         q = np.asarray(angles_rad, dtype=np.float64)
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
-            u, inside = b.grid_u(q)
-            bins, cell, near = b.bin_of(u), b.cell_of(u), b.near_cells(u)
-            d = None if self._direction is None else self._direction.step(q)
-            if b.observe(q) is not None:  # the basis grew: evaluate every stored pose in the new one
-                self.phi = [
-                    np.zeros(self.p) if qj is None else b.features(b.fit_u(qj), None, dj)
-                    for qj, dj in zip(self.q, self.d, strict=True)
-                ]
-            phi = b.features(b.fit_u(q), None, d)
+            u, inside = b.scale(q)
+            phi, bins, cell, near = b.features(u), b.bin_of(u), b.cell_of(u), b.near_cells(u)
         else:
             phi, bins, inside = np.zeros(self.p), np.zeros(b.n_joints, np.int64), np.zeros(b.n_joints, bool)
-            d = None
             cell = np.zeros(self.k, np.int64)
             near = cell[:, None]
         with np.errstate(invalid="ignore"):
@@ -116,10 +90,10 @@ class DirectPaperModel:
         learn_k = np.broadcast_to(np.asarray(learn, dtype=bool), (self.k,))
         for k in range(self.k):
             ck = c[k] if valid[k] else self.c0[k]
-            # eq. (10), refitted from raw samples, a priori at the pose clipped to the fit's box
-            g = self.c0[k] + self._at(q, self.win[k], phi, k, d) @ self.fit(k, self.win[k])
+            phik = phi * self.tmask[k]
+            g = self.c0[k] + phik @ self.fit(k, self.win[k])  # eq. (10), refitted from raw samples
             split = self.split[k]
-            o = self.c0[k] + self._at(q, self.old[k], phi, k, d) @ self.fit(k, self.old[k]) if split else g
+            o = self.c0[k] + phik @ self.fit(k, self.old[k]) if split else g
             ref_win = self.old[k] if split else self.win[k]
             out["ref"][k] = o if split else g
             out["cand"][k] = g if (split and self.gap[k] == 0 and self.win[k]) else out["ref"][k]
@@ -163,8 +137,6 @@ class DirectPaperModel:
             learnt[k] = learn_k[k] and valid[k] and not (self.split[k] and self.gap[k] > 0)
         for k in np.flatnonzero(learnt):
             self.win[k].append(i)
-        self.q.append(b.on_grid(q) if pose_ok else None)
-        self.d.append(d)
         self.phi.append(phi)
         self.bins.append(bins)
         self.cells.append(cell)

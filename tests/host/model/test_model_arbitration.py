@@ -101,7 +101,6 @@ def scenario(draw):
         min_samples=draw(st.integers(1, 12)),
         min_seen=draw(st.integers(0, 3)),
         coverage_bins=draw(st.integers(1, 16)),
-        direction_terms=draw(st.booleans()),
     )
     n = draw(st.integers(20, 160))
     rng = np.random.default_rng(seed)

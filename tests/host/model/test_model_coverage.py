@@ -32,7 +32,7 @@ def test_each_joint_seen_but_never_together_is_not_seen():
     assert not apart.base_valid[0] and not apart.all_clear[0]
     # each joint's own histogram has seen 2.0 rad: only the combination check says no
     b = fusion.bank.basis
-    bins = b.bin_of(b.grid_u(np.array([2.0, 2.0]))[0])
+    bins = b.bin_of(b.scale(np.array([2.0, 2.0]))[0])
     assert np.all(fusion.bank.fits.hist[0, [0, 1], bins] >= 3)
     assert d.model.valid[0]
 
@@ -103,7 +103,7 @@ def test_a_path_clipping_a_cell_corner_is_seen_on_its_next_pass(corner, depth):
     # p(v) = corner + width * s * (depth/2 + v, depth/2 - v): inside the corner cell for |v| < depth/2
     path = [c + width * sgn * np.array([depth / 2 + v, depth / 2 - v]) for v in np.linspace(-1, 1, 41)]
     corner_pose = c + width * sgn * depth / 2
-    own = b.cell_of(b.grid_u(corner_pose)[0])[0]
+    own = b.cell_of(b.scale(corner_pose)[0])[0]
     for q in path:
         bank.update([68.0], q)
     assert bank.fits.cells[0, own] < 3  # a corner clip: too few samples in the corner cell itself

@@ -14,7 +14,6 @@ from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.basis import exponents, legendre_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from support.pose_curves import direction_states
 
 NO_TRIGGER = dict(beta_pf=1e9)  # the window is then simply every valid sample
 
@@ -32,18 +31,18 @@ def feature_rows(bank: PoseModelBank, angles: np.ndarray, t_s: np.ndarray | None
         v = None
         if b.velocity_terms:
             v = np.zeros(b.n_joints) if j == 0 else (q - angles[j - 1]) / (t_s[j] - t_s[j - 1])
-        rows.append(b.features(b.fit_u(q), v))
+        rows.append(b.features(b.scale(q)[0], v))
     return np.array(rows)
 
 
-def assert_matches_oracle(bank, angles, c, valid, t_s=None, rel=1e-6):
+def assert_matches_oracle(bank, angles, c, valid, t_s=None):
     rows = feature_rows(bank, angles, t_s)
     theta = bank.active_coefficients()
     for k in range(bank.n_sensors):
         sel = valid[:, k]
         y = c[sel, k] - bank.c0_pf[k]
         want = ridge_oracle(rows[sel] * bank.fits.tmask[k], y, bank.config.ridge)
-        tol = rel * max(1.0, np.max(np.abs(want))) + 1e-9
+        tol = 1e-6 * max(1.0, np.max(np.abs(want))) + 1e-9
         np.testing.assert_allclose(theta[k], want, rtol=0, atol=tol)
         pred = rows[-1] * bank.fits.tmask[k] @ theta[k]
         assert abs(pred - rows[-1] * bank.fits.tmask[k] @ want) < 1e-7 + 1e-9 * abs(pred)
@@ -97,43 +96,7 @@ def test_incremental_equals_oracle_with_velocity_terms(run):
     bank = PoseModelBank(run["c"].shape[1], run["angles"].shape[1], cfg)
     for t, q, c in zip(run["t"], run["angles"], run["c"], strict=True):
         bank.update(c, q, t_s=t)
-    # 1e-5: joints moving alike give near-equal velocity columns, which only the ridge (1e-4) separates
-    assert_matches_oracle(bank, run["angles"], run["c"], np.isfinite(run["c"]), run["t"], rel=1e-5)
-
-
-@settings(max_examples=15, deadline=None)
-@given(runs(), st.sampled_from([0.0, 0.1, 0.3]))
-def test_incremental_equals_oracle_with_direction_terms(run, relax_rad):
-    """Direction terms: the oracle's rows take each joint's state from support.pose_curves (its own
-    implementation of the play-type state). Compared on the fitted values at every pose learnt
-    (1e-6 pF): joints that always turn together give equal direction columns, which only the ridge
-    separates, so single coefficients are ill-determined while the fitted function is not."""
-    cfg = ModelConfig(
-        degree=min(run["degree"], 3), direction_terms=True, direction_relax_rad=relax_rad, **NO_TRIGGER
-    )
-    bank = PoseModelBank(run["c"].shape[1], run["angles"].shape[1], cfg)
-    for q, c in zip(run["angles"], run["c"], strict=True):
-        bank.update(c, q)
-    b = bank.basis
-    states = direction_states(run["angles"], relax_rad) if relax_rad else sign_states(run["angles"])
-    rows = np.array([b.features(b.fit_u(q), None, s) for q, s in zip(run["angles"], states, strict=True)])
-    valid = np.isfinite(run["c"])
-    theta = bank.active_coefficients()
-    for k in range(bank.n_sensors):
-        want = ridge_oracle(
-            rows[valid[:, k]] * bank.fits.tmask[k], run["c"][valid[:, k], k] - bank.c0_pf[k], cfg.ridge
-        )
-        fitted = rows[valid[:, k]] * bank.fits.tmask[k]
-        np.testing.assert_allclose(fitted @ theta[k], fitted @ want, rtol=0, atol=1e-6)
-
-
-def sign_states(q: np.ndarray) -> np.ndarray:
-    """relax 0: the sign of the last move, kept while a joint stands still."""
-    out = np.zeros_like(q)
-    for i in range(1, q.shape[0]):
-        step = np.sign(q[i] - q[i - 1])
-        out[i] = np.where(step != 0, step, out[i - 1])
-    return out
+    assert_matches_oracle(bank, run["angles"], run["c"], np.isfinite(run["c"]), run["t"])
 
 
 def test_fit_recovers_a_known_polynomial_of_the_pose():

@@ -202,9 +202,7 @@ def test_a_level_that_stays_while_learning_is_learnt_after_gamma_a_contact_never
         else:
             back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step
             assert not any(contact[:back]) and min(prox[on : on + gamma - 5]) > 0.5  # held out: proximity
-            # then learnt: the window holds poses 0..0.78 rad at both levels, which no function of
-            # the pose fits; the least-squares fit leaves 0.21 here (the old ridge-shrunk fit 0.15)
-            assert max(prox[on + gamma + 20 : back]) < 0.25
+            assert max(prox[on + gamma + 20 : back]) < 0.2  # then learnt
 
 
 def _settled_fusion(follow_pf_s: float | None = None) -> tuple[Fusion, np.ndarray]:
