@@ -46,7 +46,9 @@ def hello_of(ser: serial.Serial) -> Hello:
 
 def test_firmware_streams_samples_that_decode_to_the_simulated_capacitance():
     source = StepSource(before_pf=60.0, after_pf=75.0, at_s=1.5)
-    with VirtualBoard(source, fast=True) as board:
+    # fast mode ticks on while nobody reads: a history of 300 s keeps the last sample's pose however
+    # far ahead a loaded machine lets the board run before the lookup at the end
+    with VirtualBoard(source, fast=True, history=300_000) as board:
         board.wait_for_mode("app")
         with serial.serial_for_url(board.port, timeout=0.05) as ser:
             hello = hello_of(ser)
@@ -68,6 +70,7 @@ def test_firmware_streams_samples_that_decode_to_the_simulated_capacitance():
     last = samples[-1]
     angle = board.joint_angles_rad(last.t_us)
     assert angle[0] == pytest.approx(0.1 * last.t_us / 1e6, abs=0.002) and angle[1] == -0.5
+    assert board.joint_angles_rad(last.t_us - 400_000_000) == ()  # older than the history: no angles
 
 
 def test_real_time_pacing_never_runs_ahead_of_the_clock():

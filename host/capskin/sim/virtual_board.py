@@ -210,7 +210,8 @@ class VirtualBoard:
         """Angles of the simulated arm now, or at device time `t_us` (wrapping at 2**30).
 
         Ticks are `tick_us` apart, so the entry nearest `t_us` is found by index, not by search:
-        the daemon asks once per frame. Times outside the history give its oldest/newest entry."""
+        the daemon asks once per frame. A time outside the history gives () (no angles: the daemon
+        counts it and the joints go stale), never the nearest entry's angles for another pose."""
         with self._lock:
             if not self._angles:
                 return ()
@@ -219,7 +220,8 @@ class VirtualBoard:
                 return last
             back = ((last_t - (t_us & 0x3FFFFFFF) + 2**29) & 0x3FFFFFFF) - 2**29  # µs before the newest
             k = round(back / self.tick_us)
-            k = min(max(k, 0), len(self._angles) - 1)
+            if not 0 <= k < len(self._angles):
+                return ()
             return self._angles[-1 - k][1]
 
     def output_tail(self) -> bytes:
