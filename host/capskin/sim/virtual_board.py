@@ -94,7 +94,7 @@ class VirtualBoard:
         speed: float = 1.0,
         tick_us: int = 1000,
         heapsize: int = 2 * 1024 * 1024,
-        history: int = 4096,
+        history: int = 20_000,  # ticks of the simulated arm kept: 20 s, more than a host lags in fast mode
         batch_us: int = 10_000,
     ) -> None:
         if tick_us <= 0 or speed <= 0 or batch_us <= 0:
@@ -250,9 +250,10 @@ class VirtualBoard:
             sample = self.source.sample(t_us / 1e6)
             batch.append((t_us, [float(c) for c in sample.c_pf]))
             angles.append((t_us & 0x3FFFFFFF, tuple(float(a) for a in sample.angles_rad)))
+        with self._lock:  # before the ticks run: their frames may reach the host before the ack
+            self._angles.extend(angles)
         ack = self._link.tick(batch, timeout_s)
         with self._lock:
-            self._angles.extend(angles)
             self.t_us = batch[-1][0]
         self.ticks += count
         self.mode = str(ack.get("mode", "?"))
