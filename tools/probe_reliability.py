@@ -31,30 +31,22 @@ import cbor2
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "capskin"]
+sys.path.insert(0, str(ROOT / "tests"))
 
-from capskin.config import EXAMPLE_TOML, default_config  # noqa: E402
+from capskin.config import EXAMPLE_TOML  # noqa: E402
 from capskin.joints.sources import JointInput, UdpJointSource  # noqa: E402
 from capskin.link.fake_board import FakeBoard  # noqa: E402
-from capskin.link.pipeline import Pipeline  # noqa: E402
-from capskin.link.session import BoardSession  # noqa: E402
-from capskin.outputs.base import Fanout  # noqa: E402
 from capskin.outputs.status import sensor_state  # noqa: E402
 from capskin.paths import import_firmware_module  # noqa: E402
 from capskin.protocol import (  # noqa: E402
-    ChannelConfig,
-    Flag,
-    Hello,
     ProtocolError,
-    Sample,
     decode,
     encode,
     frame,
-    pf_to_counts,
 )
 from capskin.record.mcap_reader import read_recording  # noqa: E402
+from support.session_rig import CH, PERIOD_US, SessionRig, hello, sample  # noqa: E402
 
-CH = ChannelConfig("e0", 18000, 33000, 40_000_000, 2)
-PERIOD_US = 10_000
 HUGE = 10**4400
 POOL = [
     HUGE,
@@ -91,17 +83,6 @@ CMD_POOL = [
 ]
 
 
-def hello(**kw) -> Hello:
-    return dataclasses.replace(Hello("probe", "probe", 0x5449, 0x3055, (CH,) * 4, PERIOD_US, {}, 2060), **kw)
-
-
-def sample(seq: int) -> Sample:
-    raw, base = pf_to_counts(20.0, CH), pf_to_counts(20.0, CH)
-    return Sample(
-        seq % 65536, (seq * PERIOD_US) % 2**30, (raw,) * 4, (base,) * 4, (0,) * 4, (int(Flag.BASE_VALID),) * 4
-    )
-
-
 def hostile_payload(rng: random.Random) -> bytes:
     m = cbor2.loads(encode(sample(rng.randrange(65536))))
     how = rng.randrange(4)
@@ -120,62 +101,18 @@ def hostile_payload(rng: random.Random) -> bytes:
     return data if len(data) <= 2048 else cbor2.dumps({0: 1, 1: 2, 2: HUGE})
 
 
-class Link:
-    def __init__(self) -> None:
-        self.inbox = bytearray()
-
-    def read_available(self, limit: int = 65536) -> bytes:
-        data = bytes(self.inbox[:limit])
-        del self.inbox[:limit]
-        return data
-
-    def write(self, data: bytes) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-class Capture:
-    def __init__(self) -> None:
-        self.decisions: list[dict] = []
-
-    def send(self, topic, msg, t, p):
-        if topic == "/capskin/decisions":
-            self.decisions.append(msg)
-
-    def close(self):
-        pass
-
-
-class Rig:
-    """One board session and pipeline on an in-memory link and a simulated clock."""
+class Rig(SessionRig):
+    """The tests' session rig, counting what escapes a poll instead of raising it."""
 
     def __init__(self) -> None:
-        self.link, self.cap, self.now_ns = Link(), Capture(), 1_800_000_000 * 10**9
-        cfg = default_config()
-        self.pipe = Pipeline(cfg, Fanout([self.cap]))
-        self.session = BoardSession(
-            cfg.boards[0],
-            self.pipe.on_device,
-            self.pipe.on_event,
-            opener=lambda *a: self.link,
-            clock_ns=lambda: self.now_ns,
-        )
+        super().__init__()
         self.crashes = 0
 
-    def feed(self, data: bytes, steps: int = 1) -> None:
-        self.link.inbox += data
-        for _ in range(steps):
-            try:
-                self.session.poll()
-                self.pipe.tick(self.now_ns, {"board0": self.session.state})
-            except Exception:  # noqa: BLE001 - what the probe counts
-                self.crashes += 1
-            self.now_ns += PERIOD_US * 1000
-
-    def frames(self) -> list[dict]:
-        return [d for d in self.cap.decisions if "link" not in d]
+    def step(self) -> None:
+        try:
+            super().step()
+        except Exception:  # noqa: BLE001 - what the probe counts
+            self.crashes += 1
 
 
 def clear_without_c(decisions: list[dict]) -> int:
@@ -223,7 +160,7 @@ def probe_session_frames(n: int, rng: random.Random) -> dict:
         "class": "valid-CRC frames with hostile CBOR (session + pipeline)",
         "tried": n,
         "exits": rig.crashes,
-        "clear_unknown": clear_without_c(rig.cap.decisions),
+        "clear_unknown": clear_without_c(rig.decisions()),
         "good_lost": lost,
     }
 
@@ -282,7 +219,7 @@ def probe_hello(rng: random.Random) -> dict:
                 rig.feed(frame(encode(h)) + b"".join(frame(encode(sample(i))) for i in range(10)), 3)
                 tried += 1
                 refused += rig.session.state == "failed"
-                bad += clear_without_c(rig.cap.decisions)
+                bad += clear_without_c(rig.decisions())
                 crashes += rig.crashes
     return {
         "class": "hello with hostile constants (l_nh, c_tank, f_ref, fin_sel, period_us, params)",
@@ -298,11 +235,11 @@ def probe_unknown() -> dict:
     rig = Rig()
     rig.feed(b"", 1)
     rig.feed(frame(encode(hello())) + b"".join(frame(encode(sample(i))) for i in range(100)), 100)
-    start = len(rig.cap.decisions)
+    start = len(rig.decisions())
     last_frame_ns = rig.now_ns - 100 * PERIOD_US * 1000
     for _ in range(1200):
         rig.feed(b"")
-    gap = rig.cap.decisions[start:]
+    gap = rig.decisions()[start:]
     clear = sum(
         1 for d in gap for s in d["sensors"].values() if sensor_state(s) == "clear" or not s["degraded"]
     )

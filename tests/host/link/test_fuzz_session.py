@@ -8,84 +8,11 @@ import dataclasses
 import math
 
 import cbor2
-from capskin.config import default_config
-from capskin.link.pipeline import UNKNOWN_EVERY_S, Pipeline
-from capskin.link.session import BoardSession
-from capskin.outputs.base import Fanout
-from capskin.protocol import ChannelConfig, Flag, Hello, Sample, encode, frame, pf_to_counts
+from capskin.link.pipeline import UNKNOWN_EVERY_S
+from capskin.protocol import Flag, Sample, encode, frame
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-CH = ChannelConfig("e0", 18000, 33000, 40_000_000, 2)
-PERIOD_US = 10_000
-
-
-class Link:
-    """What the session opens: bytes queued by the test, writes ignored."""
-
-    def __init__(self) -> None:
-        self.inbox = bytearray()
-
-    def read_available(self, limit: int = 65536) -> bytes:
-        data = bytes(self.inbox[:limit])
-        del self.inbox[:limit]
-        return data
-
-    def write(self, data: bytes) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-class Capture:
-    def __init__(self) -> None:
-        self.msgs: list[tuple[str, object]] = []
-
-    def send(self, topic, msg, t, p):
-        self.msgs.append((topic, msg))
-
-    def close(self):
-        pass
-
-
-def hello(**changes) -> Hello:
-    h = Hello("fuzz-0.1", "fuzz", 0x5449, 0x3055, (CH,) * 4, PERIOD_US, {}, 2060)
-    return dataclasses.replace(h, **changes)
-
-
-def sample(seq: int, c_pf: float = 20.0) -> Sample:
-    raw = pf_to_counts(c_pf, CH)
-    base = pf_to_counts(20.0, CH)
-    flags = (int(Flag.BASE_VALID),) * 4
-    return Sample(seq, seq * PERIOD_US, (raw,) * 4, (base,) * 4, (0,) * 4, flags)
-
-
-class Rig:
-    def __init__(self) -> None:
-        cfg = default_config()
-        self.cfg = cfg
-        self.link = Link()
-        self.cap = Capture()
-        self.now_ns = 1_800_000_000 * 10**9
-        self.pipe = Pipeline(cfg, Fanout([self.cap]))
-        self.session = BoardSession(
-            cfg.boards[0],
-            self.pipe.on_device,
-            self.pipe.on_event,
-            opener=lambda port, baud: self.link,
-            clock_ns=lambda: self.now_ns,
-        )
-
-    def feed(self, data: bytes, steps: int = 1) -> None:
-        self.link.inbox += data
-        for _ in range(steps):
-            self.session.poll()
-            self.pipe.tick(self.now_ns, {self.session.cfg.name: self.session.state})
-            self.now_ns += PERIOD_US * 1000
-
-    def decisions(self) -> list[dict]:
-        return [m for t, m in self.cap.msgs if t == "/capskin/decisions"]
+from support.session_rig import CH, PERIOD_US, SessionRig, hello, sample
 
 
 def assert_never_clear_without_c(decisions: list[dict]) -> None:
@@ -134,15 +61,15 @@ def hostile_frames(draw) -> bytes:
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(hostile_frames(), min_size=1, max_size=5))
 def test_hostile_frames_are_counted_and_the_next_frames_are_decided(bad):
-    rig = Rig()
+    rig = SessionRig()
     rig.feed(b"", 1)  # opens the link, sends request_hello
     rig.feed(frame(encode(hello())) + b"".join(frame(encode(sample(i))) for i in range(5)))
     assert rig.session.state == "live"
-    before = len([d for d in rig.decisions() if "link" not in d])
+    before = len(rig.frames())
     for data in bad:
         rig.feed(data)
     rig.feed(b"".join(frame(encode(sample(100 + i))) for i in range(5)))
-    frames = [d for d in rig.decisions() if "link" not in d]
+    frames = rig.frames()
     assert [d["seq"] for d in frames[-5:]] == [100, 101, 102, 103, 104]  # still reporting
     assert len(frames) >= before + 5
     assert rig.session.state == "live"
@@ -164,7 +91,7 @@ def test_hostile_hello_constants_refuse_the_board_or_stay_honest(field, value, p
         h = hello(
             channels=(dataclasses.replace(CH, **{field: min(value, 3) if field == "fin_sel" else value}),) * 4
         )
-    rig = Rig()
+    rig = SessionRig()
     rig.feed(b"", 1)
     rig.feed(frame(encode(h)) + b"".join(frame(encode(sample(i))) for i in range(10)), 3)
     events = [m for t, m in rig.cap.msgs if t.endswith("/link")]
@@ -176,21 +103,21 @@ def test_hostile_hello_constants_refuse_the_board_or_stay_honest(field, value, p
 
 
 def test_zero_raw_or_base_with_base_valid_is_degraded():
-    rig = Rig()
+    rig = SessionRig()
     rig.feed(b"", 1)
     s = sample(1)
     zero = dataclasses.replace(
         s, raw=(0, s.raw[1], s.raw[2], s.raw[3]), base=(s.base[0], 0, s.base[2], s.base[3])
     )
     rig.feed(frame(encode(hello())) + frame(encode(zero)))
-    last = [d for d in rig.decisions() if "link" not in d][-1]["sensors"]
+    last = rig.frames()[-1]["sensors"]
     assert last["s0"]["c"] is None and last["s0"]["degraded"]
     assert last["s1"]["base"] is None and last["s1"]["degraded"]
     assert not last["s2"]["degraded"]
 
 
 def test_a_sample_with_fewer_channels_gives_an_unknown_record_not_a_crash():
-    rig = Rig()
+    rig = SessionRig()
     rig.feed(b"", 1)
     short = Sample(1, 10_000, (1,), (1,), (0,), (int(Flag.BASE_VALID),))
     rig.feed(frame(encode(hello())) + frame(encode(sample(0))) + frame(encode(short)))
@@ -201,7 +128,7 @@ def test_a_sample_with_fewer_channels_gives_an_unknown_record_not_a_crash():
 
 
 def test_unknown_records_at_10_hz_while_the_link_is_down_and_drops_sane_after_a_restart():
-    rig = Rig()
+    rig = SessionRig()
     rig.feed(b"", 1)
     rig.feed(frame(encode(hello())) + b"".join(frame(encode(sample(i))) for i in range(1000, 1050)), 50)
     start = len(rig.decisions())
