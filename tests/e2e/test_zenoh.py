@@ -223,6 +223,18 @@ def test_rmw_zenoh_joints_in_bad_ones_counted_decisions_out_as_ros2(tmp_path):
             assert (st["level"] == 2) == m["sensors"][sensor]["degraded"], st
 
 
+def heard_by_both(early_out: Path, late_out: Path) -> list[tuple[dict, dict]]:
+    """(late, early) pairs of the frame decisions both subscribers received, matched by
+    (seq, timestamp); unknown records have no seq and are left out."""
+    e_dec = {
+        (r["msg"]["seq"], r["msg"]["timestamp"]): r["msg"]
+        for r in records(early_out)
+        if r["key"].endswith("/decisions") and "link" not in r["msg"]
+    }
+    l_dec = [r["msg"] for r in records(late_out) if "link" not in r["msg"]]
+    return [(m, e_dec[(m["seq"], m["timestamp"])]) for m in l_dec if (m["seq"], m["timestamp"]) in e_dec]
+
+
 def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
     p_pub, p_daemon = free_port(), free_port()
     early_out, late_out = tmp_path / "early.jsonl", tmp_path / "late.jsonl"
@@ -244,6 +256,9 @@ def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
         d = daemon(cfg)  # restarted mid-run, same endpoints: both subscribers hear it again
         wait_for(lambda: count(d.lines, lambda m: not m["joints_stale"]) >= 20, "joints after the restart")
         wait_for(lambda: len(records(early_out)) > n_early + 20, "the early subscriber after the restart")
+        # Zenoh drops what a loaded subscriber cannot take (never blocks the daemon): wait until
+        # enough decisions reached both, rather than assume none were dropped.
+        wait_for(lambda: len(heard_by_both(early_out, late_out)) >= 20, "20 decisions both subscribers heard")
     finally:
         err = d.stop()
         end(pub)
@@ -251,14 +266,13 @@ def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
         if late is not None:
             end(late)
     assert d.p.returncode == 0, err
-    e, lt = records(early_out), records(late_out)
-    e = [r for r in e if "link" not in r.get("msg", {})]  # frame decisions (unknown records have no seq)
-    e_dec = {(r["msg"]["seq"], r["msg"]["timestamp"]): r["msg"] for r in e if r["key"].endswith("/decisions")}
+    lt = records(late_out)
+    e = [r for r in records(early_out) if "link" not in r.get("msg", {})]
     l_dec = [r["msg"] for r in lt if "link" not in r["msg"]]
     assert all(r["key"] == "capskin/arm1/board0/decisions" for r in lt)
     assert l_dec[0]["seq"] > joined_after - 50  # it joined late: it never saw the start
-    both = [m for m in l_dec if (m["seq"], m["timestamp"]) in e_dec]
-    assert len(both) >= 20 and all(m == e_dec[(m["seq"], m["timestamp"])] for m in both)
+    both = heard_by_both(early_out, late_out)
+    assert len(both) >= 20 and all(mine == theirs for mine, theirs in both)
     bridge_ros = [r for r in e if r["kind"] == "ros"]
     assert any(r["key"] == "capskin/arm1/board0/diagnostics" for r in bridge_ros)
     assert any(
