@@ -95,7 +95,9 @@ def dumps_config(cfg: Config) -> str:
             f"[joints.map.{m.name}]",
             {"from": m.source, "scale": m.scale, "offset_rad": m.offset_rad},
         )
-    _table(lines, "[model]", dict(cfg.model))
+    ms = cfg.model_state
+    state = {"state_file": ms.state_file, "save_interval_s": ms.save_interval_s} if ms.state_file else {}
+    _table(lines, "[model]", {**cfg.model, **state})
     o = cfg.outputs
     _table(lines, "[outputs]", {"status": o.status})
     r = o.record

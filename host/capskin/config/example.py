@@ -95,6 +95,8 @@ offset_rad = 0.0
 # epsilon_s = 1.5             # board's period_us converts them to samples
 # prox_debounce = 2           # reported proximity = min of the last N samples (1 = off): a one-
                               # conversion spike is no alarm; also without joints (device path)
+# state_file = "/var/lib/capskin/model.npz"  # the learnt pose models kept across restarts
+# save_interval_s = 60.0      # saved this often and at shutdown (0: at shutdown only)
 
 [outputs]
 status = true                 # live status line on stderr (frames/s, drops, CRC errors, states)

@@ -152,6 +152,18 @@ BAG_JOINT_KINDS = ("joint_state", "tf")
 
 
 @dataclass(frozen=True)
+class ModelStateConfig:
+    """`[model] state_file` / `save_interval_s`: where the learnt pose models are kept across restarts
+    (capskin.model.store); "" = not kept. Saved at shutdown and every save_interval_s (0: only then)."""
+
+    state_file: str = ""
+    save_interval_s: float = 60.0
+
+
+MODEL_STATE_KEYS = ("state_file", "save_interval_s")  # [model] keys that are not model parameters
+
+
+@dataclass(frozen=True)
 class BagConfig:
     """`capskin replay` of ROS 1 / ROS 2 bags: which topics hold the capacitances and the joints.
 
@@ -203,6 +215,7 @@ class Config:
     joints: JointsConfig = JointsConfig()
     outputs: OutputsConfig = OutputsConfig()
     model: dict[str, float] = field(default_factory=dict)
+    model_state: ModelStateConfig = ModelStateConfig()
     zenoh: ZenohConfig = ZenohConfig()
     bag: BagConfig = BagConfig()
 
@@ -534,7 +547,8 @@ def _model(t: _Table) -> dict[str, float]:
 
     out: dict[str, float] = {}
     for key in t.data:
-        out[key] = t.get(key, (int, float, bool), 0.0)
+        if key not in MODEL_STATE_KEYS:
+            out[key] = t.get(key, (int, float, bool), 0.0)
     try:
         configs_from_mapping(out)
     except ValueError as exc:
@@ -543,6 +557,13 @@ def _model(t: _Table) -> dict[str, float]:
         field_name = field_name.removeprefix("model.")
         raise t.fail(field_name, problem or text) from None
     return out
+
+
+def _model_state(t: _Table) -> ModelStateConfig:
+    return ModelStateConfig(
+        state_file=t.get("state_file", str, ""),
+        save_interval_s=t.number("save_interval_s", ModelStateConfig.save_interval_s, 0.0, 86400.0),
+    )
 
 
 def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
@@ -562,6 +583,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         joints=joints,
         outputs=_outputs(top.table("outputs")),
         model=_model(top.table("model")),
+        model_state=_model_state(top.table("model")),
         zenoh=_zenoh(top.table("zenoh")),
         bag=_bag(top.table("bag"), joints.names),
     )

@@ -23,6 +23,7 @@ from capskin.joints.sources import JointInput
 from capskin.link.isolation import Faults, safe_text
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
+from capskin.model.store import ModelStore
 from capskin.outputs.base import Fanout
 from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
@@ -66,8 +67,15 @@ class Daemon:
             self.joints = JointInput(j.names, j.max_age_s, j.mapping)
         if j.source == "sim" and not self.device_joints:
             raise ValueError('joints.source = "sim" needs a simulated board (a board with port "" or "sim")')
+        ms = cfg.model_state  # the learnt pose models: restored at each board's hello, saved below
+        self.model_store = ModelStore(ms.state_file, ms.save_interval_s)
         self.pipeline = Pipeline(
-            cfg, self.out, self.joints, device_joints=self.device_joints, command=self._command
+            cfg,
+            self.out,
+            self.joints,
+            device_joints=self.device_joints,
+            command=self._command,
+            model_store=self.model_store,
         )
         if self.joints is not None and (src := build_joint_source(self.joints, cfg)) is not None:
             self.sources.append(src)
@@ -122,6 +130,7 @@ class Daemon:
         for s in self.sessions:
             n += self._poll(s, s.cfg.name)
         self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
+        self.model_store.maybe_save(time.monotonic())
         for s in self.sessions:
             note = self.board_notes.get(s.cfg.name)
             if note is not None:
@@ -156,6 +165,7 @@ class Daemon:
             self.status_line.close()
         for s in self.sessions:
             s.close()
+        self.model_store.save()
         for src in self.sources:
             if hasattr(src, "close"):
                 src.close()

@@ -52,6 +52,7 @@ from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.contact import ProximityDebouncer
 from capskin.model.fusion import JUSTIFIED_REASONS, DeviceResult, Fusion
+from capskin.model.store import ModelStore
 from capskin.outputs.base import Fanout
 from capskin.paths import import_firmware_module
 from capskin.protocol import (
@@ -152,11 +153,13 @@ class Pipeline:
         record_raw: bool = True,
         device_joints: dict[str, DeviceJoints] | None = None,
         command: Command | None = None,
+        model_store: ModelStore | None = None,
     ):
         self.cfg, self.out, self.joints = cfg, out, joints
         self.record_raw = record_raw
         self.device_joints = dict(device_joints or {})
         self.command = command
+        self.model_store = model_store or ModelStore()  # without a state file: carry-over only
         self.commands_sent: dict[str, int] = {}  # command name -> count
         self.boards = {
             b.name: _Board(
@@ -286,10 +289,12 @@ class Pipeline:
         params = self._params_in_force(board)
         if board.fusion is not None and params == board.fusion_params:
             return
-        if board.fusion is not None:  # only when the board's values changed: the pose model restarts
+        if board.fusion is not None:  # only when the board's values changed: the fusion restarts
             log.warning("%s: board parameters now %s: host fusion restarts", board.name, _params_text(params))
-        board.fusion = self._fusion(board.name, len(board.sensors), params)
+        old, board.fusion = board.fusion, self._fusion(board.name, len(board.sensors), params)
         board.fusion_params = params
+        names = [s.name for s in board.sensors]  # the learnt pose model: carried over, or from the state file
+        self.model_store.adopt(board.name, board.fusion.bank, names, self.joints.names, None if old is None else old.bank)
 
     def _on_reference_update(self, board: _Board, ru: ReferenceUpdate, arrival_ns: int) -> None:
         """A JSON twin of the recorded frame on the link channel, in pF, for plotting tools."""

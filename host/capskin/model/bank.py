@@ -26,7 +26,7 @@ Choices the paper leaves open, made explicit:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +34,7 @@ import numpy as np
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
+from capskin.model.state import StateValue, load_object_state, object_state
 
 EVENT_NONE, EVENT_TRIGGER, EVENT_KEPT, EVENT_ADOPTED, EVENT_DRAW = 0, 1, 2, 3, 4
 
@@ -311,3 +312,16 @@ class PoseModelBank:
     def candidate_coefficients(self) -> np.ndarray:
         """(K, P) coefficients of the candidate (rows of sensors not arbitrating are meaningless)."""
         return self.fits.theta.copy()
+
+    def state(self) -> dict[str, StateValue]:
+        """The learnt state (fits, frozen fit, arbitration, counters): every array and scalar
+        attribute, found by enumeration (capskin.model.state); config and basis are what the bank
+        was built from, which a state file's fingerprint checks instead."""
+        return object_state(self, skip=_BUILT_FROM)
+
+    def load_state(self, state: Mapping[str, StateValue]) -> None:
+        """Restore a `state()` of a bank built alike; checked whole first (ValueError), then assigned."""
+        load_object_state(self, state, skip=_BUILT_FROM)
+
+
+_BUILT_FROM = ("config", "basis")

@@ -18,9 +18,12 @@ window ending at i_e^- = i - epsilon (eq. 12) without any raw history.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+
+from capskin.model.state import StateValue, load_object_state, object_state
 
 
 @dataclass
@@ -270,6 +273,14 @@ class GrowingFits:
         self.gpinv[groups] = inv
         r = self.rc[idx] - self.rs[idx]
         self.theta[idx] = np.einsum("mpq,mq->mp", inv[pos.reshape(idx.size)], r)
+
+    def state(self) -> dict[str, StateValue]:
+        """Every array and scalar attribute (capskin.model.state; the scratch buffer left out)."""
+        return object_state(self, skip=("_buf",))
+
+    def load_state(self, state: Mapping[str, StateValue]) -> None:
+        """Restore a `state()` of fits built alike; checked whole first (ValueError), then assigned."""
+        load_object_state(self, state, skip=("_buf",))
 
 
 def seen(
