@@ -294,7 +294,9 @@ class Pipeline:
         old, board.fusion = board.fusion, self._fusion(board.name, len(board.sensors), params)
         board.fusion_params = params
         names = [s.name for s in board.sensors]  # the learnt pose model: carried over, or from the state file
-        self.model_store.adopt(board.name, board.fusion.bank, names, self.joints.names, None if old is None else old.bank)
+        self.model_store.adopt(
+            board.name, board.fusion.bank, names, self.joints.names, None if old is None else old.bank
+        )
 
     def _on_reference_update(self, board: _Board, ru: ReferenceUpdate, arrival_ns: int) -> None:
         """A JSON twin of the recorded frame on the link channel, in pF, for plotting tools."""

@@ -92,9 +92,8 @@ def _checked(key: str, have: StateValue, value: StateValue) -> StateValue:
         if not isinstance(value, np.ndarray):
             raise ValueError(f"state {key}: expected an array, got {type(value).__name__}")
         if isinstance(have, np.ndarray) and (value.shape != have.shape or value.dtype != have.dtype):
-            raise ValueError(
-                f"state {key}: array {value.dtype}{list(value.shape)}, expected {have.dtype}{list(have.shape)}"
-            )
+            got, want = f"{value.dtype}{list(value.shape)}", f"{have.dtype}{list(have.shape)}"
+            raise ValueError(f"state {key}: array {got}, expected {want}")
         if have is not None and not isinstance(have, np.ndarray):
             raise ValueError(f"state {key}: expected a {type(have).__name__}, got an array")
         return value.copy()

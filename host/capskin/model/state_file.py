@@ -44,7 +44,9 @@ class BoardState:
     state: dict[str, StateValue]
 
 
-def fingerprint(bank: PoseModelBank, sensor_names: Sequence[str], joint_names: Sequence[str]) -> dict[str, Any]:
+def fingerprint(
+    bank: PoseModelBank, sensor_names: Sequence[str], joint_names: Sequence[str]
+) -> dict[str, Any]:
     """What a saved bank must share with this run's bank for its statistics to be reused (JSON)."""
     b = bank.basis
     doc = {
@@ -127,7 +129,7 @@ def read_state_file(path: str | Path) -> dict[str, BoardState]:
                 raise StateFileError(f"{path}: not a capskin model state file")
             if meta.get("version") != VERSION:
                 raise StateFileError(
-                    f"{path}: state file version {meta.get('version')!r}, this capskin reads version {VERSION}"
+                    f"{path}: state file version {meta.get('version')!r}, this capskin reads {VERSION}"
                 )
             arrays = {name: z[name] for name in z.files if name != META_KEY}
     except StateFileError:

@@ -36,7 +36,9 @@ class ModelStore:
     def __init__(self, state_file: str | Path = "", save_interval_s: float = 0.0) -> None:
         self.path = Path(state_file) if state_file else None
         self.save_interval_s = save_interval_s
-        self.banks: dict[str, tuple[PoseModelBank, list[str], list[str]]] = {}  # board -> bank, sensors, joints
+        self.banks: dict[
+            str, tuple[PoseModelBank, list[str], list[str]]
+        ] = {}  # board -> bank, sensors, joints
         self._saved: dict[str, BoardState] | None = None  # the file's entries (None: not read yet)
         self._unusable = False  # the file exists but cannot be read: kept aside at the first save
         self._last_save_s = -math.inf

@@ -91,7 +91,9 @@ def test_every_array_and_scalar_is_in_the_state_and_loaded():
     bank = make_bank(2, 2)
     feed(bank, frames(1, 80, 2, 2), 0)
     state = bank.state()
-    assert {"fits.gc", "fits.gpinv", "old.gd", "old.cells", "split", "score_old", "i", "_prev_q"} <= set(state)
+    assert {"fits.gc", "fits.gpinv", "old.gd", "old.cells", "split", "score_old", "i", "_prev_q"} <= set(
+        state
+    )
     assert "fits._buf" not in state  # scratch
     changed = {}
     for key, v in state.items():
@@ -142,7 +144,9 @@ def test_load_checks_everything_before_assigning():
 
 def same_value(a, b) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=True)
+        return (
+            isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=True)
+        )
     return a == b or (a != a and b != b)  # NaN scalars equal
 
 
@@ -266,7 +270,9 @@ def test_unusable_file_gives_a_fresh_model_and_one_line(tmp_path, caplog, make, 
         (SENSORS, JOINTS, ModelConfig(**{**SMALL.__dict__, "gamma": 7}), "model_config.gamma"),
     ],
 )
-def test_mismatched_file_gives_a_fresh_model_naming_the_difference(tmp_path, caplog, sensors, joints, cfg, named):
+def test_mismatched_file_gives_a_fresh_model_naming_the_difference(
+    tmp_path, caplog, sensors, joints, cfg, named
+):
     path = tmp_path / "model.npz"
     _valid_file(path)
     bank = make_bank(2, 1, cfg)

@@ -1,0 +1,79 @@
+"""`capskin run` with `[model] state_file`: a restarted daemon is not "learning" at poses it knows.
+
+The simulated demo arm swings joint1 from the first frame; a fresh pose model says "learning" until
+its fit is trusted there. Run once (the model is saved at shutdown), run again on the same scenario:
+the restored model is in charge from the first frame. Runs count simulated time (--fast --seconds),
+so a loaded machine makes them longer, not different.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+
+from capskin.config import default_config, dumps_config
+from capskin.config.schema import ModelStateConfig
+from capskin.link.simboard import plan_sim
+from capskin.model.state_file import read_state_file
+from support.daemon_process import CLI, frame_records
+
+SENSORS = ("link1", "link2")
+
+
+def _config(tmp_path, state_file) -> str:
+    cfg, _ = plan_sim(default_config(), "demo", 0, own_config=False)
+    cfg = dataclasses.replace(cfg, model_state=ModelStateConfig(str(state_file), 0.0))
+    path = tmp_path / "capskin.toml"
+    path.write_text(dumps_config(cfg))
+    return str(path)
+
+
+def _run(config: str, seconds: float) -> tuple[list[dict], str]:
+    r = subprocess.run(
+        CLI
+        + ["run", "--config", config, "--scenario", "demo", "--fast", "--seconds", str(seconds)]
+        + ["--jsonl", "--no-status"],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    return frame_records(r.stdout.splitlines()), r.stderr
+
+
+def _learning(frames: list[dict]) -> dict[int, set[str]]:
+    """seq -> sensors in mode "learning" (seq counts frames from the board's start, in both runs)."""
+    return {f["seq"]: {s for s in SENSORS if f["sensors"][s]["mode"] == "learning"} for f in frames}
+
+
+def test_restarted_daemon_knows_the_poses_it_learnt(tmp_path):
+    state = tmp_path / "state" / "model.npz"
+    config = _config(tmp_path, state)
+    first, err1 = _run(config, 12)
+    assert "restored" not in err1
+    assert state.exists(), err1[-2000:]
+    saved = read_state_file(state)
+    assert set(saved) == {"board0"} and saved["board0"].state["i"] >= 1100  # 12 s of 10 ms frames
+    learning1 = _learning(first)
+    start = min(learning1)
+    assert learning1[start] == set(SENSORS)  # a fresh model learns at the arm's first poses
+
+    second, err2 = _run(config, 12)
+    assert "board0: pose model restored from" in err2, err2[-2000:]
+    learning2 = _learning(second)
+    assert learning2[start] == set(), second[0]  # the same first poses: the model is in charge
+    for seq, names in learning2.items():  # learning again only where the first run learnt too
+        assert names <= learning1.get(seq, set(SENSORS)), (seq, names)
+    assert sum(map(len, learning2.values())) < sum(map(len, learning1.values()))
+    assert read_state_file(state)["board0"].state["i"] > saved["board0"].state["i"]  # saved again, longer
+
+
+def test_corrupt_state_file_is_one_line_and_a_fresh_model(tmp_path):
+    state = tmp_path / "model.npz"
+    state.write_bytes(b"PK\x03\x04 this is not a whole zip file")
+    frames, err = _run(_config(tmp_path, state), 2)
+    lines = [x for x in err.splitlines() if "model state" in x]
+    assert len(lines) == 1 and "unreadable" in lines[0] and "fresh" in lines[0], err[-2000:]
+    assert _learning(frames)[min(f["seq"] for f in frames)] == set(SENSORS)  # learning from scratch
+    assert (tmp_path / "model.npz.unusable").read_bytes().startswith(b"PK\x03\x04 this")
+    assert set(read_state_file(state)) == {"board0"}  # the fresh model was saved at shutdown
