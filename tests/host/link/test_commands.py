@@ -13,6 +13,7 @@ from capskin.link.pipeline import RECAL_MIN_INTERVAL_S, Pipeline
 from capskin.link.session import BoardSession, DeviceMessage
 from capskin.outputs.base import Fanout
 from capskin.protocol import Flag, MotionMode, Recalibrate, SetMotionMode, encode
+from support.fake_frames import feed_fake_board
 
 
 def _angle(t: float) -> float:
@@ -46,18 +47,13 @@ def _run(seconds: float, flags_of=lambda t: 0):
     cfg = _cfg()
     cmds = Commands()
     pipe = Pipeline(cfg, Fanout(), JointInput(("j1",), 0.1), command=cmds)
-    t0_ns = 1_000_000_000_000
-    pipe.on_device(DeviceMessage("board0", b"", fb.hello(), t0_ns))
-    out = []
-    for k in range(int(seconds / fb.period_s)):
-        t = k * fb.period_s
-        fb.seq = k
-        s = fb.sample(t)
+
+    def edit(t, s):
         extra = flags_of(t)
-        if extra:
-            s = dataclasses.replace(s, flags=tuple(f | extra for f in s.flags))
         cmds.t = t
-        out.append(pipe.on_device(DeviceMessage("board0", encode(s), s, t0_ns + int(t * 1e9))))
+        return dataclasses.replace(s, flags=tuple(f | extra for f in s.flags)) if extra else s
+
+    out = feed_fake_board(pipe, fb, seconds, 1_000_000_000_000, edit)
     return pipe, cmds, out
 
 

@@ -12,9 +12,8 @@ from capskin.config import JointsConfig, default_config
 from capskin.joints.sources import JointInput
 from capskin.link.fake_board import FakeBoard
 from capskin.link.pipeline import Pipeline
-from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout
-from capskin.protocol import encode
+from support.fake_frames import feed_fake_board
 
 T0_NS = 1_000_000_000_000
 
@@ -40,16 +39,9 @@ def _board(params: dict, period_s: float = 0.01) -> FakeBoard:
 
 
 def _connect_and_run(pipe: Pipeline, fb: FakeBoard, seconds: float, t0_ns: int) -> list[dict]:
-    pipe.on_device(DeviceMessage("board0", b"", fb.hello(), t0_ns))
-    out = []
-    for k in range(int(seconds / fb.period_s)):
-        t = k * fb.period_s
-        fb.seq = k
-        s = fb.sample(t)
-        d = pipe.on_device(DeviceMessage("board0", encode(s), s, t0_ns + int(t * 1e9)))
-        assert d is not None
-        out.append(d)
-    return out
+    out = feed_fake_board(pipe, fb, seconds, t0_ns)
+    assert all(d is not None for d in out)
+    return out  # type: ignore[return-value]
 
 
 def test_new_contact_parameters_keep_the_learnt_pose_model(caplog):
