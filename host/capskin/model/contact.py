@@ -35,13 +35,22 @@ class ProximityDebouncer:
         self._last = np.zeros((max(samples - 1, 0), n_sensors))  # the previous samples' levels
         self._pos = 0
 
+    def reset(self) -> None:
+        """As built: no earlier levels (they read as 0)."""
+        self._last[:] = 0.0
+        self._pos = 0
+
     def update(self, prox: np.ndarray) -> np.ndarray:
+        """Levels are clipped to 0..1; one that is not finite says nothing, so it is reported as 1
+        (unknown is never "nothing near") and does not lower the levels after it."""
+        unknown = ~np.isfinite(prox)
+        level = np.where(unknown, 1.0, np.clip(prox, 0.0, 1.0))
         if not self._last.shape[0]:
-            return prox
-        out = np.minimum(prox, self._last.min(axis=0))
-        self._last[self._pos] = prox
+            return level
+        out = np.minimum(level, self._last.min(axis=0))
+        self._last[self._pos] = level
         self._pos = (self._pos + 1) % self._last.shape[0]
-        return out
+        return np.where(unknown, 1.0, out)
 
 
 class ContactDebouncer:
@@ -54,10 +63,17 @@ class ContactDebouncer:
         self.run = np.zeros(n_sensors, dtype=np.int64)  # consecutive samples above touch (capped)
         self.state = np.zeros(n_sensors, dtype=bool)
 
+    def reset(self) -> None:
+        """As built: no contact, no run."""
+        self.run[:] = 0
+        self.state[:] = False
+
     def update(self, c_pf: np.ndarray, base_pf: np.ndarray, usable: np.ndarray) -> np.ndarray:
-        """Contact after this sample; `usable` False holds run and state (the sample says nothing)."""
+        """Contact after this sample; `usable` False, or a difference that is not finite, holds run
+        and state (the sample says nothing)."""
         with np.errstate(invalid="ignore"):
             dc = c_pf - base_pf
+            usable = usable & np.isfinite(dc)
             above = usable & (dc > self.touch_pf)
             clear = usable & ~(dc > self.touch_pf) & ~(dc > self.clear_pf)
         below = usable & ~above

@@ -130,6 +130,10 @@ class MotionDetector:
     def settled(self, t_s: float) -> bool:
         return not self.moving and t_s - self.t_stop_s >= self.cfg.settle_s
 
+    def reset(self) -> None:
+        """As built: not moving, no previous sample."""
+        self.__init__(self.cfg)  # type: ignore[misc]
+
 
 class Fusion:
     """Runs the pose model bank and combines it with the device's result, one frame per `step`."""
@@ -142,6 +146,7 @@ class Fusion:
         config: FusionConfig | None = None,
         **bank_kw,
     ) -> None:
+        self._built_with = (n_sensors, n_joints, model, config, bank_kw)  # for reset()
         self.config = config or FusionConfig()
         self.bank = PoseModelBank(n_sensors, n_joints, model, **bank_kw)
         self.motion = MotionDetector(self.config)
@@ -159,6 +164,11 @@ class Fusion:
         self._justified = np.zeros(n_sensors, dtype=bool)  # a justified device update not yet applied
         self._last_t_s = math.nan
         self._knew_pose = np.zeros(n_sensors, dtype=bool)  # the fit in charge was trusted last frame
+
+    def reset(self) -> None:
+        """As built: a fresh pose model (learning), no motion, no debounce history."""
+        n_sensors, n_joints, model, config, bank_kw = self._built_with
+        self.__init__(n_sensors, n_joints, model, config, **bank_kw)  # type: ignore[misc]
 
     def _follow(
         self,
