@@ -15,6 +15,7 @@ from capskin.config import default_config, dumps_config
 from capskin.config.schema import ModelStateConfig
 from capskin.link.simboard import plan_sim
 from capskin.model.state_file import read_state_file
+from capskin.record.mcap_reader import read_recording
 from support.daemon_process import CLI, frame_records
 
 SENSORS = ("link1", "link2")
@@ -28,11 +29,11 @@ def _config(tmp_path, state_file) -> str:
     return str(path)
 
 
-def _run(config: str, seconds: float) -> tuple[list[dict], str]:
+def _run(config: str, seconds: float, *extra: str) -> tuple[list[dict], str]:
     r = subprocess.run(
         CLI
         + ["run", "--config", config, "--scenario", "demo", "--fast", "--seconds", str(seconds)]
-        + ["--jsonl", "--no-status"],
+        + ["--jsonl", "--no-status", *extra],
         capture_output=True,
         text=True,
         timeout=240,
@@ -58,7 +59,8 @@ def test_restarted_daemon_knows_the_poses_it_learnt(tmp_path):
     start = min(learning1)
     assert learning1[start] == set(SENSORS)  # a fresh model learns at the arm's first poses
 
-    second, err2 = _run(config, 12)
+    rec = tmp_path / "second.mcap"
+    second, err2 = _run(config, 12, "--record", str(rec))
     assert "board0: pose model restored from" in err2, err2[-2000:]
     learning2 = _learning(second)
     assert learning2[start] == set(), second[0]  # the same first poses: the model is in charge
@@ -66,6 +68,15 @@ def test_restarted_daemon_knows_the_poses_it_learnt(tmp_path):
         assert names <= learning1.get(seq, set(SENSORS)), (seq, names)
     assert sum(map(len, learning2.values())) < sum(map(len, learning1.values()))
     assert read_state_file(state)["board0"].state["i"] > saved["board0"].state["i"]  # saved again, longer
+    # the recording says so, and its replay (which starts the model fresh) warns that it may differ
+    info, _ = read_recording(rec)
+    assert info.metadata["model_state:board0"]["restored_from"] == str(state)
+    rp = subprocess.run(
+        CLI + ["replay", str(rec), "--jsonl", "--no-progress"], capture_output=True, text=True, timeout=240
+    )
+    assert rp.returncode == 0, rp.stderr[-2000:]
+    assert "restored the pose model of board0 from a state file" in rp.stderr
+    assert not state.with_name("model.npz.unusable").exists()  # replay never touched the live file
 
 
 def test_corrupt_state_file_is_one_line_and_a_fresh_model(tmp_path):

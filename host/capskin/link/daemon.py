@@ -23,7 +23,7 @@ from capskin.joints.sources import JointInput
 from capskin.link.isolation import Faults, safe_text
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
-from capskin.model.store import ModelStore
+from capskin.model.store import MODEL_STATE_METADATA, ModelStore
 from capskin.outputs.base import Fanout
 from capskin.outputs.registry import OutputOptions, build_outputs
 from capskin.outputs.status import StatusLine, render
@@ -68,7 +68,7 @@ class Daemon:
         if j.source == "sim" and not self.device_joints:
             raise ValueError('joints.source = "sim" needs a simulated board (a board with port "" or "sim")')
         ms = cfg.model_state  # the learnt pose models: restored at each board's hello, saved below
-        self.model_store = ModelStore(ms.state_file, ms.save_interval_s)
+        self.model_store = ModelStore(ms.state_file, ms.save_interval_s, self._note_restore)
         self.pipeline = Pipeline(
             cfg,
             self.out,
@@ -152,6 +152,10 @@ class Daemon:
         if self.stop_clock == "board":  # simulated time: a loaded machine makes the run longer, not shorter
             return self.pipeline.decided_span_s()
         return time.monotonic() - start
+
+    def _note_restore(self, board: str, note: dict[str, str]) -> None:
+        """A recording says its pose model did not start fresh (replay starts it fresh: it warns)."""
+        self.out.metadata(f"{MODEL_STATE_METADATA}{board}", note)
 
     def _command(self, board: str, cls: type, name: str, **fields: Any) -> int | None:
         """The pipeline's requests (recalibrate, set_motion_mode) go out on that board's link."""

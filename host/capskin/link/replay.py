@@ -18,6 +18,7 @@ from capskin.config import Config, default_config, loads_config
 from capskin.joints.sources import JointInput
 from capskin.link.pipeline import BAD_FRAME, Pipeline
 from capskin.link.session import DeviceMessage, LinkEvent
+from capskin.model.store import MODEL_STATE_METADATA
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
 from capskin.protocol import ProtocolError, decode
@@ -114,6 +115,16 @@ def replay_recording(
         shown = ", ".join(topics[:5]) + (", ..." if len(topics) > 5 else "") if topics else "none"
         raise RecordingError(
             f"{path}: no capskin device frames (/capskin/<board>/device) in this recording; topics: {shown}"
+        )
+    restored = sorted(
+        k.removeprefix(MODEL_STATE_METADATA) for k in rec.metadata if k.startswith(MODEL_STATE_METADATA)
+    )
+    if restored:
+        log.warning(
+            "%s: the live run restored the pose model of %s from a state file; replay starts it fresh, "
+            "so its first decisions may differ",
+            path,
+            ", ".join(restored),
         )
     problem = f"truncated at byte {rec.truncated_at}: {rec.problem}" if rec.truncated else ""
     return pipe.n_decisions, problem

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from capskin.model.bank import PoseModelBank
@@ -28,13 +28,20 @@ from capskin.model.state_file import (
 )
 
 log = logging.getLogger(__name__)
+MODEL_STATE_METADATA = "model_state:"  # + board: a recording's note that its pose model was restored
 
 
 class ModelStore:
     """The boards' banks by name; `state_file` "" keeps them in memory only."""
 
-    def __init__(self, state_file: str | Path = "", save_interval_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        state_file: str | Path = "",
+        save_interval_s: float = 0.0,
+        on_restore: Callable[[str, dict[str, str]], None] | None = None,
+    ) -> None:
         self.path = Path(state_file) if state_file else None
+        self.on_restore = on_restore  # (board, note): e.g. the recording's metadata says so
         self.save_interval_s = save_interval_s
         self.banks: dict[
             str, tuple[PoseModelBank, list[str], list[str]]
@@ -83,6 +90,8 @@ class ModelStore:
             log.warning("%s: model state in %s does not fit (%s): fresh pose model", board, self.path, exc)
             return self._note(board, "fresh")
         log.info("%s: pose model restored from %s (%d frames learnt before)", board, self.path, bank.i)
+        if self.on_restore is not None:
+            self.on_restore(board, {"restored_from": str(self.path), "frames_learnt": str(bank.i)})
         return self._note(board, "file")
 
     def _note(self, board: str, origin: str) -> str:
