@@ -125,14 +125,14 @@ class ModelStore:
         if self.path is None or not self.banks:
             return False
         boards = dict(self._file_entries())
-        for board, (bank, sensors, joints) in self.banks.items():
-            boards[board] = BoardState(fingerprint(bank, sensors, joints), bank.state())
         try:
+            for board, (bank, sensors, joints) in self.banks.items():
+                boards[board] = BoardState(fingerprint(bank, sensors, joints), bank.state())
             if self._unusable:  # keep the unreadable file for inspection rather than overwrite it
                 os.replace(self.path, self.path.with_name(self.path.name + ".unusable"))
                 self._unusable = False
             write_state_file(self.path, boards)
-        except (OSError, ValueError, TypeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - a failed save never ends the run
             log.error("model state not saved to %s: %s", self.path, exc)
             return False
         self.n_saves += 1

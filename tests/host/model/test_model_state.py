@@ -343,3 +343,15 @@ def test_file_has_no_pickle():
             assert all(z[n].dtype != object for n in z.files)
         with pytest.raises(TypeError, match="object array"):
             write_state_file(path, {"b0": BoardState({}, {"x": np.array([None], dtype=object)})})
+
+
+def test_a_state_that_cannot_be_saved_is_one_error_line(tmp_path, caplog):
+    store = ModelStore(tmp_path / "m.npz")
+    bank = learnt()
+    store.adopt("b0", bank, SENSORS, JOINTS)
+    bank.unsaveable = {"a": 1}  # a kind of attribute the state format has no place for
+    with caplog.at_level(logging.ERROR, logger="capskin.model.store"):
+        assert not store.save()
+    (line,) = [r.getMessage() for r in caplog.records]
+    assert "not saved" in line and "unsaveable" in line
+    assert not (tmp_path / "m.npz").exists()
