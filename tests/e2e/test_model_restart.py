@@ -9,16 +9,19 @@ so a loaded machine makes them longer, not different.
 from __future__ import annotations
 
 import dataclasses
+import signal
 import subprocess
+import time
 
 from capskin.config import default_config, dumps_config
 from capskin.config.schema import ModelStateConfig
 from capskin.link.simboard import plan_sim
 from capskin.model.state_file import read_state_file
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, frame_records
+from support.daemon_process import CLI, frame_records, read_lines, stop
 
 SENSORS = ("link1", "link2")
+DEADLINE_S = 180.0  # generous: a firmware boot on a loaded 2-core machine
 
 
 def _config(tmp_path, state_file) -> str:
@@ -56,16 +59,16 @@ def test_restarted_daemon_knows_the_poses_it_learnt(tmp_path):
     saved = read_state_file(state)
     assert set(saved) == {"board0"} and saved["board0"].state["i"] >= 1100  # 12 s of 10 ms frames
     learning1 = _learning(first)
-    start = min(learning1)
-    assert learning1[start] == set(SENSORS)  # a fresh model learns at the arm's first poses
+    assert learning1[min(learning1)] == set(SENSORS)  # a fresh model learns at the arm's first poses
 
     rec = tmp_path / "second.mcap"
     second, err2 = _run(config, 12, "--record", str(rec))
     assert "board0: pose model restored from" in err2, err2[-2000:]
     learning2 = _learning(second)
-    assert learning2[start] == set(), second[0]  # the same first poses: the model is in charge
-    for seq, names in learning2.items():  # learning again only where the first run learnt too
-        assert names <= learning1.get(seq, set(SENSORS)), (seq, names)
+    # the first frames come at poses the first run learnt (the handshake decides which frame is the
+    # first one decided): the model is in charge at once, and stays so while the arm swings on
+    early = sorted(learning2)[:50]
+    assert all(learning2[seq] == set() for seq in early), [learning2[s] for s in early]
     assert sum(map(len, learning2.values())) < sum(map(len, learning1.values()))
     assert read_state_file(state)["board0"].state["i"] > saved["board0"].state["i"]  # saved again, longer
     # the recording says so, and its replay (which starts the model fresh) warns that it may differ
@@ -88,3 +91,30 @@ def test_corrupt_state_file_is_one_line_and_a_fresh_model(tmp_path):
     assert _learning(frames)[min(f["seq"] for f in frames)] == set(SENSORS)  # learning from scratch
     assert (tmp_path / "model.npz.unusable").read_bytes().startswith(b"PK\x03\x04 this")
     assert set(read_state_file(state)) == {"board0"}  # the fresh model was saved at shutdown
+
+
+def test_saved_at_the_interval_while_running_and_at_sigterm(tmp_path):
+    """A paced run: the interval's save appears while it runs; SIGTERM saves the frames since."""
+    state = tmp_path / "model.npz"
+    cfg, _ = plan_sim(default_config(), "demo", 0, own_config=False)
+    cfg = dataclasses.replace(cfg, model_state=ModelStateConfig(str(state), 1.0))
+    config = tmp_path / "capskin.toml"
+    config.write_text(dumps_config(cfg))
+    p = subprocess.Popen(
+        CLI + ["run", "--config", str(config), "--scenario", "demo", "--jsonl", "--no-status"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        end = time.monotonic() + DEADLINE_S
+        while not state.exists() and time.monotonic() < end:
+            assert p.stdout.readline(), "capskin run ended before its first save"  # condition wait
+        assert state.exists(), "no save at the interval"
+        at_interval = read_state_file(state)["board0"].state["i"]
+        assert at_interval > 0
+        frame_records(read_lines(p, 300, DEADLINE_S))  # more frames decided after that save
+    finally:
+        _, err = stop(p, signal.SIGTERM)
+    assert p.returncode == 0, err[-2000:]
+    assert read_state_file(state)["board0"].state["i"] > at_interval
