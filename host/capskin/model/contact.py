@@ -43,14 +43,18 @@ class ProximityDebouncer:
     def update(self, prox: np.ndarray) -> np.ndarray:
         """Levels are clipped to 0..1; one that is not finite says nothing, so it is reported as 1
         (unknown is never "nothing near") and does not lower the levels after it."""
-        unknown = ~np.isfinite(prox)
-        level = np.where(unknown, 1.0, np.clip(prox, 0.0, 1.0))
+        lo, hi = prox.min(), prox.max()
+        if 0.0 <= lo and hi <= 1.0:  # the usual case (NaN fails both): the levels as they are
+            level, unknown = prox, None
+        else:
+            finite = np.isfinite(prox)
+            level, unknown = np.where(finite, np.clip(prox, 0.0, 1.0), 1.0), ~finite
         if not self._last.shape[0]:
             return level
         out = np.minimum(level, self._last.min(axis=0))
         self._last[self._pos] = level
         self._pos = (self._pos + 1) % self._last.shape[0]
-        return np.where(unknown, 1.0, out)
+        return out if unknown is None else np.where(unknown, 1.0, out)
 
 
 class ContactDebouncer:
