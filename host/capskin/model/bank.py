@@ -101,13 +101,18 @@ class PoseModelBank:
             cfg.coverage_bins,
             cfg.combo_bins,
             cfg.combo_cells,
+            cfg.direction_terms,
+            cfg.local_cell_rad,
+            cfg.local_cells,
         )
         k, p, nj, nb = n_sensors, self.basis.n_terms, n_joints, cfg.coverage_bins
         self.n_sensors, self.n_joints, self.n_terms = k, nj, p
         self.n_min = cfg.min_samples or 2 * p
         ring = cfg.epsilon - 1  # samples i_e^- + 1 .. i - 1 leave the old fit at a trigger
-        nc = self.basis.n_cells
-        self.fits = GrowingFits(self.basis.term_mask, nj, nb, cfg.ridge, ring, cfg.refresh_per_frame, nc)
+        nc, nl, nx = self.basis.n_cells, self.basis.local_cells, nj + self.basis.n_extra
+        self.fits = GrowingFits(
+            self.basis.term_mask, nj, nb, cfg.ridge, ring, cfg.refresh_per_frame, nc, nl, nx
+        )
         self.c0_pf = np.zeros(k)  # centring offset: the first valid sample of each sensor
         self._has_c0 = np.zeros(k, dtype=bool)
         self.split = np.zeros(k, dtype=bool)
@@ -122,6 +127,9 @@ class PoseModelBank:
             np.zeros(k),
             np.zeros((k, nj, nb)),
             np.zeros((k, nc), np.float32),
+            np.zeros((k, nl), np.float32),
+            np.zeros((k, nl), np.float32),
+            np.zeros((k, nl, nx), np.float32),
         )
         self.i = 0  # index of the next frame
         self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
@@ -130,6 +138,8 @@ class PoseModelBank:
         self.i_resume = np.full(k, -1, dtype=np.int64)  # kept fit resumed here (gap since i_e^-)
         self._prev_q: np.ndarray | None = None
         self._prev_t: float | None = None
+        self.direction = np.zeros(nj)  # play-type direction state per joint (direction_terms)
+        self._dir_q = np.full(nj, np.nan)  # the pose the direction state was last moved from
 
     def update(
         self,
@@ -168,15 +178,21 @@ class PoseModelBank:
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            phi = b.features(u, self._velocity(q, t_s))
+            extra = b.extra(self._velocity(q, t_s), self._direction(q))
+            phi = b.features(u, None, None)
+            phi[b.n_poly :] = extra
+            x = np.concatenate([u, extra])
             bins = b.bin_of(u)
             cell = b.cell_of(u)
             near = b.near_cells(u)
+            slot = b.local_slots(q)
         else:
             phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
+            x = np.zeros(self.n_joints + b.n_extra)
             bins = np.zeros(self.n_joints, dtype=np.int64)
             cell = np.zeros(self.n_sensors, dtype=np.int64)
             near = cell
+            slot = np.full(self.n_sensors, -1, dtype=np.int64)
         phik = phi * self.fits.tmask
         with np.errstate(invalid="ignore"):
             valid = pose_ok & np.isfinite(c) & (np.abs(c) <= cfg.c_limit_pf)
@@ -186,9 +202,12 @@ class PoseModelBank:
         cc = np.where(valid, c - self.c0_pf, 0.0)
         c_safe = np.where(valid, c, self.c0_pf)
 
-        pred_g = self.c0_pf + self.fits.predict(phik)
-        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
         split, fits = self.split, self.fits
+        local_g = self._local(fits.lc_n, fits.lc_c, fits.lc_x, fits.theta, slot)
+        pred_g = self.c0_pf + fits.predict(phik) + local_g
+        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
+        if split.any():
+            pred_o += self._local(self.old.lc_n, self.old.lc_c, self.old.lc_x, self.theta_old, slot, split)
         seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, near)
         if split.any():
             seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, near)
@@ -239,9 +258,61 @@ class PoseModelBank:
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
             & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
         )
-        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64))
+        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64), slot, x)
         self.i += 1
         return step
+
+    def _local(
+        self,
+        lc_n: np.ndarray,
+        lc_c: np.ndarray,
+        lc_x: np.ndarray,
+        theta: np.ndarray,
+        slot: np.ndarray,
+        among: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The local cell's correction of a fit's polynomial at this pose, per sensor (K,).
+
+        Where the pose's cell holds >= min_seen of the fit's samples: their mean residual against
+        the polynomial, mean(c) - phi(centroid) . theta (phi is smooth over a cell, so this is the
+        mean residual to first order, and exact for the terms linear in the inputs). The
+        polynomial then gives the slope inside the cell and the cell the level: a pose curve
+        narrower than a degree-4 polynomial can follow is still read right where it was seen.
+        Elsewhere 0 (the polynomial alone). `among`: only these sensors (else all).
+        """
+        out = np.zeros(self.n_sensors)
+        if not self.basis.local_cells:
+            return out
+        ok = slot >= 0
+        if among is not None:
+            ok &= among
+        idx = np.flatnonzero(ok)
+        if not idx.size:
+            return out
+        s = slot[idx]
+        n = lc_n[idx, s].astype(np.float64)
+        has = n >= max(self.config.min_seen, 1)
+        idx, s, n = idx[has], s[has], n[has]
+        if not idx.size:
+            return out
+        xc = lc_x[idx, s].astype(np.float64) / n[:, None]
+        phic = self.basis.features_many(xc) * self.fits.tmask[idx]
+        out[idx] = lc_c[idx, s] / n - np.einsum("mp,mp->m", phic, theta[idx])
+        return out
+
+    def _direction(self, q: np.ndarray) -> np.ndarray | None:
+        """Each joint's direction state (cable and fabric hysteresis, issue 12 item 3): +1 after
+        travelling up, -1 after travelling down, relaxing from one to the other exponentially over
+        `direction_relax_rad` of travel after a turn (a play operator on the joint angle)."""
+        if not self.config.direction_terms:
+            return None
+        if np.all(np.isfinite(self._dir_q)):
+            dq = q - self._dir_q
+            d = np.sign(dq)
+            relax = np.exp(-np.abs(dq) / self.config.direction_relax_rad)
+            self.direction = np.where(dq != 0, d + (self.direction - d) * relax, self.direction)
+        self._dir_q = q.copy()
+        return self.direction.copy()
 
     def _transitions(self, trig: np.ndarray, event: np.ndarray) -> None:
         """Apply this frame's trigger and arbitration outcomes (before the sample is learnt)."""
@@ -255,6 +326,7 @@ class PoseModelBank:
             self.theta_old[t], _ = fits.solve(t, st)
             self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
             self.old.cells[t] = st.cells
+            self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -277,6 +349,9 @@ class PoseModelBank:
                 self.old.n[won_old],
                 self.old.hist[won_old].copy(),
                 self.old.cells[won_old].copy(),
+                self.old.lc_n[won_old].copy(),
+                self.old.lc_c[won_old].copy(),
+                self.old.lc_x[won_old].copy(),
             )
             theta, inv = fits.solve(won_old, st)
             fits.restore(won_old, st, theta, inv)

@@ -80,6 +80,9 @@ class PoseBasis:
         coverage_bins: int = 32,
         combo_bins: int = 8,
         combo_cells: int = 4096,
+        direction_terms: bool = False,
+        local_cell_rad: float = 0.0,
+        local_cells: int = 4096,
     ) -> None:
         masks = np.asarray(joint_masks, dtype=bool)
         if masks.ndim != 2 or masks.shape[1] < 1:
@@ -89,14 +92,17 @@ class PoseBasis:
         self.exps = exponents(self.n_joints, degree, max_interaction)
         self.n_poly = self.exps.shape[0]
         self.velocity_terms = velocity_terms
-        self.n_terms = self.n_poly + (self.n_joints if velocity_terms else 0)
+        self.direction_terms = direction_terms
+        self.n_extra = self.n_joints * (int(velocity_terms) + int(direction_terms))
+        self.n_terms = self.n_poly + self.n_extra
         self.velocity_scale_rad_s = velocity_scale_rad_s
         self.bins = coverage_bins
         self.lo_rad, self.span_rad = _ranges(joint_range_rad, self.n_joints)
         uses = np.zeros((self.n_terms, self.n_joints), dtype=bool)
         uses[: self.n_poly] = self.exps > 0
-        if velocity_terms:
-            uses[self.n_poly :] = np.eye(self.n_joints, dtype=bool)
+        for e in range(int(velocity_terms) + int(direction_terms)):  # one term per joint each
+            a = self.n_poly + e * self.n_joints
+            uses[a : a + self.n_joints] = np.eye(self.n_joints, dtype=bool)
         # term j belongs to sensor k iff every joint it uses moves sensor k
         self.term_mask = ~np.any(uses[None, :, :] & ~masks[:, None, :], axis=2)
         self.joint_masks = masks
@@ -108,6 +114,14 @@ class PoseBasis:
         self.n_cells = full if self.cells_exact else _prime_at_most(combo_cells)
         stride = np.array([pow(combo_bins, j, self.n_cells) for j in range(self.n_joints)], dtype=np.int64)
         self._cell_w = masks.astype(np.int64) * stride[None, :]  # (K, L)
+        # local cells (see local_slots): one exact table per distinct joint mask, slots 0..local_cells-1
+        self.local_cell_rad = local_cell_rad
+        self.local_cells = local_cells if local_cell_rad > 0 else 0
+        uniq, which = np.unique(masks, axis=0, return_inverse=True)
+        self._local_groups = [(uniq[g], np.flatnonzero(which.reshape(-1) == g)) for g in range(uniq.shape[0])]
+        self.local_keys = np.zeros((uniq.shape[0], self.local_cells, self.n_joints), dtype=np.int64)
+        self.local_used = np.zeros(uniq.shape[0], dtype=np.int64)
+        self._local_index: list[dict[tuple[int, ...], int]] = [{} for _ in self._local_groups]
 
     def scale(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u in [-1, 1] per joint (clipped) and whether each joint was inside its range."""
@@ -116,15 +130,67 @@ class PoseBasis:
         inside = np.abs(u) <= 1.0
         return np.clip(u, -1.0, 1.0), inside
 
-    def features(self, u: np.ndarray, velocity_rad_s: np.ndarray | None = None) -> np.ndarray:
-        """phi for one pose: products of P_e(u_l) over joints, then the velocity terms."""
+    def features(
+        self, u: np.ndarray, velocity_rad_s: np.ndarray | None = None, direction: np.ndarray | None = None
+    ) -> np.ndarray:
+        """phi for one pose: products of P_e(u_l) over joints, then the velocity terms (scaled joint
+        speed), then the direction terms (each joint's direction state in [-1, 1])."""
         table = legendre_table(u, self.degree)
         phi = np.empty(self.n_terms)
         phi[: self.n_poly] = np.prod(table[self._cols, self.exps], axis=1)
+        phi[self.n_poly :] = self.extra(velocity_rad_s, direction)
+        return phi
+
+    def extra(self, velocity_rad_s: np.ndarray | None, direction: np.ndarray | None) -> np.ndarray:
+        """The non-polynomial inputs of phi (velocity, then direction terms), as they enter it."""
+        parts = []
         if self.velocity_terms:
             v = np.zeros(self.n_joints) if velocity_rad_s is None else velocity_rad_s
-            phi[self.n_poly :] = np.clip(v / self.velocity_scale_rad_s, -1.0, 1.0)
+            parts.append(np.clip(v / self.velocity_scale_rad_s, -1.0, 1.0))
+        if self.direction_terms:
+            parts.append(np.zeros(self.n_joints) if direction is None else np.asarray(direction, float))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def features_many(self, x: np.ndarray) -> np.ndarray:
+        """phi at N points x = (u, extra) given as (N, L + n_extra): e.g. local-cell centroids."""
+        u = x[:, : self.n_joints]
+        table = np.stack([legendre_table(u[:, j], self.degree) for j in range(self.n_joints)], axis=1)
+        phi = np.empty((x.shape[0], self.n_terms))
+        phi[:, : self.n_poly] = np.prod(table[:, self._cols, self.exps], axis=2)
+        phi[:, self.n_poly :] = x[:, self.n_joints :]
         return phi
+
+    def local_slots(self, angles_rad: np.ndarray) -> np.ndarray:
+        """Each sensor's local cell for this pose (K,), -1 where there is none.
+
+        A local cell is a box of `local_cell_rad` per joint in radians (absolute: the arm's
+        environment has a physical scale, not a fraction of the range), over the sensor's masked
+        joints. Cells are numbered in the order they are first visited, exactly (no hashing: two
+        poses never share a cell by accident); once `local_cells` are in use, new poses have none
+        and the fit reads the polynomial alone there.
+        """
+        out = np.full(self.n_sensors, -1, dtype=np.int64)
+        if not self.local_cells:
+            return out
+        key = np.floor(np.clip(angles_rad, -1e6, 1e6) / self.local_cell_rad).astype(np.int64)
+        for g, (jmask, sensors) in enumerate(self._local_groups):
+            kk = tuple(int(x) for x in np.where(jmask, key, 0))
+            index = self._local_index[g]
+            slot = index.get(kk)
+            if slot is None and self.local_used[g] < self.local_cells:
+                slot = index[kk] = int(self.local_used[g])
+                self.local_keys[g, slot] = kk
+                self.local_used[g] += 1
+            if slot is not None:
+                out[sensors] = slot
+        return out
+
+    def rebuild_local_index(self) -> None:
+        """The lookup dicts from `local_keys`/`local_used` (after these arrays were restored)."""
+        self._local_index = [
+            {tuple(int(x) for x in self.local_keys[g, s]): s for s in range(int(self.local_used[g]))}
+            for g in range(len(self._local_groups))
+        ]
 
     def bin_of(self, u: np.ndarray) -> np.ndarray:
         """Coverage bin per joint for scaled angles u."""

@@ -25,7 +25,8 @@ MAX_DEGREE = 12
 MAX_BINS = 4096  # coverage_bins (a histogram per joint per sensor)
 MAX_COMBO_BINS = 256
 MAX_COMBO_CELLS = 1_000_000  # cells per sensor
-MAX_REFRESH = 4096  # exact re-solves per frame
+MAX_REFRESH = 4096
+MAX_LOCAL_CELLS = 1_000_000  # per sensor (a few floats each)  # exact re-solves per frame
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,10 @@ class ModelConfig:
     ridge: float = 1e-2  # ridge weight on every coefficient, in units of one unit-feature sample
     velocity_terms: bool = False  # add one linear term per joint in scaled joint velocity
     velocity_scale_rad_s: float = 1.0  # joint speed mapped to feature value 1 (clipped at +-1)
+    direction_terms: bool = False  # one term per joint in its direction state (hysteresis, bank.py)
+    direction_relax_rad: float = 0.15  # travel after a turn over which the direction state flips
+    local_cell_rad: float = 0.0  # local cells this wide per joint correct the fit's level (0: none)
+    local_cells: int = 4096  # most local cells per joint mask (each costs ~4 floats per sensor + X)
     coverage_bins: int = 32  # bins over each joint's range for "has the model seen this pose"
     min_seen: int = 3  # samples in the pose's bin (or a neighbour) for the pose to count as seen
     combo_bins: int = 8  # joint-combination grid: cells per joint over a sensor's joints ("seen together")
@@ -76,6 +81,10 @@ class ModelConfig:
             _int_at_least("max_interaction", self.max_interaction, 1)
         _positive("ridge", self.ridge)
         _positive("velocity_scale_rad_s", self.velocity_scale_rad_s)
+        _positive("direction_relax_rad", self.direction_relax_rad)
+        if not (self.local_cell_rad >= 0 and math.isfinite(self.local_cell_rad)):
+            raise ValueError(f"local_cell_rad must be finite and >= 0 (0: off), got {self.local_cell_rad!r}")
+        _int_in("local_cells", self.local_cells, 1, MAX_LOCAL_CELLS)
         _int_in("coverage_bins", self.coverage_bins, 1, MAX_BINS)
         _int_at_least("min_seen", self.min_seen, 0)
         _int_in("combo_bins", self.combo_bins, 1, MAX_COMBO_BINS)

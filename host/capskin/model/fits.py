@@ -32,6 +32,9 @@ class FitStats:
     n: np.ndarray  # (m,) samples
     hist: np.ndarray  # (m, L, B) samples per coverage bin per joint
     cells: np.ndarray  # (m, C) samples per joint-combination cell (float32 counts)
+    lc_n: np.ndarray  # (m, M) samples per local cell (float32)
+    lc_c: np.ndarray  # (m, M) sum of centred c per local cell (float32)
+    lc_x: np.ndarray  # (m, M, X) sum of the basis inputs (u, extra) per local cell (float32)
 
 
 class GrowingFits:
@@ -54,6 +57,8 @@ class GrowingFits:
         ring_len: int,
         refresh: int,
         n_cells: int = 1,
+        n_local: int = 0,
+        n_inputs: int = 0,
     ) -> None:
         self.tmask = term_mask.astype(np.float64)  # (K, P)
         k, p = self.tmask.shape
@@ -67,6 +72,10 @@ class GrowingFits:
         self.n = np.zeros(k)
         self.hist = np.zeros((k, n_joints, bins))
         self.cells = np.zeros((k, n_cells), dtype=np.float32)
+        self.n_local = n_local
+        self.lc_n = np.zeros((k, n_local), dtype=np.float32)
+        self.lc_c = np.zeros((k, n_local), dtype=np.float32)
+        self.lc_x = np.zeros((k, n_local, n_inputs), dtype=np.float32)
         self._rows = np.arange(k)
         # groups: sensor k uses offset gs[g[k]] (window G = gc - gs) and inverse gpinv[g[k]]
         masks, first = np.unique(self.tmask, axis=0, return_inverse=True)
@@ -86,6 +95,8 @@ class GrowingFits:
         self._ring_c = np.zeros((ring_len, k))
         self._ring_bin = np.zeros((ring_len, n_joints), dtype=np.int64)
         self._ring_cell = np.zeros((ring_len, k), dtype=np.int64)
+        self._ring_slot = np.full((ring_len, k), -1, dtype=np.int64)
+        self._ring_x = np.zeros((ring_len, n_inputs))
         self._ring_pos = 0
         self.refresh = refresh if refresh > 0 else max(1, math.ceil(k / 256))
         self._cursor = 0
@@ -138,10 +149,23 @@ class GrowingFits:
         cell: np.ndarray,
         cc: np.ndarray,
         w: np.ndarray,
+        slot: np.ndarray | None = None,
+        x: np.ndarray | None = None,
     ) -> None:
         """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor) with weight
-        w (1 learn, 0 skip)."""
+        w (1 learn, 0 skip); `slot` (K,) is each sensor's local cell (-1: none) and `x` the basis
+        inputs (u, extra) of the pose, summed per local cell for its centroid."""
+        if slot is None or not self.n_local:
+            slot = np.full(self.k, -1, dtype=np.int64)
+        if x is None:
+            x = np.zeros(self._ring_x.shape[1])
         if np.any(w):
+            has = np.flatnonzero((slot >= 0) & (w != 0))
+            if has.size:
+                s_, w_ = slot[has], w[has]
+                self.lc_n[has, s_] += w_
+                self.lc_c[has, s_] += w_ * cc[has]
+                self.lc_x[has, s_] += w_[:, None] * x[None, :]
             self._split_mixed(w)
             ng, pos = self._index(), self.g
             outer = np.outer(phi, phi)
@@ -174,6 +198,8 @@ class GrowingFits:
             self._ring_c[j] = cc
             self._ring_bin[j] = bins
             self._ring_cell[j] = cell
+            self._ring_slot[j] = slot
+            self._ring_x[j] = x
             self._ring_pos = (j + 1) % self.ring_len
         self._refresh_some()
 
@@ -198,7 +224,16 @@ class GrowingFits:
     def window(self, idx: np.ndarray) -> FitStats:
         """Sufficient statistics of the current growing window of sensors idx."""
         gd = self.gc[None] - self.gs[self.g[idx]]
-        return FitStats(gd, self.rc[idx] - self.rs[idx], self.n[idx], self.hist[idx], self.cells[idx])
+        return FitStats(
+            gd,
+            self.rc[idx] - self.rs[idx],
+            self.n[idx],
+            self.hist[idx],
+            self.cells[idx],
+            self.lc_n[idx],
+            self.lc_c[idx],
+            self.lc_x[idx],
+        )
 
     def split_off(self, idx: np.ndarray) -> FitStats:
         """Statistics of the window without its last ring_len samples (eq. 12: up to i_e^- = i - eps)."""
@@ -215,6 +250,13 @@ class GrowingFits:
             for j in range(self.ring_len):
                 st.hist[:, self._cols, self._ring_bin[j]] -= w[j][:, None]
                 st.cells[rows, self._ring_cell[j, idx]] -= w[j]
+                sl = self._ring_slot[j, idx]
+                has = np.flatnonzero((sl >= 0) & (w[j] != 0))
+                if has.size:  # fancy indexing copied lc_*: these rows are this split's own
+                    wj = w[j][has]
+                    st.lc_n[has, sl[has]] -= wj
+                    st.lc_c[has, sl[has]] -= wj * self._ring_c[j, idx[has]]
+                    st.lc_x[has, sl[has]] -= wj[:, None] * self._ring_x[j][None, :]
         return st
 
     def solve(self, idx: np.ndarray, st: FitStats) -> tuple[np.ndarray, np.ndarray]:
@@ -236,6 +278,9 @@ class GrowingFits:
         self.n[idx] = 0.0
         self.hist[idx] = 0.0
         self.cells[idx] = 0.0
+        self.lc_n[idx] = 0.0
+        self.lc_c[idx] = 0.0
+        self.lc_x[idx] = 0.0
         self._ring_w[:, idx] = 0.0
 
     def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
@@ -250,6 +295,9 @@ class GrowingFits:
         self.n[idx] = st.n
         self.hist[idx] = st.hist
         self.cells[idx] = st.cells
+        self.lc_n[idx] = st.lc_n
+        self.lc_c[idx] = st.lc_c
+        self.lc_x[idx] = st.lc_x
         self._ring_w[:, idx] = 0.0
 
     def _refresh_some(self) -> None:
