@@ -19,9 +19,9 @@ from pathlib import Path
 
 from capskin.config import JointsConfig, SensorConfig, default_config
 from capskin.joints.sources import JointInput
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
 from capskin.record.mcap_writer import Recorder
 

@@ -30,9 +30,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_daemon import PERIOD_S, make_frames  # noqa: E402
 from capskin.config import JointsConfig, SensorConfig, default_config  # noqa: E402
 from capskin.config.schema import OutputsConfig, OutputsZenohConfig, ZenohConfig  # noqa: E402
-from capskin.link.pipeline import Pipeline  # noqa: E402
 from capskin.link.session import DeviceMessage  # noqa: E402
 from capskin.outputs.base import Fanout  # noqa: E402
+from capskin.pipeline.live import Pipeline  # noqa: E402
 from capskin.protocol import Deframer, decode  # noqa: E402
 
 

@@ -33,10 +33,9 @@ ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "capskin"]
 sys.path.insert(0, str(ROOT / "tests"))
 
+from capskin.app.status import sensor_state  # noqa: E402
 from capskin.config import EXAMPLE_TOML  # noqa: E402
 from capskin.joints.sources import JointInput, UdpJointSource  # noqa: E402
-from capskin.link.fake_board import FakeBoard  # noqa: E402
-from capskin.outputs.status import sensor_state  # noqa: E402
 from capskin.paths import import_firmware_module  # noqa: E402
 from capskin.protocol import (  # noqa: E402
     ProtocolError,
@@ -45,6 +44,7 @@ from capskin.protocol import (  # noqa: E402
     frame,
 )
 from capskin.record.mcap_reader import read_recording  # noqa: E402
+from support.fake_board import FakeBoard  # noqa: E402
 from support.session_rig import CH, PERIOD_US, SessionRig, hello, sample  # noqa: E402
 
 HUGE = 10**4400

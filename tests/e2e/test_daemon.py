@@ -7,9 +7,9 @@ import signal
 import subprocess
 import time
 
-from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
 from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
+from support.fake_board import FakeBoard
 
 LINES_TIMEOUT_S = 30.0
 

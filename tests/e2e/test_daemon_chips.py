@@ -9,10 +9,10 @@ import signal
 import subprocess
 
 import pytest
-from capskin.link.fake_board import FakeBoard
 from capskin.protocol import ReferenceUpdate, decode, encode
 from capskin.record.mcap_reader import read_recording
 from support.daemon_process import CLI, frame_records, read_lines
+from support.fake_board import FakeBoard
 
 LINES_TIMEOUT_S = 40.0
 TOUCHED = 6  # a channel of the second chip

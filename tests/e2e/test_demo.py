@@ -7,7 +7,7 @@ import subprocess
 
 import matplotlib.image as mpimg
 from capskin.paths import REPO_ROOT
-from capskin.plot.stream import read_stream
+from capskin.record.decision_stream import read_stream
 from capskin.record.mcap_reader import read_recording
 
 

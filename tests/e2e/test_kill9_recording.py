@@ -18,10 +18,10 @@ import time
 
 import pytest
 from capskin.config import EXAMPLE_TOML
-from capskin.link.fake_board import FakeBoard
 from capskin.record.mcap_reader import read_recording
 from mcap.reader import make_reader
 from support.daemon_process import CLI, touch_pf
+from support.fake_board import FakeBoard
 
 FLUSH_S = 1.0  # the example configuration's
 BATCH_S = 0.5  # generous: one loop pass on a loaded machine (frames handled after their arrival)

@@ -8,9 +8,9 @@ import time
 
 import pytest
 import serial
-from capskin.link.simboard import behind_note
 from capskin.protocol import Ack, Deframer, Hello, RequestHello, Sample, Stop, decode, encode_frame
 from capskin.protocol.units import counts_to_pf
+from capskin.sim.simboard import behind_note
 from capskin.sim.virtual_board import VirtualBoard
 
 

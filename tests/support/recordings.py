@@ -10,14 +10,15 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from capskin.app.daemon import run_metadata
 from capskin.config import default_config
-from capskin.link.daemon import run_metadata
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import decode, encode
 from capskin.record.mcap_writer import Recorder
+
+from support.fake_board import FakeBoard
 
 T0_NS = 1_797_000_000 * 10**9  # a host clock in 2026, as a real run has
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import dataclasses
 
 from capskin.config import default_config
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import ChannelConfig, Flag, Hello, Sample, pf_to_counts
 
 CH = ChannelConfig("e0", 18000, 33000, 40_000_000, 2)

@@ -16,7 +16,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from capskin.plot.figures import plot_stream
-    from capskin.plot.stream import read_stream
+    from capskin.record.decision_stream import read_stream
 
     for f in args.file:
         try:

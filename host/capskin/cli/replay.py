@@ -2,7 +2,7 @@
 
 MCAP: the recorded device payloads and joint samples go, in file order and with their arrival
 times, through the same Pipeline as live, so the decisions equal the live ones. CSV (`t` s,
-`cap_<name>` pF, `joint_<name>` rad): capskin.model.offline.OfflinePipeline runs the firmware's
+`cap_<name>` pF, `joint_<name>` rad): capskin.pipeline.offline.OfflinePipeline runs the firmware's
 standstill code in-process.
 """
 
@@ -47,7 +47,7 @@ def register(subparsers) -> None:
 
 
 def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progress: bool) -> int:
-    from capskin.link.replay import replay_recording
+    from capskin.app.replay import replay_recording
 
     n, problem = replay_recording(path, cfg, JsonLines().write if jsonl else None, record, progress)
     if problem:
@@ -60,7 +60,7 @@ def replay_mcap(path: str, cfg: Config | None, jsonl: bool, record: str, progres
 
 
 def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress: bool) -> int:
-    from capskin.link.replay import plan_csv, replay_csv_file
+    from capskin.app.replay import plan_csv, replay_csv_file
 
     plan = plan_csv(path, cfg)
     for note in plan.notes:
@@ -77,8 +77,8 @@ def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress:
 
 
 def replay_bag(path: str, cfg: Config | None, jsonl: bool) -> int:
+    from capskin.app.replay import replay_bag_file
     from capskin.config import default_config
-    from capskin.link.replay import replay_bag_file
 
     n, bad = replay_bag_file(path, cfg or default_config(), JsonLines().write if jsonl else None)
     if bad:
@@ -89,8 +89,8 @@ def replay_bag(path: str, cfg: Config | None, jsonl: bool) -> int:
 
 def play(path: str, cfg: Config | None, args: argparse.Namespace) -> int:
     """`--play`: the recorded messages to the outputs the config and the flags switch on."""
-    from capskin.link.player import Player
-    from capskin.link.replay import config_of_recording
+    from capskin.app.player import Player
+    from capskin.app.replay import config_of_recording
     from capskin.outputs.base import Fanout
     from capskin.outputs.build import live_sinks
 

@@ -71,7 +71,7 @@ def resolve(args: argparse.Namespace) -> Config:
 
 
 def run(args: argparse.Namespace) -> int:
-    from capskin.link.simboard import plan_sim
+    from capskin.sim.simboard import plan_sim
 
     try:
         cfg, plan = plan_sim(resolve(args), args.scenario, args.seed, own_config=bool(args.config))
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if plan is None:
         return _daemon(cfg, args, console=console)
-    from capskin.link.simboard import SimBoard, with_port
+    from capskin.sim.simboard import SimBoard, with_port
     from capskin.sim.virtual_board import VirtualBoardError
 
     sim = SimBoard(plan, fast=args.fast, speed=args.speed)
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _daemon(cfg: Config, args: argparse.Namespace, console=None, **sim) -> int:
-    from capskin.link.daemon import Daemon
+    from capskin.app.daemon import Daemon
 
     d = Daemon(
         cfg,

@@ -164,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
         if bar:
             bar.update(i + 1)
         if args.save:
-            from capskin.plot.stream import write_jsonl
+            from capskin.record.decision_stream import write_jsonl
 
             args.save.mkdir(parents=True, exist_ok=True)
             for m, stream in streams.items():

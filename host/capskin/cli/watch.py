@@ -51,7 +51,7 @@ def session_config(args: argparse.Namespace) -> ZenohConfig:
 def run(args: argparse.Namespace) -> int:
     import zenoh
 
-    from capskin.outputs.watch import WatchView
+    from capskin.app.watch import WatchView
     from capskin.ros2 import session
 
     try:
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     view = WatchView(args.silent_s)
     live = None
     if args.view:
-        from capskin.outputs.view import LiveView
+        from capskin.app.view import LiveView
 
         live = LiveView(every_s=max(args.every_s, 0.05))
     sub = s.declare_subscriber(args.pattern)

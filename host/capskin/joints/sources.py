@@ -26,8 +26,8 @@ from collections.abc import Callable, Mapping, Sequence
 import cbor2
 
 from capskin.config import JointMap
+from capskin.isolation import Faults, safe_text
 from capskin.joints.buffer import JointBuffer
-from capskin.link.isolation import Faults, safe_text
 
 log = logging.getLogger(__name__)
 MAX_DATAGRAM = 65535

@@ -20,10 +20,10 @@ from typing import Any
 
 from capskin.config import BoardConfig
 from capskin.config.schema import PARAM_RANGES
+from capskin.isolation import Faults, safe_text
 from capskin.link.diagnose import SEEN_MAX, another_version, no_hello
-from capskin.link.isolation import Faults, safe_text
+from capskin.link.status import BoardStatus
 from capskin.link.transport import LinkLost, open_transport
-from capskin.outputs.status import BoardStatus
 from capskin.protocol import (
     Ack,
     Deframer,

@@ -41,11 +41,7 @@ class SerialTransport:
             pass
 
 
-def open_transport(url: str, baudrate: int = 115200):  # noqa: ANN201 - either transport
-    """A transport for a board port: `linux:...` runs the board in this process (capskin.linuxboard),
-    anything else is a serial port or pyserial URL."""
-    if url.startswith("linux:"):
-        from capskin.linuxboard.transport import LinuxBoardTransport
-
-        return LinuxBoardTransport(url, baudrate)
+def open_transport(url: str, baudrate: int = 115200) -> SerialTransport:
+    """A serial port or pyserial URL. (`linux:` ports, a board in this process, are opened by
+    `capskin.linuxboard.transport.open_port`, which the daemon gives its sessions.)"""
     return SerialTransport(url, baudrate)

@@ -16,7 +16,7 @@ import socket
 import threading
 from typing import Any
 
-from capskin.link.transport import LinkLost
+from capskin.link.transport import LinkLost, SerialTransport, open_transport
 from capskin.linuxboard import buses as buses_module
 from capskin.linuxboard.board_file import board_file_for
 from capskin.linuxboard.buses import BusError, Opener, open_buses
@@ -85,3 +85,11 @@ def _validated(config: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
     from capskin.linuxboard.firmware import firmware
 
     return firmware().board_config.validate(config)
+
+
+def open_port(url: str, baudrate: int = 115200) -> LinuxBoardTransport | SerialTransport:
+    """A transport for a board port: `linux:...` runs the board in this process, anything else is
+    a serial port or pyserial URL (`capskin.link.transport.open_transport`)."""
+    if url.startswith(SCHEME):
+        return LinuxBoardTransport(url, baudrate)
+    return open_transport(url, baudrate)

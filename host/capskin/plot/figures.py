@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from capskin.plot.stream import DecisionStream  # noqa: E402
+from capskin.record.decision_stream import DecisionStream  # noqa: E402
 from capskin.score.methods import MAX_OFFSET_PF, TOUCH_OFFSET_PF  # noqa: E402
 from capskin.score.metrics import DETECT_LEVEL  # noqa: E402
 

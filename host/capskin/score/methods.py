@@ -224,7 +224,7 @@ class PaperDirect:
 
 
 class PipelineMethod:
-    """capskin itself: `capskin.model.offline.OfflinePipeline` (firmware standstill tracker in
+    """capskin itself: `capskin.pipeline.offline.OfflinePipeline` (firmware standstill tracker in
     process, then the host Fusion). Built from the source's metadata."""
 
     name = "capskin"
@@ -246,7 +246,7 @@ class PipelineMethod:
 
 def capskin_method(source: Any) -> Method:
     """The capskin method for a source; ImportError until the pose-model room's pipeline exists."""
-    from capskin.model.offline import OfflinePipeline  # the pose-model room's module
+    from capskin.pipeline.offline import OfflinePipeline  # the pose-model room's module
 
     pipeline = OfflinePipeline(
         sensor_names=list(source.electrode_names),

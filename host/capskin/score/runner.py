@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from capskin.plot.stream import DecisionStream
+from capskin.record.decision_stream import DecisionStream
 from capskin.score.methods import METHODS, Method
 from capskin.score.metrics import Bounds, Score, score
 from capskin.sim import scenarios

@@ -174,10 +174,10 @@ def test_joint_ranges_are_checked_and_reach_the_pose_model():
     import numpy as np
     from capskin.config import dumps_config
     from capskin.joints.sources import JointInput
-    from capskin.link.fake_board import FakeBoard
-    from capskin.link.pipeline import Pipeline
     from capskin.link.session import DeviceMessage
     from capskin.outputs.base import Fanout
+    from capskin.pipeline.live import Pipeline
+    from support.fake_board import FakeBoard
 
     def joints(extra: str) -> str:
         return (

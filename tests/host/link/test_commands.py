@@ -8,11 +8,11 @@ import time
 
 from capskin.config import JointsConfig, default_config
 from capskin.joints.sources import JointInput
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import RECAL_MIN_INTERVAL_S, Pipeline
 from capskin.link.session import BoardSession, DeviceMessage
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import RECAL_MIN_INTERVAL_S, Pipeline
 from capskin.protocol import Flag, MotionMode, Recalibrate, SetMotionMode, encode
+from support.fake_board import FakeBoard
 
 
 def _angle(t: float) -> float:

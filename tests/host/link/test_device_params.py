@@ -8,13 +8,13 @@ import dataclasses
 import pytest
 from capskin.config import JointsConfig, default_config
 from capskin.joints.sources import JointInput
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline, device_params
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import Pipeline, device_params
 from capskin.protocol import Flag, MsgType, Nack, encode
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support.fake_board import FakeBoard
 
 T0_NS = 1_000_000_000_000
 JUMP_S = 3.0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from capskin.config import SensorConfig
-from capskin.link.device_view import DeviceView, device_view
+from capskin.pipeline.device_view import DeviceView, device_view
 from capskin.protocol import ChannelConfig, Hello, Sample, counts_to_pf
 from capskin.protocol.keys import PROX_SCALE
 from hypothesis import given, settings

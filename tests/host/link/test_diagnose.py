@@ -6,14 +6,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 
+from capskin.app.status import render
 from capskin.config import default_config
 from capskin.link.diagnose import no_hello
-from capskin.link.fake_board import FakeBoard
 from capskin.link.session import BoardSession
-from capskin.outputs.status import render
 from capskin.protocol import encode
 from hypothesis import given
 from hypothesis import strategies as st
+from support.fake_board import FakeBoard
 
 PORT = "/dev/ttyACM0"
 BANNER = (

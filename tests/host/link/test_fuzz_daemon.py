@@ -12,11 +12,11 @@ import time
 
 import cbor2
 import pytest
+from capskin.app.daemon import Daemon
 from capskin.config import default_config
-from capskin.link.daemon import Daemon
-from capskin.link.fake_board import FakeBoard
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support.fake_board import FakeBoard
 from test_fuzz_session import hostile_frames
 
 LIVENESS_S = 30.0  # generous: a loaded 2-core machine; the assertion is "it comes", not how fast

@@ -8,7 +8,7 @@ import dataclasses
 import math
 
 import cbor2
-from capskin.link.pipeline import UNKNOWN_EVERY_S
+from capskin.pipeline.live import UNKNOWN_EVERY_S
 from capskin.protocol import Flag, Sample, encode, frame
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

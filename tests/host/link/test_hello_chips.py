@@ -6,9 +6,9 @@ import dataclasses
 import logging
 
 from capskin.config import default_config
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import hello_metadata
 from capskin.link.session import _log_chips
+from capskin.pipeline.live import hello_metadata
+from support.fake_board import FakeBoard
 
 
 def test_chip_ids_logged_and_a_silent_chip_warned(caplog):

@@ -4,7 +4,7 @@ from --start, looped; in simulated time (an injected clock whose sleep advances 
 from __future__ import annotations
 
 import pytest
-from capskin.link.player import Player
+from capskin.app.player import Player
 from capskin.outputs.base import Fanout
 from capskin.record.mcap_reader import read_recording
 from hypothesis import given, settings

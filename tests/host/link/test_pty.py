@@ -10,11 +10,11 @@ import time
 import tty
 
 from capskin.config import default_config
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import Deframer, RequestHello, decode, encode_frame
+from support.fake_board import FakeBoard
 
 
 class PtyBoard:

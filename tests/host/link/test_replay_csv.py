@@ -68,7 +68,7 @@ def test_csv_replay_uses_the_configured_joint_ranges_and_model_settings(tmp_path
     """[joints] range_rad and every [model] field reach the offline pipeline (prox_debounce here),
     while settle_s still follows the device window unless set."""
     from capskin.config import default_config, dumps_config
-    from capskin.model import offline
+    from capskin.pipeline import offline
 
     seen = {}
     real = offline.OfflinePipeline
@@ -137,7 +137,7 @@ def test_time_based_parameters_follow_the_files_period(tmp_path, capsys, monkeyp
     """A file sampled at the paper's 0.15 s: the window step, gamma_s/epsilon_s and settle_s are in
     samples of 0.15 s, also when the config's period_us says 10 ms (said on stderr)."""
     from capskin.config import default_config, dumps_config
-    from capskin.model import offline
+    from capskin.pipeline import offline
 
     seen = {}
     real = offline.OfflinePipeline

@@ -8,11 +8,11 @@ import time
 import pytest
 from capskin.config import default_config
 from capskin.joints.sources import JointInput
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import Param, Sample, SetParams, frame
+from support.fake_board import FakeBoard
 
 
 class Capture:

@@ -11,13 +11,14 @@ import os
 import time
 
 import pytest
+from capskin.app.daemon import Daemon
 from capskin.config import default_config
-from capskin.link.daemon import Daemon
-from capskin.link.transport import LinkLost, open_transport
+from capskin.link.transport import LinkLost
 from capskin.linuxboard import buses
 from capskin.linuxboard.firmware import firmware
 from capskin.linuxboard.sim_smbus import SimI2CAdapter
 from capskin.linuxboard.transport import LinuxBoardTransport
+from capskin.linuxboard.transport import open_port as open_transport
 from capskin.protocol import Deframer, Hello, RequestHello, Sample, decode, encode_frame
 
 FW = firmware()

@@ -7,7 +7,7 @@ import pytest
 from capskin.model import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer
 from capskin.model.fusion import MODE_LEARNING, DeviceResult, Fusion
-from capskin.model.offline import OfflinePipeline
+from capskin.pipeline.offline import OfflinePipeline
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

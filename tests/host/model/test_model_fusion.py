@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from capskin.model import FusionConfig, ModelConfig
 from capskin.model.fusion import MODE_LEARNING, MODE_MOVING, MODE_STILL, DeviceResult, Fusion, MotionDetector
-from capskin.model.offline import OfflinePipeline
+from capskin.pipeline.offline import OfflinePipeline
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 

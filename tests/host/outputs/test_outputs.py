@@ -11,10 +11,10 @@ import time
 
 import cbor2
 import pytest
+from capskin.app.status import BoardStatus, StatusLine, render
 from capskin.outputs.base import Fanout
 from capskin.outputs.foxglove_ws import FoxgloveSink
 from capskin.outputs.progress import ProgressBar
-from capskin.outputs.status import BoardStatus, StatusLine, render
 from capskin.outputs.streams import JsonlSink, UdpSink
 from capskin.record.schemas import DECISIONS_TOPIC, JOINTS_TOPIC
 

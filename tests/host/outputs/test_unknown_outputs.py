@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import socket
 
-from capskin.outputs.status import BoardStatus, render, sensor_state
+from capskin.app.status import BoardStatus, render, sensor_state
 from capskin.outputs.streams import UdpSink
 
 

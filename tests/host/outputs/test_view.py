@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import io
 
-from capskin.outputs.status import BoardStatus
-from capskin.outputs.view import LiveView, view_renderable
+from capskin.app.status import BoardStatus
+from capskin.app.view import LiveView, view_renderable
 from rich.console import Console
 
 

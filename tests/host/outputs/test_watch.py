@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from capskin.outputs.watch import WatchView, decision_key
+from capskin.app.watch import WatchView, decision_key
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -41,7 +41,7 @@ def test_decision_keys():
 
 
 def test_table_for_the_live_view_marks_a_silent_board_down_and_degraded():
-    from capskin.outputs.view import view_renderable
+    from capskin.app.view import view_renderable
     from rich.console import Console
 
     v = WatchView(silent_s=1.0)

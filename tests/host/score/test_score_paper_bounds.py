@@ -1,13 +1,13 @@
 """Each paper scenario meets its stated bounds (runner.bounds_for) with the capskin method, and
 `capskin score --check` turns a missed bound into exit status 1.
 
-The pipeline is imported plainly: a missing `capskin.model.offline` must fail here, not skip.
+The pipeline is imported plainly: a missing `capskin.pipeline.offline` must fail here, not skip.
 Known failures are strict xfails: when another room's fix makes one pass, this test flags it.
 """
 
 from __future__ import annotations
 
-import capskin.model.offline  # noqa: F401  (a missing pipeline fails the module)
+import capskin.pipeline.offline  # noqa: F401  (a missing pipeline fails the module)
 import pytest
 from capskin.cli import main
 from capskin.score import runner

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from capskin.cli import main
 from capskin.plot.figures import plot_stream
-from capskin.plot.stream import read_stream, write_jsonl
+from capskin.record.decision_stream import read_stream, write_jsonl
 from capskin.score.methods import LongTermAverage
 from capskin.score.runner import run_method
 from capskin.sim import scenarios

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 from capskin.cli import main
-from capskin.link.fake_board import FakeBoard
 from capskin.plot.figures import plot_stream, pose_figure, timeline_figure
-from capskin.plot.stream import read_stream
+from capskin.record.decision_stream import read_stream
 from capskin.sim.physics import SkinSource
 from capskin.sim.physics_paths import approach_touch, joint_path, sweep
 from capskin.sim.physics_world import two_link_one_joint
 from capskin.sim.scenarios_base import paper_world
+from support.fake_board import FakeBoard
 
 RUN_S = 3.0
 CONFIG = """

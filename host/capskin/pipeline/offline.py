@@ -4,30 +4,31 @@ Per channel the capacitance is turned into the chip's count with the channel's c
 constants (`capskin.protocol.units.pf_to_counts`, CONTRACTS.md formula), the firmware's own
 `standstill.py` tracker runs on that count (imported from `firmware/`, the same code as on a board),
 the host sees the count back as pF (quantised as on the wire), and `Fusion` combines the device's
-standstill result with the pose model. CSV replay (daemon) and the scorer (simulation) both use it.
+standstill result with the pose model. CSV and bag replay and the scorer use it.
 
-The host's requests reach the trackers as the daemon's commands reach a board
-(`capskin.link.pipeline`), after the frame that caused them, so they act from the next sample on:
-`set_motion_mode` on every change of the host's motion state (unknown, i.e. not moving, while the
-joint angles are not finite: the daemon then pauses the model and says "unknown"), and
-`recalibrate` where Fusion asks, at most once per RECAL_MIN_INTERVAL_S per channel.
+The host's side is the daemon's (`capskin.pipeline.policy.BoardPolicy`: flags to DeviceResult,
+Fusion set-up, requests); its requests reach the trackers as the daemon's commands reach a board,
+after the frame that caused them, so they act from the next sample on: `set_motion_mode` on every
+change of the host's motion state (unknown, i.e. not moving, while the joint angles are not
+finite: the daemon then pauses the model and says "unknown"), and `recalibrate` where Fusion asks,
+at most once per RECAL_MIN_INTERVAL_S per channel.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from capskin.model.config import FusionConfig, ModelConfig
-from capskin.model.fusion import JUSTIFIED_REASONS, Decisions, DeviceResult, Fusion
+from capskin.model.fusion import JUSTIFIED_REASONS, Decisions
 from capskin.paths import import_firmware_module
+from capskin.pipeline.policy import RECAL_MIN_INTERVAL_S, BoardPolicy, device_result
 from capskin.protocol.keys import MotionMode
 from capskin.protocol.messages import ChannelConfig
 from capskin.protocol.units import counts_to_pf, pf_to_counts
 
-RECAL_MIN_INTERVAL_S = 1.0  # as capskin.link.pipeline: a repeat waits for the device's answer
+__all__ = ["RECAL_MIN_INTERVAL_S", "OfflinePipeline"]
 
 # Defaults of firmware/standstill.py's Channel: 18 uH, 33 pF tank, 40 MHz reference, fin_sel 2
 DEFAULT_CHANNEL = dict(l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
@@ -70,22 +71,22 @@ class OfflinePipeline:
             )
             for ch in self.channels
         ]
-        span = self.trackers[0].n * self.trackers[0].wstep  # samples: n entries, every k-th sample
         if window_settle is None:
             window_settle = fusion is None
-        if window_settle:  # the device's window must refill after a stop before its reference counts
-            fusion = dataclasses.replace(fusion or FusionConfig(), settle_s=span * period_s + 0.5)
-        fusion = fusion or FusionConfig()
-        fusion = fusion.with_device_params(  # same debounce as the board, at its period
-            {**self.trackers[0].params(), "period_us": self.trackers[0].period_us}
-        )
-        bank_kw.setdefault("period_s", period_s)  # gamma_s / epsilon_s in seconds
-        self.fusion = Fusion(k, n_joints, model, fusion, **bank_kw)
+        # the device's window must refill after a stop before its reference counts (settle_s), and
+        # the host's contact uses the board's debounce at its period: the board's parameters in force
+        board_params = {**self.trackers[0].params(), "period_us": self.trackers[0].period_us}
+        self.policy = BoardPolicy(k, n_joints, model, fusion, window_settle=window_settle)
+        self.fusion = self.policy.fusion(board_params, period_s, **bank_kw)
+        if self.policy.problem:
+            raise ValueError(self.policy.problem)
         self._raw = np.zeros(k, dtype=np.int64)
-        self._bad_mask = self.ss.STALE | self.ss.SATURATED | self.ss.ERR_WD | self.ss.ERR_AW
-        self.motion_sent: MotionMode | None = None  # last set_motion_mode (None: device unknown)
         self.commands_sent: dict[str, int] = {}  # command name -> count, as the daemon's Pipeline
-        self._recal_sent_s = np.full(k, -np.inf)
+
+    @property
+    def motion_sent(self) -> MotionMode | None:
+        """The last set_motion_mode applied (None: the trackers' motion state is unknown)."""
+        return self.policy.motion_sent
 
     def step(self, t_s: float, c_pf, angles_rad) -> Decisions:
         """One sample period: every channel's tracker, then the host fusion."""
@@ -96,9 +97,7 @@ class OfflinePipeline:
         seen_pf = np.full(k, np.nan)
         base_pf = np.full(k, np.nan)
         prox = np.zeros(k)
-        contact = np.zeros(k, dtype=bool)
-        degraded = np.zeros(k, dtype=bool)
-        stuck = np.zeros(k, dtype=bool)
+        flags = np.zeros(k, dtype=np.int64)
         justified = np.zeros(k, dtype=bool)
         ss = self.ss
         for j, (tracker, channel) in enumerate(zip(self.trackers, self.channels, strict=True)):
@@ -109,37 +108,31 @@ class OfflinePipeline:
                 in_flags = ss.STALE  # no conversion this period: the count is repeated and flagged
             raw = int(self._raw[j])
             tracker.step(raw, in_flags)
-            flags = tracker.flags
+            flags[j] = tracker.flags
             if not in_flags and raw > 0:
                 seen_pf[j] = counts_to_pf(raw, channel)
-            if flags & ss.BASE_VALID and tracker.base > 0:
+            if tracker.flags & ss.BASE_VALID and tracker.base > 0:
                 base_pf[j] = counts_to_pf(int(tracker.base), channel)
             prox[j] = tracker.prox / ss.PROX_SCALE
-            contact[j] = bool(flags & ss.CONTACT)
-            degraded[j] = bool(flags & self._bad_mask)
-            stuck[j] = bool(flags & ss.DEGRADED)
             if tracker.event:  # main.py sends it as a reference_update frame and clears it
                 justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
                 tracker.event = 0
-        device = DeviceResult(base_pf, prox, contact, degraded, ref_degraded=stuck, justified=justified)
+        device = device_result(flags, base_pf, prox, justified)  # the flags as the daemon reads them
         d = self.fusion.step(t_s, seen_pf, angles_rad, device)
         self._act(t_s, d, angles_rad)
         return d
 
     def _act(self, t_s: float, d: Decisions, angles_rad) -> None:
-        """The daemon's commands to the board (capskin.link.pipeline `_act`/`_tell_motion`), in process."""
+        """The policy's requests (as the daemon sends them to a board), applied to the trackers."""
         q = np.asarray(angles_rad, dtype=np.float64)
         known = q.shape == (len(self.joint_names),) and bool(np.all(np.isfinite(q)))
-        mode = (MotionMode.MOVING if d.moving else MotionMode.STILL) if known else MotionMode.UNKNOWN
-        if mode != self.motion_sent and not (self.motion_sent is None and mode == MotionMode.UNKNOWN):
+        req = self.policy.requests(t_s, d, joints_known=known)
+        if req.motion is not None:
             for tracker in self.trackers:  # firmware/commands.py: moving only for MOVING
-                tracker.set_moving(mode == MotionMode.MOVING)
-            self.motion_sent = mode
+                tracker.set_moving(req.motion == MotionMode.MOVING)
+            self.policy.motion_told(req.motion)
             self._count("set_motion_mode")
-        for j in np.flatnonzero(d.recalibrate):  # what the daemon's `recalibrate` command does on a board
-            if t_s - self._recal_sent_s[j] < RECAL_MIN_INTERVAL_S:
-                continue
-            self._recal_sent_s[j] = t_s
+        for j in req.recalibrate:  # what the daemon's `recalibrate` command does on a board
             self.trackers[j].recalibrate()
             self._count("recalibrate")
 

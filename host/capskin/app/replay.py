@@ -16,10 +16,11 @@ from typing import Any
 
 from capskin.config import Config, default_config, loads_config
 from capskin.joints.sources import JointInput
-from capskin.link.pipeline import BAD_FRAME, Pipeline
 from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
+from capskin.pipeline.decisions import decision_record, fused_sensors
+from capskin.pipeline.live import BAD_FRAME, Pipeline
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
 from capskin.record.csv_reader import CsvError, CsvHeader, CsvRow, read_csv, read_header, sample_period_s
@@ -220,7 +221,7 @@ def replay_rows(
     the rows replayed. `period_s` is the input's real sample period (gamma_s, epsilon_s, settle_s,
     the window step follow it)."""
     from capskin.model import configs_from_mapping
-    from capskin.model.offline import OfflinePipeline
+    from capskin.pipeline.offline import OfflinePipeline
     from capskin.protocol import ChannelConfig
 
     sensors = [s for b in cfg.boards for s in b.sensors]
@@ -248,7 +249,7 @@ def replay_rows(
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
             n_rows += 1
-            if emit is not None and emit(decisions_to_json(row.t_s, names, c_pf, d)) is False:
+            if emit is not None and emit(decision_record(row.t_s, fused_sensors(names, c_pf, d))) is False:
                 ended = True
                 break
             if bar is not None and row.line % 256 == 0:
@@ -275,20 +276,3 @@ def replay_bag_file(path: str, cfg: Config, emit: Emit | None) -> tuple[int, dic
 def _count_lines(path: str) -> int:
     with open(path, "rb") as fh:
         return sum(1 for _ in fh)
-
-
-def decisions_to_json(t_s: float, names: list[str], c_pf: list[float], d: Any) -> dict[str, Any]:
-    """The replay JSON object for one OfflinePipeline step."""
-    sensors = {}
-    for i, n in enumerate(names):
-        base = float(d.base_pf[i])
-        sensors[n] = {
-            "c": c_pf[i] if math.isfinite(c_pf[i]) else None,
-            "base": base if math.isfinite(base) else None,
-            "proximity": float(d.proximity[i]),
-            "contact": bool(d.contact[i]),
-            "mode": d.mode[i],
-            "degraded": bool(d.degraded[i]),
-            "disagree": bool(d.disagree[i]),
-        }
-    return {"t": t_s, "timestamp": t_s, "sensors": sensors}

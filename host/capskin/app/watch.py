@@ -12,7 +12,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
-from capskin.outputs.status import BoardStatus, sensor_state
+from capskin.app.status import BoardStatus, sensor_state
 
 
 @dataclass

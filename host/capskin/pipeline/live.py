@@ -34,7 +34,6 @@ from the recorded frame, so replay stays equal to live.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -44,20 +43,26 @@ from typing import Any
 import numpy as np
 
 from capskin.config import Config, SensorConfig
+from capskin.isolation import Faults, safe_text
 from capskin.joints.sources import JointInput
 from capskin.joints.timemap import DeviceClock
-from capskin.link.device_view import DeviceView, device_view
-from capskin.link.isolation import Faults, safe_text
 from capskin.link.session import DeviceMessage, LinkEvent, chip_ids
 from capskin.model import configs_from_mapping
 from capskin.model.contact import ProximityDebouncer
-from capskin.model.fusion import JUSTIFIED_REASONS, DeviceResult, Fusion
+from capskin.model.fusion import JUSTIFIED_REASONS, Fusion
 from capskin.outputs.base import Fanout
-from capskin.paths import import_firmware_module
+from capskin.pipeline.decisions import decision_record, device_sensors, fused_sensors, unknown_sensors
+from capskin.pipeline.device_view import DeviceView, device_view
+from capskin.pipeline.policy import (
+    BASE_VALID,
+    CONTACT,
+    RECAL_MIN_INTERVAL_S,
+    UNTRUSTED,
+    BoardPolicy,
+    device_result,
+)
 from capskin.protocol import (
-    Flag,
     Hello,
-    MotionMode,
     MsgType,
     Nack,
     Param,
@@ -71,13 +76,15 @@ from capskin.protocol import (
 )
 from capskin.record import schemas
 
-__all__ = ["Pipeline", "chip_ids", "device_params", "device_view", "hello_metadata"]
+__all__ = [
+    "RECAL_MIN_INTERVAL_S",
+    "Pipeline",
+    "chip_ids",
+    "device_params",
+    "device_view",
+    "hello_metadata",
+]
 log = logging.getLogger(__name__)
-UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)
-HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  # the sample itself is bad
-MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
-BASE_VALID, CONTACT = int(Flag.BASE_VALID), int(Flag.CONTACT)
-RECAL_MIN_INTERVAL_S = 1.0  # the device recalibrates at once; a repeat waits for its answer to arrive
 BAD_FRAME = "bad frame"  # `link` of the unknown record a frame the pipeline cannot use gets
 UNKNOWN_EVERY_S = 0.08  # while a board is unknown its sensors get a record this often (>= 10 Hz)
 Command = Callable[..., "int | None"]  # (board, cls, name, **fields) -> command seq or None (link down)
@@ -91,8 +98,7 @@ class _Board:
     clock: DeviceClock = field(default_factory=DeviceClock)
     hello: Hello | None = None
     fusion: Fusion | None = None
-    motion_sent: MotionMode | None = None
-    recal_sent_s: dict[int, float] = field(default_factory=dict)  # channel -> when last sent
+    policy: BoardPolicy | None = None  # with joints: the host's Fusion set-up and requests to the board
     view: DeviceView | None = None
     sent_params: dict[str, int] = field(default_factory=dict)  # [boards.params], sent after each hello
     params_refused: bool = False  # the board nacked set_params: its hello's values stand
@@ -123,18 +129,6 @@ def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[s
 
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
-
-
-def _rows(sensors: Sequence[SensorConfig], **columns: list[Any]) -> dict[str, dict[str, Any]]:
-    """Per-sensor output dicts from whole columns, keys in argument order: arrays become Python
-    values once per frame (per-element numpy scalars cost ~4 µs per sensor)."""
-    keys = list(columns)
-    rows = zip(*columns.values(), strict=True)
-    return {s.name: dict(zip(keys, row, strict=True)) for s, row in zip(sensors, rows, strict=True)}
-
-
-def _finite_list(x: np.ndarray) -> list[float | None]:
-    return [v if math.isfinite(v) else None for v in x.tolist()]
 
 
 def _pf_text(x: float | None) -> str:
@@ -222,23 +216,14 @@ class Pipeline:
         return n
 
     def _send_unknown(self, board: _Board, now_s: float, link: str) -> None:
-        sensors = {
-            s.name: {
-                "c": None,
-                "base": None,
-                "proximity": None,
-                "contact": None,
-                "mode": "unknown",
-                "degraded": True,
-            }
-            for s in board.sensors
-        }
+        sensors = unknown_sensors([s.name for s in board.sensors])
         board.last_unknown_s = now_s
         self.latest.update(sensors)
         self.n_unknown += 1
-        msg = {"timestamp": now_s, "t": now_s, "board": board.name, "link": link, "sensors": sensors}
-        if self.joints is not None:  # the same fields as a frame's record; never known fresh here
-            msg["joints_stale"] = True if self.joints_stale is None else self.joints_stale
+        stale = None  # the same fields as a frame's record; joints never known fresh here
+        if self.joints is not None:
+            stale = True if self.joints_stale is None else self.joints_stale
+        msg = decision_record(now_s, sensors, board=board.name, link=link, joints_stale=stale)
         self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(now_s))
 
     def _on_device(self, board: _Board, dm: DeviceMessage) -> dict[str, Any] | None:
@@ -257,8 +242,8 @@ class Pipeline:
             board.hello = msg
             board.view = DeviceView(msg, board.sensors)
             board.clock.reset()  # a (re)connected board: its clock may have restarted
-            board.motion_sent = None  # it may have restarted: tell it again
-            board.recal_sent_s.clear()
+            if board.policy is not None:
+                board.policy.link_restarted()  # it may have restarted: tell it again
             board.params_refused = False  # the session sends [boards.params] again
             self._follow_params(board)
             meta = hello_metadata(msg)
@@ -288,7 +273,7 @@ class Pipeline:
             return
         if board.fusion is not None:  # only when the board's values changed: the pose model restarts
             log.warning("%s: board parameters now %s: host fusion restarts", board.name, _params_text(params))
-        board.fusion = self._fusion(board.name, len(board.sensors), params)
+        board.fusion = self._fusion(board, params)
         board.fusion_params = params
 
     def _on_reference_update(self, board: _Board, ru: ReferenceUpdate, arrival_ns: int) -> None:
@@ -344,92 +329,67 @@ class Pipeline:
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
             sensors = self._decide(board, view, joints_stale)
             if board.fusion is not None:
-                self._tell_motion(board, MotionMode.UNKNOWN)
+                self._act(board, None, t_s)
         self.latest.update(sensors)
         if board.first_t_s is None:
             board.first_t_s = t_s
         board.last_t_s = t_s
-        msg = {"timestamp": t_s, "t": t_s, "board": board.name, "seq": sample.seq, "sensors": sensors}
-        if self.joints is not None:
-            msg["joints_stale"] = joints_stale
+        stale = joints_stale if self.joints is not None else None
+        msg = decision_record(t_s, sensors, board=board.name, seq=sample.seq, joints_stale=stale)
         self.n_decisions += 1
         self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(t_s))
         return msg
 
-    def _fusion(self, board: str, k: int, params: Mapping[str, int]) -> Fusion:
-        """Per board, on its parameters in force: debounce/hysteresis as the device's, the sample
-        period for gamma_s/epsilon_s, settle_s the device's window refill time (as OfflinePipeline)."""
+    def _fusion(self, board: _Board, params: Mapping[str, int]) -> Fusion:
+        """Per board, on its parameters in force (BoardPolicy: debounce/hysteresis as the device's,
+        gamma_s/epsilon_s at its period, settle_s its window's refill time unless [model] settle_s)."""
         assert self.joints is not None
-        model, fusion = configs_from_mapping(self.cfg.model)
-        period_s = params["period_us"] * 1e-6
-        if "settle_s" not in self.cfg.model:  # the window spans n entries, every k-th sample
-            step = import_firmware_module("standstill").window_step(
-                params.get("window_step_us", 150000), params["period_us"]
+        if board.policy is None:
+            model, fusion = configs_from_mapping(self.cfg.model)
+            ranges = np.array(self.cfg.joints.range_rad) if self.cfg.joints.range_rad else None
+            board.policy = BoardPolicy(
+                len(board.sensors),
+                len(self.joints.names),
+                model,
+                fusion,
+                window_settle="settle_s" not in self.cfg.model,
+                joint_range_rad=ranges,
             )
-            fusion = dataclasses.replace(fusion, settle_s=params.get("n", 100) * step * period_s + 0.5)
-        try:
-            fusion = fusion.with_device_params(params)
-        except ValueError as exc:  # e.g. the board's hysteresis is not below the host's touch offset
+        fused = board.policy.fusion(params)
+        if board.policy.problem:
             log.error(
                 "%s: host contact cannot use the board's debounce/hysteresis (%s); using debounce %d, "
                 "hysteresis %.3f pF",
-                board,
-                exc,
-                fusion.debounce_samples,
-                fusion.hysteresis_pf_used,
+                board.name,
+                board.policy.problem,
+                board.policy.config.debounce_samples,
+                board.policy.config.hysteresis_pf_used,
             )
-        ranges = np.array(self.cfg.joints.range_rad) if self.cfg.joints.range_rad else None
-        return Fusion(k, len(self.joints.names), model, fusion, period_s=period_s, joint_range_rad=ranges)
+        return fused
 
     def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
         """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""
         assert board.fusion is not None
-        flags = v["flags"]
-        device = DeviceResult(
-            base_pf=np.where((flags & int(Flag.BASE_VALID)) != 0, v["base_pf"], np.nan),
-            proximity=v["prox"],
-            contact=(flags & int(Flag.CONTACT)) != 0,
-            degraded=(flags & HARDWARE_FAULTS) != 0,
-            ref_degraded=(flags & int(Flag.DEGRADED)) != 0,  # stuck reference: matters only where in charge
-            justified=np.array([s.channel in board.justified for s in board.sensors], dtype=bool),
-        )
+        justified = np.array([s.channel in board.justified for s in board.sensors], dtype=bool)
+        device = device_result(v["flags"], v["base_pf"], v["prox"], justified)
         board.justified.clear()
         c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)
-        return _rows(
-            board.sensors,
-            c=_finite_list(v["c_pf"]),
-            base=_finite_list(d.base_pf),
-            proximity=d.proximity.tolist(),
-            contact=d.contact.tolist(),
-            mode=list(d.mode),
-            degraded=(d.degraded | ~np.isfinite(v["c_pf"])).tolist(),  # no capacitance: never clear
-            flags=flags.tolist(),
-            device_moving=((flags & MOVING) != 0).tolist(),
-            disagree=d.disagree.tolist(),
-        )
+        return fused_sensors([s.name for s in board.sensors], v["c_pf"], d, v["flags"])
 
     def _act(self, board: _Board, d: Any, t_s: float) -> None:
-        """The model's requests to the device: motion state on change, recalibrate (rate-limited)."""
-        self._tell_motion(board, MotionMode.MOVING if d.moving else MotionMode.STILL)
-        if self.command is None:
+        """The policy's requests to the device (None: joints stale, motion unknown), sent on its link."""
+        if self.command is None or board.policy is None:
             return
-        for i in np.flatnonzero(d.recalibrate):
+        req = board.policy.requests(t_s, d, joints_known=d is not None)
+        if req.motion is not None:
+            if self._send(board, SetMotionMode, "set_motion_mode", mode=int(req.motion)) is not None:
+                board.policy.motion_told(req.motion)
+        for i in req.recalibrate:
             ch = board.sensors[i].channel
-            if t_s - board.recal_sent_s.get(ch, -math.inf) < RECAL_MIN_INTERVAL_S:
-                continue
-            board.recal_sent_s[ch] = t_s
             if self._send(board, Recalibrate, "recalibrate", ch=ch) is not None:
                 log.info("%s: recalibrate channel %d (%s)", board.name, ch, board.sensors[i].name)
-
-    def _tell_motion(self, board: _Board, mode: MotionMode) -> None:
-        if self.command is None or mode == board.motion_sent:
-            return
-        if board.motion_sent is None and mode == MotionMode.UNKNOWN:
-            return  # the device starts in "unknown": nothing to tell
-        if self._send(board, SetMotionMode, "set_motion_mode", mode=int(mode)) is not None:
-            board.motion_sent = mode
 
     def _send(self, board: _Board, cls: type, name: str, **fields: Any) -> int | None:
         assert self.command is not None
@@ -452,16 +412,15 @@ class Pipeline:
             board.prox_debounce = ProximityDebouncer(len(sensors), fusion.prox_debounce)
         contact = (flags & CONTACT) != 0
         prox = np.where(contact, 1.0, board.prox_debounce.update(np.asarray(v["prox"], dtype=float)))
-        return _rows(
-            sensors,
-            c=_finite_list(v["c_pf"]),
-            base=_finite_list(v["base_pf"]),
-            proximity=prox.tolist(),
-            contact=contact.tolist(),
-            mode=["paused" if joints_stale else "device"] * len(sensors),
-            degraded=(~valid | joints_stale).tolist(),
-            flags=flags.tolist(),
-            device_moving=((flags & MOVING) != 0).tolist(),
+        return device_sensors(
+            [s.name for s in sensors],
+            v["c_pf"],
+            v["base_pf"],
+            prox,
+            contact,
+            "paused" if joints_stale else "device",
+            ~valid | joints_stale,
+            flags,
         )
 
 

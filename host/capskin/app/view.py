@@ -18,7 +18,7 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
-from capskin.outputs.status import BoardStatus, sensor_state
+from capskin.app.status import BoardStatus, sensor_state
 
 STATE_STYLE = {"CONTACT": "bold red", "prox": "yellow", "clear": "green"}  # anything else: unsure
 

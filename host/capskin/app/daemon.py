@@ -17,15 +17,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from capskin.app.status import StatusLine, render
 from capskin.config import Config
+from capskin.isolation import Faults, safe_text
 from capskin.joints.registry import build_joint_source
 from capskin.joints.sources import JointInput
-from capskin.link.isolation import Faults, safe_text
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import BoardSession
 from capskin.outputs.base import Fanout
 from capskin.outputs.registry import OutputOptions, build_outputs
-from capskin.outputs.status import StatusLine, render
+from capskin.pipeline.live import Pipeline
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
@@ -72,12 +72,14 @@ class Daemon:
         if self.joints is not None and (src := build_joint_source(self.joints, cfg)) is not None:
             self.sources.append(src)
         for b in cfg.boards:
-            self.sessions.append(BoardSession(b, self.pipeline.on_device, self.pipeline.on_event))
+            self.sessions.append(
+                BoardSession(b, self.pipeline.on_device, self.pipeline.on_event, opener=_open_port)
+            )
         self._by_name = {s.cfg.name: s for s in self.sessions}
         self.faults = Faults("daemon")
         self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
         if self.view:
-            from capskin.outputs.view import LiveView
+            from capskin.app.view import LiveView
 
             self.status_line = LiveView(self.console)
 
@@ -162,6 +164,13 @@ class Daemon:
         self.out.close()
         if self.recorder is not None:
             log.info("recording closed: %s", ", ".join(str(p) for p in self.recorder.parts))
+
+
+def _open_port(url: str, baudrate: int) -> Any:
+    """Board ports: `linux:` runs the board in this process (loaded only then), others are serial."""
+    from capskin.linuxboard.transport import open_port
+
+    return open_port(url, baudrate)
 
 
 def run_metadata(cfg: Config) -> dict[str, str]:

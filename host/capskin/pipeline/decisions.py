@@ -1,0 +1,117 @@
+"""The decision record: the one JSON object every output carries (`record.schemas.DECISIONS_SCHEMA`).
+
+Built here only, for a frame the live pipeline decided, for a row of a CSV or bag replay, and for
+an "unknown" record (link down, frames late, a frame that could not be used). Arrays become Python
+values once per frame, column by column (per-element numpy scalars cost ~4 µs per sensor).
+Non-finite numbers become null (JSON has no NaN); a sensor without capacitance is never clear.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from capskin.model.fusion import Decisions
+from capskin.pipeline.policy import MOVING
+
+MODE_UNKNOWN = "unknown"  # no usable frame: every value null, degraded
+
+
+def finite_list(x: Any) -> list[float | None]:
+    return [v if math.isfinite(v) else None for v in np.asarray(x, dtype=float).tolist()]
+
+
+def _rows(names: Sequence[str], **columns: list[Any]) -> dict[str, dict[str, Any]]:
+    """Per-sensor dicts from whole columns, keys in argument order."""
+    keys = list(columns)
+    rows = zip(*columns.values(), strict=True)
+    return {n: dict(zip(keys, row, strict=True)) for n, row in zip(names, rows, strict=True)}
+
+
+def _flag_columns(flags: np.ndarray | None) -> dict[str, list[Any]]:
+    if flags is None:
+        return {}
+    return {"flags": flags.tolist(), "device_moving": ((flags & MOVING) != 0).tolist()}
+
+
+def fused_sensors(
+    names: Sequence[str], c_pf: Any, d: Decisions, flags: np.ndarray | None = None
+) -> dict[str, dict[str, Any]]:
+    """Sensors decided by Fusion (device standstill result + pose model); `flags` the device's bits
+    when it sent them (live and MCAP replay; a CSV row has none)."""
+    c = np.asarray(c_pf, dtype=float)
+    return _rows(
+        names,
+        c=finite_list(c),
+        base=finite_list(d.base_pf),
+        proximity=np.asarray(d.proximity, dtype=float).tolist(),
+        contact=np.asarray(d.contact, dtype=bool).tolist(),
+        mode=list(d.mode),
+        degraded=(np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist(),  # no capacitance: not clear
+        **_flag_columns(flags),
+        disagree=np.asarray(d.disagree, dtype=bool).tolist(),
+    )
+
+
+def device_sensors(
+    names: Sequence[str],
+    c_pf: np.ndarray,
+    base_pf: np.ndarray,
+    proximity: np.ndarray,
+    contact: np.ndarray,
+    mode: str,
+    degraded: np.ndarray,
+    flags: np.ndarray,
+) -> dict[str, dict[str, Any]]:
+    """Sensors decided by the device alone (no joints configured, or the pose model paused)."""
+    return _rows(
+        names,
+        c=finite_list(c_pf),
+        base=finite_list(base_pf),
+        proximity=proximity.tolist(),
+        contact=contact.tolist(),
+        mode=[mode] * len(names),
+        degraded=degraded.tolist(),
+        **_flag_columns(flags),
+    )
+
+
+def unknown_sensors(names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Sensors of a board without a usable frame: nothing known, degraded."""
+    return {
+        n: {
+            "c": None,
+            "base": None,
+            "proximity": None,
+            "contact": None,
+            "mode": MODE_UNKNOWN,
+            "degraded": True,
+        }
+        for n in names
+    }
+
+
+def decision_record(
+    t_s: float,
+    sensors: dict[str, dict[str, Any]],
+    *,
+    board: str | None = None,
+    seq: int | None = None,
+    link: str | None = None,
+    joints_stale: bool | None = None,
+) -> dict[str, Any]:
+    """The decision record; `link` only in unknown records, `joints_stale` only with joints."""
+    msg: dict[str, Any] = {"timestamp": t_s, "t": t_s}
+    if board is not None:
+        msg["board"] = board
+    if seq is not None:
+        msg["seq"] = seq
+    if link is not None:
+        msg["link"] = link
+    msg["sensors"] = sensors
+    if joints_stale is not None:
+        msg["joints_stale"] = joints_stale
+    return msg
