@@ -262,13 +262,14 @@ def replay_rows(
 
 def replay_bag_file(path: str, cfg: Config, emit: Emit | None) -> tuple[int, dict[str, int]]:
     """A ROS 1 / ROS 2 bag mapped by `[bag]`; returns (rows replayed, skipped messages by reason)."""
+    from capskin.joints.buffer import JointBuffer
     from capskin.record.bag_reader import BagRows
 
     if not cfg.joints.names:
         raise ValueError(
             f"{cfg.source}: joints.names is empty: bag replay needs the joints of the pose model"
         )
-    bag = BagRows(path, cfg)
+    bag = BagRows(path, cfg, JointBuffer)
     n = replay_rows(bag.rows(), cfg, bag.period_s(), emit)
     return n, dict(bag.bad)
 

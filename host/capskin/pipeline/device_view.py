@@ -57,7 +57,8 @@ class DeviceView:
         c_pf, base_pf = counts_to_pf(counts, self._consts)  # the constants broadcast over both rows
         base_pf = np.where(counts[1] > 0, base_pf, np.nan)  # base 0 = no reference yet
         prox, flags = np.array((sample.prox, sample.flags), dtype=np.int64)[:, self.idx]
-        return {"c_pf": c_pf, "base_pf": base_pf, "prox": prox / PROX_SCALE, "flags": flags}
+        prox = np.minimum(prox, PROX_SCALE) / PROX_SCALE  # the wire allows up to 0xFFFF: proximity stays <= 1
+        return {"c_pf": c_pf, "base_pf": base_pf, "prox": prox, "flags": flags}
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:

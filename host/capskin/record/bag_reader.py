@@ -1,7 +1,7 @@
 """ROS 1 and ROS 2 bags (rosbags' AnyReader) as capskin rows: capacitances per sensor plus joints.
 
 `[bag]` names the topics (capskin.config.schema.BagConfig). Joint samples are read first and
-interpolated at each capacitance message's time by the live `JointBuffer` (the same `max_age_s`
+interpolated at each capacitance message's time by the live `JointBuffer` (passed in; the same `max_age_s`
 staleness: a stale joint is NaN, so the model pauses and the outputs are degraded). A message that
 cannot be used is counted and skipped with its reason, never fatal; a bag without the configured
 topics is an error naming the topics it has.
@@ -12,13 +12,12 @@ from __future__ import annotations
 import logging
 import math
 from collections import Counter
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from capskin.config import Config
 from capskin.config.schema import BagConfig, SensorConfig
-from capskin.joints.buffer import JointBuffer
 from capskin.record.csv_reader import CsvRow
 
 log = logging.getLogger(__name__)
@@ -58,11 +57,25 @@ def _topics_text(reader: Any) -> str:
     return ", ".join(f"{t} [{m}]" for t, m in dict(items).items()) or "none"
 
 
+class JointLookup(Protocol):
+    """What the rows need of the joints: samples in, angles (with staleness) at a time out."""
+
+    def push(self, t_s: float, angles_rad: Any) -> None: ...
+
+    def at(self, t_s: float) -> Any: ...
+
+
+# (joints, max_age_s, capacity) -> a lookup: the live `capskin.joints.buffer.JointBuffer`, passed
+# in by the replay application so the record room does not import the joints room above it
+JointLookupFactory = Callable[..., JointLookup]
+
+
 class BagRows:
     """Iterate `rows()`; `bad` counts skipped messages by reason afterwards."""
 
-    def __init__(self, path: str | Path, cfg: Config) -> None:
+    def __init__(self, path: str | Path, cfg: Config, joint_lookup: JointLookupFactory) -> None:
         self.path, self.cfg, self.bag = Path(path), cfg, cfg.bag
+        self.joint_lookup = joint_lookup
         self.sensors: list[SensorConfig] = [s for b in cfg.boards for s in b.sensors]
         self.bad: Counter[str] = Counter()
 
@@ -165,9 +178,9 @@ class BagRows:
             ]
         return [c if math.isfinite(c) else math.nan for c in scaled]  # NaN: not measured
 
-    def _joints(self, reader: Any) -> JointBuffer:
+    def _joints(self, reader: Any) -> JointLookup:
         names = self.cfg.joints.names
-        buf = JointBuffer(len(names), self.cfg.joints.max_age_s, capacity=10_000_000)
+        buf = self.joint_lookup(len(names), self.cfg.joints.max_age_s, capacity=10_000_000)
         conns = [c for c in reader.connections if c.topic == self.bag.joint_topic]
         for conn, t_ns, raw in reader.messages(connections=conns):
             try:

@@ -24,27 +24,41 @@ _SENSOR = {
     "type": "object",
     "properties": {
         "c": {"type": ["number", "null"], "description": "electrode capacitance, pF (null: none)"},
-        "base": {"type": ["number", "null"], "description": "reference in use, pF"},
+        "base": {"type": ["number", "null"], "description": "reference in use, pF (null: none)"},
         "proximity": {"type": ["number", "null"], "minimum": 0, "maximum": 1, "description": "null: unknown"},
         "contact": {"type": ["boolean", "null"], "description": "null: unknown"},
         "mode": {"type": "string", "description": "device, paused, moving, ..., unknown (no usable frame)"},
         "degraded": {"type": "boolean"},
-        "flags": {"type": "integer", "description": "device flag bits"},
+        "flags": {"type": "integer", "minimum": 0, "description": "device flag bits (absent in CSV replay)"},
         "device_moving": {"type": "boolean", "description": "MOVING flag: device standstill updates held"},
-        "disagree": {"type": "boolean", "description": "device and pose model differ"},
+        "disagree": {"type": "boolean", "description": "device and pose model differ (with joints)"},
     },
     "required": ["c", "base", "proximity", "contact", "mode", "degraded"],
+    "additionalProperties": False,
 }
 
+_UNKNOWN_SENSOR = {  # a board without a usable frame: nothing known, degraded
+    "properties": {
+        "c": {"type": "null"},
+        "base": {"type": "null"},
+        "proximity": {"type": "null"},
+        "contact": {"type": "null"},
+        "mode": {"const": "unknown"},
+        "degraded": {"const": True},
+    },
+}
+
+# What capskin.pipeline.decisions.decision_record writes (daemon, MCAP and CSV replay alike);
+# tests check every output's records against it.
 DECISIONS_SCHEMA = {
     "title": "capskin.Decisions",
     "type": "object",
     "properties": {
         "timestamp": {"type": "number", "description": "host time of the frame, s since the epoch"},
         "t": {"type": "number", "description": "same as timestamp (replay output key)"},
-        "board": {"type": "string"},
-        "seq": {"type": "integer"},
-        "joints_stale": {"type": "boolean"},
+        "board": {"type": "string", "description": "absent in CSV and bag replay"},
+        "seq": {"type": "integer", "minimum": 0, "description": "the frame's sequence number"},
+        "joints_stale": {"type": "boolean", "description": "only with joints configured"},
         "link": {
             "type": "string",
             "description": "only in unknown records: the board's link state (closed, handshake, failed, "
@@ -53,6 +67,17 @@ DECISIONS_SCHEMA = {
         "sensors": {"type": "object", "additionalProperties": _SENSOR},
     },
     "required": ["timestamp", "t", "sensors"],
+    "additionalProperties": False,
+    "allOf": [
+        {  # an unknown record: a board and its link state, no frame, every sensor unknown
+            "if": {"required": ["link"]},
+            "then": {
+                "required": ["board"],
+                "not": {"required": ["seq"]},
+                "properties": {"sensors": {"additionalProperties": _UNKNOWN_SENSOR}},
+            },
+        }
+    ],
 }
 
 JOINTS_SCHEMA = {
