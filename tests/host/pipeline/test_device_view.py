@@ -35,7 +35,7 @@ def _scalar(hello: Hello, sample: Sample, sensors) -> dict[str, np.ndarray]:
         "base_pf": np.array(
             [counts_to_pf(sample.base[i], hello.channels[i]) if sample.base[i] else np.nan for i in idx]
         ),
-        "prox": np.array([sample.prox[i] / PROX_SCALE for i in idx]),
+        "prox": np.array([min(sample.prox[i], PROX_SCALE) / PROX_SCALE for i in idx]),  # never above 1
         "flags": np.array([sample.flags[i] for i in idx], dtype=np.int64),
     }
 
@@ -46,7 +46,7 @@ def frames(draw):
     channels = draw(st.lists(channel_st, min_size=n, max_size=n))
     counts = st.lists(st.one_of(st.just(0), st.integers(0, RAW_MAX)), min_size=n, max_size=n)
     raw, base = draw(counts), draw(counts)
-    prox = draw(st.lists(st.integers(0, PROX_SCALE), min_size=n, max_size=n))
+    prox = draw(st.lists(st.integers(0, 0xFFFF), min_size=n, max_size=n))  # the wire allows 0xFFFF
     flags = draw(st.lists(st.integers(0, 0xFFFF), min_size=n, max_size=n))
     chans = draw(st.lists(st.integers(0, n - 1), min_size=1, max_size=n, unique=True))
     sample = Sample(0, 0, tuple(raw), tuple(base), tuple(prox), tuple(flags))
