@@ -150,3 +150,20 @@ def test_a_forbidden_edge_is_found_with_file_and_line(tmp_path, text):
 def test_an_unplaced_room_is_reported(tmp_path):
     pkg = _tree(tmp_path, {"newroom/x.py": "import capskin.paths\n", "paths.py": ""})
     assert forbidden_edges(pkg, {"base": set()}) == ["room 'newroom' is not placed in the room graph"]
+
+
+def test_the_readme_states_the_same_room_graph():
+    readme = (PACKAGE.parents[1] / "README.md").read_text()
+    section = readme[readme.index("**Rooms and their imports**") :]
+    stated: dict[str, set[str]] = {}
+    lines = section.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("|---")) + 1
+    for line in lines[first:]:
+        if not line.startswith("| "):
+            break
+        room, may = (cell.strip() for cell in line.strip("|").split("|"))
+        name = room.split()[0].strip("`")
+        stated[name] = set() if may == "nothing" else {r.strip() for r in may.split(",")}
+    every_room = set(ALLOWED) - {"cli"}
+    stated["cli"] = every_room if stated.get("cli") == {"every room"} else stated.get("cli", set())
+    assert stated == ALLOWED

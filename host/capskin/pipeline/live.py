@@ -7,11 +7,13 @@ into pF (`counts_to_pf`), a DeviceClock maps device time onto host time, and joi
 interpolated to the frame's time. Stale or missing joints mark every output degraded; a sensor
 whose flags are not "valid and healthy" is degraded too. Never "all clear" by default.
 
-The model's outputs act on the device through `command(board, cls, name, **fields)` (the
-daemon's `BoardSession.send`; None in replay): `recalibrate` for a channel where Fusion asks
-(at most once per RECAL_MIN_INTERVAL_S per channel), and `set_motion_mode` whenever the host's
-motion state changes (unknown while joints are stale), so the device holds standstill updates
-while the arm moves. Commands change only what the device sends next, which is recorded, so
+The host's side of each board is its `BoardPolicy` (capskin.pipeline.policy, the same as CSV
+replay's and the scorer's): the flags as a DeviceResult, the Fusion set-up, and the requests that
+act on the device through `command(board, cls, name, **fields)` (the daemon's `BoardSession.send`;
+None in replay): `recalibrate` for a channel where Fusion asks (at most once per
+RECAL_MIN_INTERVAL_S per channel), and `set_motion_mode` whenever the host's motion state changes
+(unknown while joints are stale), so the device holds standstill updates while the arm moves.
+Every record is built by capskin.pipeline.decisions. Commands change only what the device sends next, which is recorded, so
 replay still gives the live decisions.
 
 Fusion mirrors the board: its contact debounce/hysteresis are the board's parameters in force (the

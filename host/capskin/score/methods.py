@@ -245,8 +245,8 @@ class PipelineMethod:
 
 
 def capskin_method(source: Any) -> Method:
-    """The capskin method for a source; ImportError until the pose-model room's pipeline exists."""
-    from capskin.pipeline.offline import OfflinePipeline  # the pose-model room's module
+    """The capskin method for a source: the OfflinePipeline (capskin.pipeline) on its metadata."""
+    from capskin.pipeline.offline import OfflinePipeline
 
     pipeline = OfflinePipeline(
         sensor_names=list(source.electrode_names),
