@@ -13,8 +13,8 @@ act on the device through `command(board, cls, name, **fields)` (the daemon's `B
 None in replay): `recalibrate` for a channel where Fusion asks (at most once per
 RECAL_MIN_INTERVAL_S per channel), and `set_motion_mode` whenever the host's motion state changes
 (unknown while joints are stale), so the device holds standstill updates while the arm moves.
-Every record is built by capskin.pipeline.decisions. Commands change only what the device sends next, which is recorded, so
-replay still gives the live decisions.
+Every record is built by capskin.pipeline.decisions. Commands change only what the device sends
+next, which is recorded, so replay still gives the live decisions.
 
 Fusion mirrors the board: its contact debounce/hysteresis are the board's parameters in force (the
 hello's, with the `[boards.params]` the session sends right after it, all or none; the hello's alone
