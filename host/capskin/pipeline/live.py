@@ -56,11 +56,9 @@ from capskin.outputs.base import Fanout
 from capskin.pipeline.decisions import decision_record, device_sensors, fused_sensors, unknown_sensors
 from capskin.pipeline.device_view import DeviceView, device_view
 from capskin.pipeline.policy import (
-    BASE_VALID,
-    CONTACT,
     RECAL_MIN_INTERVAL_S,
-    UNTRUSTED,
     BoardPolicy,
+    device_answer,
     device_result,
 )
 from capskin.protocol import (
@@ -406,23 +404,20 @@ class Pipeline:
         While joints are stale the pose model is paused (not stepped, not learning) and the device's
         standstill reference stands, marked degraded ("paused"); without joints it is "device".
         """
-        flags, sensors = v["flags"], board.sensors
-        valid = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
-        valid &= np.isfinite(v["c_pf"]) & np.isfinite(v["base_pf"])  # raw/base 0: no pF, not clear
+        sensors = board.sensors
         if board.prox_debounce is None:
             _, fusion = configs_from_mapping(self.cfg.model)
             board.prox_debounce = ProximityDebouncer(len(sensors), fusion.prox_debounce)
-        contact = (flags & CONTACT) != 0
-        prox = np.where(contact, 1.0, board.prox_debounce.update(np.asarray(v["prox"], dtype=float)))
+        a = device_answer(v["flags"], v["c_pf"], v["base_pf"], v["prox"], board.prox_debounce)
         return device_sensors(
             [s.name for s in sensors],
             v["c_pf"],
             v["base_pf"],
-            prox,
-            contact,
+            a.proximity,
+            a.contact,
             "paused" if joints_stale else "device",
-            ~valid | joints_stale,
-            flags,
+            ~a.trusted | joints_stale,
+            v["flags"],
         )
 
 

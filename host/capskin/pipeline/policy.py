@@ -1,6 +1,7 @@
 """The host's policy for one board, the same live, in replay and in the scorer.
 
-What a board's flags mean to the host (`device_result`), how the host's Fusion is set up from the
+What a board's flags mean to the host (`device_result` for Fusion, `device_answer` where the
+pose model is not used), how the host's Fusion is set up from the
 board's parameters in force (debounce/hysteresis as the device's, the sample period for
 gamma_s/epsilon_s, settle_s the device's window refill time unless `[model] settle_s` is set), and
 what the host asks of the board (`set_motion_mode` on every change of its motion state, unknown
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from capskin.model.config import FusionConfig, ModelConfig
+from capskin.model.contact import ProximityDebouncer
 from capskin.model.fusion import Decisions, DeviceResult, Fusion
 from capskin.paths import import_firmware_module
 from capskin.protocol.keys import Flag, MotionMode
@@ -43,6 +45,28 @@ def device_result(
         ref_degraded=(flags & STUCK) != 0,  # stuck reference: matters only where the device is in charge
         justified=justified,
     )
+
+
+@dataclass(frozen=True)
+class DeviceAnswer:
+    """The device's own decision, used where the pose model is not (no joints, or joints stale)."""
+
+    proximity: np.ndarray  # 0..1, debounced (a one-conversion spike is no alarm); 1 in contact
+    contact: np.ndarray
+    trusted: np.ndarray  # a valid reference, no untrusted flag, finite capacitance and reference
+
+
+def device_answer(
+    flags: np.ndarray, c_pf: np.ndarray, base_pf: np.ndarray, prox: np.ndarray, debounce: ProximityDebouncer
+) -> DeviceAnswer:
+    """The device's decision with the safe reading winning: any untrusted flag, or no pF, is not
+    trusted (raw/base 0 give no pF); the caller marks untrusted sensors degraded."""
+    flags = np.asarray(flags, dtype=np.int64)
+    trusted = ((flags & BASE_VALID) != 0) & ((flags & UNTRUSTED) == 0)
+    trusted &= np.isfinite(c_pf) & np.isfinite(base_pf)
+    contact = (flags & CONTACT) != 0
+    proximity = np.where(contact, 1.0, debounce.update(np.asarray(prox, dtype=float)))
+    return DeviceAnswer(proximity, contact, trusted)
 
 
 def window_settle_s(params: Mapping[str, int], period_s: float) -> float:

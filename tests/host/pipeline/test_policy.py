@@ -15,6 +15,7 @@ from capskin.config import JointsConfig, default_config
 from capskin.joints.sources import JointInput
 from capskin.link.session import DeviceMessage
 from capskin.model.config import configs_from_mapping
+from capskin.model.contact import ProximityDebouncer
 from capskin.outputs.base import Fanout
 from capskin.paths import import_firmware_module
 from capskin.pipeline.live import Pipeline
@@ -22,6 +23,7 @@ from capskin.pipeline.offline import OfflinePipeline
 from capskin.pipeline.policy import (
     RECAL_MIN_INTERVAL_S,
     BoardPolicy,
+    device_answer,
     device_result,
     window_settle_s,
 )
@@ -48,6 +50,34 @@ def test_device_result_reads_each_flag_bit(flags):
         else:
             assert math.isnan(d.base_pf[i])  # no valid reference: none, never a stale number
     assert np.array_equal(d.proximity, prox)
+
+
+@given(
+    frames=st.lists(
+        st.tuples(
+            st.lists(st.integers(0, 0xFFFF), min_size=K, max_size=K),
+            st.lists(
+                st.one_of(st.floats(0, 100), st.just(math.nan), st.just(math.inf)), min_size=K, max_size=K
+            ),
+            st.lists(st.floats(0, 1), min_size=K, max_size=K),
+        ),
+        min_size=1,
+        max_size=8,
+    )
+)
+def test_the_device_answer_never_trusts_an_untrusted_sensor(frames):
+    debounce = ProximityDebouncer(K, 2)
+    untrusted = Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED
+    for flags, c, prox in frames:
+        base = np.full(K, 20.0)
+        a = device_answer(np.array(flags), np.array(c), base, np.array(prox), debounce)
+        for i, f in enumerate(flags):
+            want = bool(f & Flag.BASE_VALID) and not f & untrusted and math.isfinite(c[i])
+            assert bool(a.trusted[i]) == want
+            assert bool(a.contact[i]) == bool(f & Flag.CONTACT)
+            assert 0.0 <= a.proximity[i] <= 1.0
+            if a.contact[i]:
+                assert a.proximity[i] == 1.0  # contact is the nearest there is
 
 
 @settings(max_examples=50, deadline=None)
