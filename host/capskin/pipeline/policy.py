@@ -1,13 +1,13 @@
 """The host's policy for one board, the same live, in replay and in the scorer.
 
-What a board's flags mean to the host (`device_result` for Fusion, `device_answer` where the
-pose model is not used), how the host's Fusion is set up from the
-board's parameters in force (debounce/hysteresis as the device's, the sample period for
-gamma_s/epsilon_s, settle_s the device's window refill time unless `[model] settle_s` is set), and
-what the host asks of the board (`set_motion_mode` on every change of its motion state, unknown
-while the joint angles are not known; `recalibrate` where Fusion asks, at most once per
-RECAL_MIN_INTERVAL_S per sensor). The daemon's Pipeline sends these requests over the link; the
-OfflinePipeline applies them to the in-process trackers.
+What a board's flags mean to the host (`device_result` for Fusion, `device_answer` where the pose
+model is not used), how the host's Fusion is set up from the board's parameters in force
+(debounce/hysteresis as the device's, the sample period for gamma_s/epsilon_s, settle_s the device
+window's refill time unless `[model] settle_s` is set), and what the host asks of the board
+(`set_motion_mode` on every change of its motion state, unknown while the joint angles are not
+known; `recalibrate` where Fusion asks, at most once per RECAL_MIN_INTERVAL_S per sensor). The
+daemon's Pipeline sends these requests over the link; the OfflinePipeline applies them to the
+in-process trackers.
 """
 
 from __future__ import annotations
