@@ -15,9 +15,9 @@ import time
 
 from capskin.config import default_config, dumps_config
 from capskin.config.schema import ModelStateConfig
-from capskin.link.simboard import plan_sim
 from capskin.model.state_file import read_state_file
 from capskin.record.mcap_reader import read_recording
+from capskin.sim.simboard import plan_sim
 from support.daemon_process import CLI, frame_records, read_lines, stop
 
 SENSORS = ("link1", "link2")

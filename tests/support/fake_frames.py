@@ -5,10 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import Sample, encode
+
+from support.fake_board import FakeBoard
 
 
 def feed_fake_board(

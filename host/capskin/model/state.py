@@ -37,7 +37,8 @@ def object_state(obj: object, skip: Iterable[str] = ()) -> dict[str, StateValue]
             out[name] = _copy(value)
         elif hasattr(value, "__dict__") and not callable(value):
             # an object with its own state() says what it holds; others give their leaves
-            inner = value.state() if callable(getattr(value, "state", None)) else _leaves(name, value)
+            own = callable(getattr(value, "state", None))
+            inner = value.state() if own else _leaves(name, value, skipped)
             for sub, v in inner.items():
                 if f"{name}.{sub}" not in skipped:
                     out[f"{name}.{sub}"] = v
@@ -65,9 +66,11 @@ def load_object_state(obj: object, state: Mapping[str, StateValue], skip: Iterab
         setattr(owner, attr, value)
 
 
-def _leaves(name: str, obj: object) -> dict[str, StateValue]:
+def _leaves(name: str, obj: object, skipped: set[str]) -> dict[str, StateValue]:
     out: dict[str, StateValue] = {}
     for sub, v in sorted(vars(obj).items()):
+        if f"{name}.{sub}" in skipped:
+            continue
         if not _is_leaf(v):
             raise TypeError(f"state: {name}.{sub} is a {type(v).__name__}, not an array or scalar")
         out[sub] = _copy(v)

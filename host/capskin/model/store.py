@@ -84,9 +84,11 @@ class ModelStore:
                 ", ".join(diff),
             )
             return self._note(board, "fresh")
+        fresh = bank.state()
         try:
             bank.load_state(entry.state)
-        except (ValueError, TypeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - whatever the file holds, the bank starts fresh then
+            bank.load_state(fresh)  # a check after assigning (e.g. the local-cell table) may have failed
             log.warning("%s: model state in %s does not fit (%s): fresh pose model", board, self.path, exc)
             return self._note(board, "fresh")
         log.info("%s: pose model restored from %s (%d frames learnt before)", board, self.path, bank.i)

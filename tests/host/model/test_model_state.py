@@ -60,7 +60,7 @@ def same_steps(a: list[ModelStep], b: list[ModelStep]) -> None:
             assert np.array_equal(np.asarray(u), np.asarray(v), equal_nan=True), (i, name, u, v)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     seed=st.integers(0, 2**16),
     k=st.integers(1, 3),
@@ -68,11 +68,16 @@ def same_steps(a: list[ModelStep], b: list[ModelStep]) -> None:
     n=st.integers(60, 260),
     cut=st.floats(0.0, 1.0),
     velocity=st.booleans(),
+    direction=st.booleans(),
+    local_cell_rad=st.sampled_from([0.0, 0.4]),
 )
-def test_restored_bank_steps_like_the_one_that_ran_on(seed, k, nj, n, cut, velocity):
+def test_restored_bank_steps_like_the_one_that_ran_on(
+    seed, k, nj, n, cut, velocity, direction, local_cell_rad
+):
     """Saved at a random frame, through the file, into a fresh bank: every later step is identical
-    (an attribute the state missed would make the two diverge)."""
-    cfg = ModelConfig(**{**SMALL.__dict__, "velocity_terms": velocity})
+    (an attribute the state missed would make the two diverge), with every optional part of the fit."""
+    options = {"velocity_terms": velocity, "direction_terms": direction, "local_cell_rad": local_cell_rad}
+    cfg = ModelConfig(**{**SMALL.__dict__, **options})
     fr = frames(seed, n, k, nj)
     j = int(cut * n)
     ran_on = make_bank(k, nj, cfg)
@@ -88,7 +93,8 @@ def test_restored_bank_steps_like_the_one_that_ran_on(seed, k, nj, n, cut, veloc
 
 def test_every_array_and_scalar_is_in_the_state_and_loaded():
     """Perturb every saved value: the loaded bank holds exactly the perturbed state."""
-    bank = make_bank(2, 2)
+    cfg = ModelConfig(**{**SMALL.__dict__, "direction_terms": True, "local_cell_rad": 0.4})
+    bank = make_bank(2, 2, cfg)
     feed(bank, frames(1, 80, 2, 2), 0)
     state = bank.state()
     assert {"fits.gc", "fits.gpinv", "old.gd", "old.cells", "split", "score_old", "i", "_prev_q"} <= set(
@@ -105,7 +111,7 @@ def test_every_array_and_scalar_is_in_the_state_and_loaded():
             changed[key] = v + 1
         else:
             changed[key] = v
-    other = make_bank(2, 2)
+    other = make_bank(2, 2, cfg)
     other.load_state(changed)
     after = other.state()
     same_state(after, changed)
@@ -355,3 +361,21 @@ def test_a_state_that_cannot_be_saved_is_one_error_line(tmp_path, caplog):
     (line,) = [r.getMessage() for r in caplog.records]
     assert "not saved" in line and "unsaveable" in line
     assert not (tmp_path / "m.npz").exists()
+
+
+def test_a_state_inconsistent_inside_leaves_the_bank_fresh(tmp_path, caplog):
+    """Checked kinds and shapes, but values that do not fit together (a local-cell count beyond
+    its table): the load fails after assigning, and the store puts the fresh state back."""
+    cfg = ModelConfig(**{**SMALL.__dict__, "local_cell_rad": 0.4, "local_cells": 4})
+    b = make_bank(2, 1, cfg)
+    feed(b, frames(5, 60, 2, 1), 0)
+    state = b.state()
+    state["basis.local_used"] = state["basis.local_used"] + 100
+    path = tmp_path / "model.npz"
+    write_state_file(path, {"b0": BoardState(fingerprint(b, SENSORS, JOINTS), state)})
+    bank = make_bank(2, 1, cfg)
+    fresh = bank.state()
+    with caplog.at_level(logging.WARNING, logger="capskin.model.store"):
+        assert ModelStore(path).adopt("b0", bank, SENSORS, JOINTS) == "fresh"
+    assert "does not fit" in caplog.text
+    same_state(bank.state(), fresh)

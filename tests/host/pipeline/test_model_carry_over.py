@@ -10,9 +10,9 @@ import math
 import numpy as np
 from capskin.config import JointsConfig, default_config
 from capskin.joints.sources import JointInput
-from capskin.link.fake_board import FakeBoard
-from capskin.link.pipeline import Pipeline
 from capskin.outputs.base import Fanout
+from capskin.pipeline.live import Pipeline
+from support.fake_board import FakeBoard
 from support.fake_frames import feed_fake_board
 
 T0_NS = 1_000_000_000_000
