@@ -10,6 +10,8 @@ chip channel, in order); if they do not, both fall back to the defaults.
 
 import json
 
+import keys as K
+
 PATH = "/capskin_board.json"
 
 CHIP_DEFAULT = {
@@ -18,12 +20,12 @@ CHIP_DEFAULT = {
     "channels": 4,
     "rcount": 0x1700,  # 4 channels in 9.4 ms at 40 MHz: 100 Hz
     "settlecount": 10,
-    "fin_sel": 2,
+    "fin_sel": K.FIN_SEL_DEFAULT,
     "fref_divider": 1,
     "idrive": 15,
     "deglitch": 5,
     "external_clock": True,
-    "f_clk_hz": 40_000_000,
+    "f_clk_hz": K.F_REF_HZ_DEFAULT,  # with fref_divider 1: the tank table's f_ref_hz
 }
 # (low, high) per integer chip field; booleans separately
 _CHIP_RANGES = {
@@ -31,13 +33,13 @@ _CHIP_RANGES = {
     "channels": (1, 4),
     "rcount": (0x100, 0xFFFF),
     "settlecount": (0, 0xFFFF),
-    "fin_sel": (1, 2),
+    "fin_sel": K.TANK["fin_sel"][1:],
     "fref_divider": (1, 0x3FF),
     "idrive": (0, 31),
     "deglitch": (1, 7),
     "f_clk_hz": (1_000_000, 60_000_000),
 }
-CHANNEL_DEFAULT = {"name": "", "l_nh": 18000, "c_tank_ff": 33000}
+CHANNEL_DEFAULT = {"name": "", "l_nh": K.L_NH_DEFAULT, "c_tank_ff": K.C_TANK_FF_DEFAULT}
 
 
 def defaults():
@@ -45,9 +47,9 @@ def defaults():
         "board": "capskin",
         "buses": [{"kind": "machine", "id": 0, "scl": None, "sda": None, "freq": 400_000}],
         "chips": [dict(CHIP_DEFAULT)],
-        "channels": [{"name": "ch%d" % i, "l_nh": 18000, "c_tank_ff": 33000} for i in range(4)],
+        "channels": [dict(CHANNEL_DEFAULT, name="ch%d" % i) for i in range(4)],
         "params": {},
-        "period_us": 10000,
+        "period_us": K.PARAMS["period_us"][0],
         "contact_pin": None,
         "contact_active_high": True,
         "watchdog_ms": 0,
@@ -117,11 +119,16 @@ def _channels(v):
         out.append(
             {
                 "name": name,
-                "l_nh": _int(c.get("l_nh", 18000), 100, 100_000_000, where + ".l_nh"),
-                "c_tank_ff": _int(c.get("c_tank_ff", 33000), 0, 100_000_000, where + ".c_tank_ff"),
+                "l_nh": _tank(c, "l_nh", where),
+                "c_tank_ff": _tank(c, "c_tank_ff", where),
             }
         )
     return out
+
+
+def _tank(c, name, where):
+    default, lo, hi = K.TANK[name]
+    return _int(c.get(name, default), lo, hi, where + "." + name)
 
 
 def _params(v):
@@ -139,7 +146,7 @@ def _params(v):
 
 _SCALARS = {
     "board": lambda v: v if isinstance(v, str) and 0 < len(v) <= 32 else _bad("board", v, "text"),
-    "period_us": lambda v: _int(v, 1000, 10_000_000, "period_us"),
+    "period_us": lambda v: _int(v, K.PARAMS["period_us"][1], K.PARAMS["period_us"][2], "period_us"),
     "contact_pin": lambda v: v if v is None else _int(v, 0, 255, "contact_pin"),
     "contact_active_high": lambda v: (
         v if isinstance(v, bool) else _bad("contact_active_high", v, "true/false")

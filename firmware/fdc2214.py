@@ -11,6 +11,8 @@ The simulated chip (fdc2214_sim.py) keeps its own register table on purpose (see
 
 import math
 
+from keys import FIN_SEL_DEFAULT  # the tank table's (protocol/keys.toml [tank])
+
 try:
     from micropython import const
 except ImportError:  # CPython
@@ -91,7 +93,7 @@ class FDC2214:
         channels=4,
         rcount=0x1700,
         settlecount=10,
-        fin_sel=2,
+        fin_sel=FIN_SEL_DEFAULT,
         fref_divider=1,
         idrive=15,
         deglitch=5,

@@ -22,6 +22,8 @@ both tables against the datasheet's addresses (section 2.1) instead.
 
 import math
 
+from keys import C_TANK_FF_DEFAULT, F_REF_HZ_DEFAULT, L_NH_DEFAULT
+
 try:
     from micropython import const
 except ImportError:  # CPython
@@ -99,7 +101,15 @@ class SimBus:
 class FDC2214Sim:
     """One simulated chip. `channels` = 4 (FDC2214) or 2 (FDC2212); `device_id` may be changed."""
 
-    def __init__(self, clock, address=0x2A, channels=4, f_clk_hz=40_000_000, l_nh=18000, c_tank_ff=33000):
+    def __init__(
+        self,
+        clock,
+        address=0x2A,
+        channels=4,
+        f_clk_hz=F_REF_HZ_DEFAULT,  # the tank table's defaults (keys.toml [tank])
+        l_nh=L_NH_DEFAULT,
+        c_tank_ff=C_TANK_FF_DEFAULT,
+    ):
         self.clock = clock
         self.address = address
         self.channels = channels

@@ -220,8 +220,9 @@ class App:
         keep period_us here; ValueError names the bad one, nothing is applied then."""
         p = dict(by_name)
         period = p.get("period_us")
-        if period is not None and (not isinstance(period, int) or not 1000 <= period <= 10_000_000):
-            raise ValueError("period_us: %r, valid integer 1000..10000000" % (period,))
+        _, lo, hi = standstill.PERIOD_US
+        if period is not None and (not isinstance(period, int) or not lo <= period <= hi):
+            raise ValueError("period_us: %r, valid integer %d..%d" % (period, lo, hi))
         if p and self.trackers:
             self.trackers[0].set_params(**p)  # validates all before applying any
             for t in self.trackers[1:]:

@@ -24,8 +24,9 @@ Drift through a hold (DESIGN.md (a')): while held, the reference moves along the
 last clear ramp window (at most 2n entries), and such a hold ends only with a window wholly after it.
 
 `in_flags` may carry STALE / ERR_WD / ERR_AW from the chip; STALE, ERR_WD and SATURATED samples do
-not enter the window. Defaults: paper Table I (n = 100, alpha = 0.5 pF, max = base + 0.5 pF
-(eq. 23), touch = base + 1.0 pF (eq. 24)); the beyond-the-paper defaults are from DESIGN.md.
+not enter the window. Defaults and ranges: protocol/keys.toml [param] (generated into keys.PARAMS):
+paper Table I (n = 100, alpha = 0.5 pF, max = base + 0.5 pF (eq. 23), touch = base + 1.0 pF
+(eq. 24)); the beyond-the-paper defaults are from DESIGN.md. Tank defaults: keys.toml [tank].
 
 Integer numerics (see DESIGN.md): capacitance rises as the count falls, so pF thresholds become
 count offsets from the reference, computed with floats only in `_refresh` (parameter change, or the
@@ -44,11 +45,15 @@ from array import array
 # the host and the board use one table. Re-exported here: the host reads standstill.CONTACT etc.
 from keys import (  # noqa: F401 - re-exported for the host
     BASE_VALID,
+    C_TANK_FF_DEFAULT,
     CONTACT,
     DEGRADED,
     ERR_AW,
     ERR_WD,
+    F_REF_HZ_DEFAULT,
+    FIN_SEL_DEFAULT,
     FROZEN,
+    L_NH_DEFAULT,
     MOVING,
     PROX_SCALE,
     PROXIMITY,
@@ -59,6 +64,7 @@ from keys import (  # noqa: F401 - re-exported for the host
     SATURATED,
     STALE,
 )
+from keys import PARAMS as _TABLE
 from standstill_window import Window
 
 FULL_SCALE = 0x0FFFFFFF
@@ -72,27 +78,14 @@ SLOPE_BITS = 8  # fractional bits of the drift slope carried through a hold (cou
 # reference_update reasons (Channel.event; main.py sends the frame with it as `reason`)
 EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = REASON_FIRST, REASON_ABSORB, REASON_RECALIBRATE, REASON_MOVED
 
-# name: (default, low, high); defaults of the beyond-the-paper features from DESIGN.md
-PARAMS = {
-    "n": (100, 2, 1000),
-    "alpha_ff": (500, 1, 100000),
-    "max_offset_ff": (500, 1, 100000),
-    "touch_offset_ff": (1000, 1, 1000000),
-    "freeze": (1, 0, 1),
-    "freeze_ff": (100, 1, 100000),
-    "debounce": (2, 1, 1000),  # floor in conversions of the time below
-    "hysteresis_ff": (150, 0, 1000000),
-    "stuck_timeout": (1000, 0, _SMALL_MAX),
-    "absorb": (40, 0, 100000),
-    "absorb_pct": (115, 100, 300),
-    "drift_ff": (400, 0, 100000),
-    "report_ff": (100, 1, 100000),
-    "window_step_us": (150000, 1000, 10_000_000),
-    "debounce_us": (20000, 0, 10_000_000),  # contact must persist this long (at least `debounce` samples)
-}
-# period_us is the board's (main.App owns it and reports it in hello); a Channel takes it too, so
-# the window step k below is computed here for the board and the host's offline pipeline alike.
-PERIOD_US = (10000, 1000, 10_000_000)  # (default, low, high), as main.App / board_config.py
+# name: (default, low, high), from the table (keys.toml [param]); period_us apart: it is the board's
+# (main.App owns it and reports it in hello); a Channel takes it too, so the window step k below is
+# computed here for the board and the host's offline pipeline alike.
+PARAMS = {name: _TABLE[name] for name in _TABLE if name != "period_us"}
+PERIOD_US = _TABLE["period_us"]
+# debounce_us at period_us may ask for more conversions than `debounce` accepts as a floor: never
+# more than its max (one range: the host caps its own contact debounce at the same number)
+MAX_DEBOUNCE = _TABLE["debounce"][2]
 
 
 def window_step(window_step_us, period_us):
@@ -120,7 +113,14 @@ def _count(c_pf, k):
 class Channel(Window):
     """Tracker and detector for one electrode; see the module docstring for the API."""
 
-    def __init__(self, l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2, **params):
+    def __init__(
+        self,
+        l_nh=L_NH_DEFAULT,
+        c_tank_ff=C_TANK_FF_DEFAULT,
+        f_ref_hz=F_REF_HZ_DEFAULT,
+        fin_sel=FIN_SEL_DEFAULT,
+        **params,
+    ):
         if l_nh <= 0 or c_tank_ff < 0 or f_ref_hz <= 0 or fin_sel not in (1, 2):
             raise ValueError("channel constants: l_nh > 0, c_tank_ff >= 0, f_ref_hz > 0, fin_sel 1/2")
         self.l_nh = l_nh
@@ -191,6 +191,11 @@ class Channel(Window):
         touch = kw.get("touch_offset_ff", self.touch_offset_ff)
         if kw.get("hysteresis_ff", self.hysteresis_ff) >= touch:
             raise ValueError("hysteresis_ff: must be below touch_offset_ff (%d)" % touch)
+        period = kw.get("period_us", self.period_us)
+        d_us = kw.get("debounce_us", self.debounce_us)
+        if debounce_samples(kw.get("debounce", self.debounce), d_us, period) > MAX_DEBOUNCE:
+            text = "debounce_us: %d us at period_us %d is more than %d conversions"
+            raise ValueError(text % (d_us, period, MAX_DEBOUNCE))
         new_n = kw.get("n", self.n) != self.n or self.ring is None
         for name in kw:
             setattr(self, name, kw[name])

@@ -129,6 +129,12 @@ def _cobs_max(n):
     return n + n // 254 + 2
 
 
+# the sample's key bytes and envelope, from the generated table (module globals: no allocation)
+_K_V, _K_TYPE, _K_SEQ, _K_T_US = K.K_V, K.K_TYPE, K.K_SEQ, K.K_T_US
+_K_RAW, _K_BASE, _K_PROX, _K_FLAGS, _K_JOINTS = K.K_RAW, K.K_BASE, K.K_PROX, K.K_FLAGS, K.K_JOINTS
+_MAJOR, _MSG_SAMPLE = K.PROTOCOL_MAJOR, K.MSG_SAMPLE
+
+
 class SamplePacker:
     """Packs sample frames into its own buffer; pack() allocates nothing.
 
@@ -155,27 +161,28 @@ class SamplePacker:
         """Frame one sample (seq wraps at 2^16, t_us at 2^30); the view is valid until the next pack()."""
         b = self._pay
         n = self.n_channels
+        # every sample key is 0..23 (gen_keys.py checks), so each is its own one-byte CBOR head
         b[0] = self._map_head
-        b[1] = 0x00  # key v
-        b[2] = 0x01  # major version 1
-        b[3] = 0x01  # key type
-        b[4] = 0x02  # sample
-        b[5] = 0x02  # key seq
+        b[1] = _K_V
+        b[2] = _MAJOR
+        b[3] = _K_TYPE
+        b[4] = _MSG_SAMPLE
+        b[5] = _K_SEQ
         p = _head(b, 6, 0, seq & 0xFFFF)
-        b[p] = 0x03  # key t_us
+        b[p] = _K_T_US
         p = _head(b, p + 1, 0, t_us & 0x3FFFFFFF)
-        b[p] = 0x04  # key raw
+        b[p] = _K_RAW
         p = _uints(b, p + 1, raw, n, _SMALL_MAX)
-        b[p] = 0x05  # key base
+        b[p] = _K_BASE
         p = _uints(b, p + 1, base, n, _SMALL_MAX)
-        b[p] = 0x06  # key prox
+        b[p] = _K_PROX
         p = _uints(b, p + 1, prox, n, 0xFFFF)
-        b[p] = 0x07  # key flags
+        b[p] = _K_FLAGS
         p = _uints(b, p + 1, flags, n, 0xFFFF)
         if self.n_joints:
             if joints is None:
                 raise ValueError("packer made for joints: joints missing")
-            b[p] = 0x08  # key joints
+            b[p] = _K_JOINTS
             p = _ints(b, p + 1, joints, self.n_joints)
         return self._views[_frame(b, p, self._out) - self._lo]
 
@@ -320,67 +327,12 @@ def _half(h):
     return -x if h & 0x8000 else x
 
 
-# Known keys per message: (key, kind, required, largest); kinds: u uint, i int, s text,
-# d {uint: int}, U [uint], I [int], C [channel map]. Other keys are ignored (extension point).
+# Known keys per message: (key, kind, required, largest), generated into keys.py from the table's
+# [layout]; kinds: u uint, i int, s text, d {uint: int}, U [uint], I [int], C [channel map]. Other
+# keys are ignored (extension point).
 _U, _I, _S, _D, _LU, _LI, _LC = "u", "i", "s", "d", "U", "I", "C"
-_R28 = 0x0FFFFFFF
-_T30 = 0x3FFFFFFF
-_SEQ = (K.K_SEQ, _U, 1, 0xFFFF)
-_SCHEMA = {
-    K.MSG_HELLO: (
-        (K.K_MINOR, _U, 1, None),
-        (K.K_FW_VERSION, _S, 1, None),
-        (K.K_BOARD, _S, 1, None),
-        (K.K_CHIP_MFR, _U, 1, 0xFFFF),
-        (K.K_CHIP_DEV, _U, 1, 0xFFFF),
-        (K.K_CHANNELS, _LC, 1, None),
-        (K.K_PERIOD_US, _U, 1, None),
-        (K.K_PARAMS, _D, 1, None),
-        (K.K_MAX_FRAME, _U, 1, None),
-        (K.K_N_JOINTS, _U, 0, None),
-        (K.K_CHIP_MFRS, _LU, 0, 0xFFFF),
-        (K.K_CHIP_DEVS, _LU, 0, 0xFFFF),
-    ),
-    K.MSG_SAMPLE: (
-        _SEQ,
-        (K.K_T_US, _U, 1, _T30),
-        (K.K_RAW, _LU, 1, _R28),
-        (K.K_BASE, _LU, 1, _R28),
-        (K.K_PROX, _LU, 1, 0xFFFF),
-        (K.K_FLAGS, _LU, 1, 0xFFFF),
-        (K.K_JOINTS, _LI, 0, None),
-    ),
-    K.MSG_REFERENCE_UPDATE: (
-        (K.K_CH, _U, 1, None),
-        (K.K_OLD, _U, 1, _R28),
-        (K.K_NEW, _U, 1, _R28),
-        (K.K_WINDOW, _U, 1, None),
-        (K.K_T_US, _U, 1, _T30),
-        (K.K_REASON, _U, 0, None),
-    ),
-    K.MSG_FAULT: (
-        (K.K_SOURCE, _U, 1, None),
-        (K.K_CODE, _U, 1, None),
-        (K.K_DETAIL, _S, 0, None),
-        (K.K_CH, _U, 0, None),
-    ),
-    K.MSG_JOINTS: ((K.K_T_US, _U, 1, _T30), (K.K_JOINTS, _LI, 1, None), (K.K_SOURCE, _U, 1, None)),
-    K.MSG_ACK: (_SEQ, (K.K_CMD, _U, 1, None), (K.K_T_US, _U, 0, _T30)),
-    K.MSG_NACK: (_SEQ, (K.K_CMD, _U, 1, None), (K.K_CODE, _U, 1, None), (K.K_DETAIL, _S, 0, None)),
-    K.MSG_SET_PARAMS: (_SEQ, (K.K_PARAMS, _D, 1, None)),
-    K.MSG_SET_MOTION_MODE: (_SEQ, (K.K_MODE, _U, 1, None)),
-    K.MSG_RECALIBRATE: (_SEQ, (K.K_CH, _U, 0, None)),
-    K.MSG_PING: (_SEQ,),
-    K.MSG_REQUEST_HELLO: (_SEQ,),
-    K.MSG_STOP: (_SEQ,),
-}
-_CHANNEL = (
-    (K.K_NAME, _S, 1, None),
-    (K.K_L_NH, _U, 1, None),
-    (K.K_C_TANK_FF, _U, 1, None),
-    (K.K_F_REF_HZ, _U, 1, None),
-    (K.K_FIN_SEL, _U, 1, 3),
-)
+_SCHEMA = K.LAYOUTS
+_CHANNEL = K.LAYOUT_CHANNEL
 
 
 def _short(v):

@@ -23,10 +23,11 @@ from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
+from capskin.protocol.keys import TANK_DEFAULTS
 from capskin.record.mcap_writer import Recorder
 
 PERIOD_S = 0.01
-CH = ChannelConfig("e", 18000, 33000, 40_000_000, 2)
+CH = ChannelConfig("e", **TANK_DEFAULTS)
 
 
 def make_frames(k: int, n: int) -> tuple[Hello, bytes, bytes]:

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Generate firmware/keys.py and host/capskin/protocol/keys.py from protocol/keys.toml.
 
-Both sides take every wire number from the one key table; `--check` exits 1 when a generated
-file differs from what the table gives (the drift test runs it).
+Both sides take every wire number, message layout, parameter default and range and tank constant
+from the one table; `--check` exits 1 when a generated file differs from what the table gives (the
+drift test runs it).
 """
 
 from __future__ import annotations
@@ -42,10 +43,22 @@ SECTIONS = {
 }
 
 
+# [layout] kinds -> the one-letter kinds both decoders use (firmware/wire.py, protocol/codec.py)
+KINDS = {"uint": "u", "int": "i", "text": "s", "params": "d", "[uint]": "U", "[int]": "I", "[channel]": "C"}
+RANGED = ("param", "tank")  # sections of {name: {default, min, max, ...}}
+SAMPLE_KEYS_MAX = 23  # the sample packer writes each sample key as one CBOR byte (0..23)
+
+
 def load(path: Path = TABLE) -> dict:
-    """The key table with every section as {NAME: number} (flags as masks), checked for reuse."""
-    raw = tomllib.loads(path.read_text())
-    table: dict = {"protocol": raw["protocol"]}
+    """The table of the file at path (see build)."""
+    return build(tomllib.loads(path.read_text()), path)
+
+
+def build(raw: dict, path: Path | str = TABLE) -> dict:
+    """The table with every numbered section as {NAME: number} (flags as masks), checked for reuse,
+    plus the ranged sections, the value bounds and the layouts resolved to key numbers; ValueError
+    naming what cannot work (a reused number, a default outside its range, a sample key > 23)."""
+    table: dict = {"protocol": raw["protocol"], "value": raw["value"]}
     for section in SECTIONS:
         entries = {}
         for name, value in raw[section].items():
@@ -54,11 +67,62 @@ def load(path: Path = TABLE) -> dict:
         if len(set(entries.values())) != len(entries):
             raise ValueError(f"{path}: [{section}] reuses a number: {entries}")
         table[section] = entries
+    for section in RANGED:
+        table[section + "_spec"] = {name: _spec(path, section, name, e) for name, e in raw[section].items()}
+    table["layout"] = {name: _layout(path, raw, name, rows) for name, rows in raw["layout"].items()}
+    one_byte = {"v": raw["key"]["v"], "type": raw["key"]["type"], "major": raw["protocol"]["major"]}
+    one_byte |= {"sample": raw["message"]["sample"]}
+    one_byte |= {name: raw["key"][name] for name, _, _, _, _ in table["layout"]["sample"]}
+    for name, number in one_byte.items():
+        if number > SAMPLE_KEYS_MAX:
+            raise ValueError(f"{path}: sample's {name} must be 0..{SAMPLE_KEYS_MAX} (one CBOR byte)")
     return table
 
 
+def _spec(path: Path | str, section: str, name: str, entry: dict) -> tuple[int, int, int, str]:
+    default, low, high = entry["default"], entry["min"], entry["max"]
+    if not low <= default <= high:
+        raise ValueError(f"{path}: [{section}] {name}: default {default} outside {low}..{high}")
+    return default, low, high, entry.get("unit", "")
+
+
+Row = tuple[str, str, str, bool, int | None]
+
+
+def _layout(path: Path | str, raw: dict, message: str, rows: list[dict]) -> list[Row]:
+    """(key name, host attribute, kind letter, required, largest) per row of one message layout."""
+    if message != "channel" and message not in raw["message"]:
+        raise ValueError(f"{path}: [layout] {message} is not a [message]")
+    out = []
+    for row in rows:
+        if row["key"] not in raw["key"] or row["kind"] not in KINDS:
+            raise ValueError(f"{path}: [layout] {message}: unknown key or kind in {row}")
+        largest = row.get("max")
+        if isinstance(largest, str):
+            largest = raw["value"][largest]
+        attr = row.get("field", row["key"])
+        out.append((row["key"], attr, KINDS[row["kind"]], not row.get("optional", False), largest))
+    return out
+
+
+def _ranged(table: dict, section: str, host: bool) -> list[str]:
+    """name: (default, low, high) lines; the host's carry the unit too."""
+    lines = []
+    for name, (default, low, high, unit) in table[section + "_spec"].items():
+        tail = f', "{unit}"' if host else ""
+        lines.append(f'    "{name}": {"ParamSpec" if host else ""}({default}, {low}, {high}{tail}),')
+    return lines
+
+
+def _tuple(head: str, items: list[str], indent: str, tail: str) -> list[str]:
+    """A tuple literal laid out as ruff format lays it out (one item: on one line)."""
+    if len(items) == 1:
+        return [f"{head}({items[0]},){tail}"]
+    return [f"{head}("] + [f"{indent}    {item}," for item in items] + [f"{indent}){tail}"]
+
+
 def firmware_source(table: dict) -> str:
-    doc = '"""capskin wire numbers (protocol v1): message types, map keys, flag masks, codes."""'
+    doc = '"""capskin wire numbers (protocol v1): message types, map keys, flag masks, codes, layouts."""'
     lines = [HEADER, doc, ""]
     for key, const in CONSTANTS.items():
         lines.append(f"{const} = {table['protocol'][key]}")
@@ -68,15 +132,31 @@ def firmware_source(table: dict) -> str:
     lines += ["", "# parameter names, indexed by parameter key", "PARAM_NAMES = ("]
     lines += [f'    "{name.lower()}",' for name in table["param"]]
     lines += [")", ""]
+    lines += ["# [param] name: (default, low, high): what the board starts with and accepts", "PARAMS = {"]
+    lines += _ranged(table, "param", host=False) + ["}", ""]
+    lines += ["# [tank] name: (default, low, high)", "TANK = {"]
+    lines += _ranged(table, "tank", host=False) + ["}"]
+    lines += [f"{name.upper()}_DEFAULT = {spec[0]}" for name, spec in table["tank_spec"].items()]
+    lines += ["", "# [value] largest values"]
+    lines += [f"MAX_{name.upper()} = {v}" for name, v in table["value"].items()]
+    lines += ["", "# [layout] (key, kind, required, largest) per known key; kinds as in wire.py"]
+    for message, rows in table["layout"].items():
+        items = [f'(K_{key.upper()}, "{kind}", {int(req)}, {top})' for key, _, kind, req, top in rows]
+        lines += _tuple(f"LAYOUT_{message.upper()} = ", items, "", "")
+    lines.append("LAYOUTS = {")
+    lines += [f"    MSG_{m.upper()}: LAYOUT_{m.upper()}," for m in table["layout"] if m != "channel"]
+    lines += ["}", ""]
     return "\n".join(lines)
 
 
 def host_source(table: dict) -> str:
     lines = [
         HEADER,
-        '"""capskin wire numbers (protocol v1) as enums; the firmware has the same in firmware/keys.py."""',
+        '"""capskin wire numbers (protocol v1) as enums, the message layouts, the parameter and tank\n'
+        'defaults and ranges; the firmware has the same in firmware/keys.py."""',
         "",
         "from enum import IntEnum, IntFlag",
+        "from typing import NamedTuple",
         "",
     ]
     for key, const in CONSTANTS.items():
@@ -84,7 +164,37 @@ def host_source(table: dict) -> str:
     for section, (_, enum_name, base) in SECTIONS.items():
         lines += ["", "", f"class {enum_name}({base}):"]
         lines += [f"    {name} = {number}" for name, number in table[section].items()]
-    lines.append("")
+    lines += [
+        "",
+        "",
+        "class ParamSpec(NamedTuple):",
+        '    """A run-time parameter or tank constant: the board\'s default and the range it accepts."""',
+        "",
+        "    default: int",
+        "    low: int",
+        "    high: int",
+        "    unit: str",
+        "",
+        "",
+        "# [param]: what the board starts with and accepts (set_params outside the range is nacked)",
+        "PARAMS: dict[str, ParamSpec] = {",
+    ]
+    lines += _ranged(table, "param", host=True) + ["}", "# [tank]", "TANK: dict[str, ParamSpec] = {"]
+    lines += _ranged(table, "tank", host=True) + ["}", "TANK_DEFAULTS: dict[str, int] = {"]
+    lines += [f'    "{name}": {spec[0]},' for name, spec in table["tank_spec"].items()]
+    lines += ["}", "", "# [value] largest values"]
+    lines += [f"MAX_{name.upper()} = {v}" for name, v in table["value"].items()]
+    lines += [
+        "",
+        "# [layout] rows: (attribute, key, kind, required, largest value or None); kinds: u uint, i int,",
+        "# s text, d {uint: int}, U [uint], I [int], C [channel map]",
+        "Field = tuple[str, Key, str, bool, int | None]",
+        "LAYOUTS: dict[str, tuple[Field, ...]] = {",
+    ]
+    for message, rows in table["layout"].items():
+        items = [f'("{attr}", Key.{k.upper()}, "{kind}", {req}, {top})' for k, attr, kind, req, top in rows]
+        lines += _tuple(f'    "{message}": ', items, "    ", ",")
+    lines += ["}", ""]
     return "\n".join(lines)
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from capskin.protocol.keys import PARAMS, TANK
+
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
 LOG_LEVELS = ("debug", "info", "warning", "error")
 JOINT_SOURCES = ("none", "board", "udp", "file", "sim", "zenoh")
@@ -27,26 +29,9 @@ UDP_ENCODINGS = ("json", "cbor")
 CHANNELS_PER_CHIP = 4  # FDC2214; a board's channels are its chips' channels in order
 MAX_CHIPS = 16  # firmware board_config.py: buses 0..7, two I2C addresses (0x2A, 0x2B) each
 # Board run-time parameters the host may send with set_params (CONTRACTS.md), with the ranges the
-# firmware accepts (standstill.PARAMS, main.py for period_us; a test keeps them equal), so a value
-# the board would nack is refused at --check instead.
-PARAM_RANGES: dict[str, tuple[int, int]] = {
-    "n": (2, 1000),
-    "alpha_ff": (1, 100_000),
-    "max_offset_ff": (1, 100_000),
-    "touch_offset_ff": (1, 1_000_000),
-    "period_us": (1000, 10_000_000),
-    "freeze": (0, 1),
-    "freeze_ff": (1, 100_000),
-    "debounce": (1, 1000),
-    "hysteresis_ff": (0, 1_000_000),
-    "stuck_timeout": (0, 0x3FFFFFFF),
-    "absorb": (0, 100_000),
-    "absorb_pct": (100, 300),
-    "drift_ff": (0, 100_000),
-    "report_ff": (1, 100_000),
-    "window_step_us": (1000, 10_000_000),
-    "debounce_us": (0, 10_000_000),
-}
+# firmware accepts (both from protocol/keys.toml [param]), so a value the board would nack is
+# refused at --check instead.
+PARAM_RANGES: dict[str, tuple[int, int]] = {name: (p.low, p.high) for name, p in PARAMS.items()}
 
 
 class ConfigError(ValueError):
@@ -63,10 +48,10 @@ class SensorConfig:
 
     name: str
     channel: int
-    l_nh: int = 18000
-    c_tank_ff: int = 33000
-    f_ref_hz: int = 40_000_000
-    fin_sel: int = 2
+    l_nh: int = TANK["l_nh"].default
+    c_tank_ff: int = TANK["c_tank_ff"].default
+    f_ref_hz: int = TANK["f_ref_hz"].default
+    fin_sel: int = TANK["fin_sel"].default
 
 
 BOARD_CLOCKS = ("host", "device")
@@ -307,10 +292,7 @@ def _sensor(t: _Table, chips: int, board: str) -> SensorConfig:
     s = SensorConfig(
         name=t.name("name"),
         channel=_channel(t, chips, board),
-        l_nh=t.integer("l_nh", 18000, 100, 10_000_000),
-        c_tank_ff=t.integer("c_tank_ff", 33000, 1000, 100_000_000),
-        f_ref_hz=t.integer("f_ref_hz", 40_000_000, 1000, 55_000_000),
-        fin_sel=t.integer("fin_sel", 2, 1, 2),
+        **{name: t.integer(name, *TANK[name][:3]) for name in TANK},
     )
     t.done()
     return s
@@ -318,11 +300,8 @@ def _sensor(t: _Table, chips: int, board: str) -> SensorConfig:
 
 def _check_hysteresis(pt: _Table, params: dict[str, int]) -> None:
     """The board nacks hysteresis_ff >= touch_offset_ff (standstill.set_params): say so at --check."""
-    from capskin.paths import import_firmware_module
-
-    defaults = import_firmware_module("standstill").PARAMS
-    touch = params.get("touch_offset_ff", defaults["touch_offset_ff"][0])
-    hysteresis = params.get("hysteresis_ff", defaults["hysteresis_ff"][0])
+    touch = params.get("touch_offset_ff", PARAMS["touch_offset_ff"].default)
+    hysteresis = params.get("hysteresis_ff", PARAMS["hysteresis_ff"].default)
     if hysteresis >= touch:
         where = "hysteresis_ff" if "hysteresis_ff" in params else "touch_offset_ff"
         raise pt.fail(

@@ -14,6 +14,7 @@ from typing import Any
 from capskin.config import BoardConfig, ConfigError, load_config
 from capskin.flash.board import FlashError
 from capskin.paths import import_firmware_module
+from capskin.protocol.keys import TANK_DEFAULTS
 
 CHIP_CHANNELS = 4
 
@@ -32,7 +33,8 @@ def from_board_config(board: BoardConfig) -> dict[str, Any]:
     for ch in range(CHIP_CHANNELS):
         s = by_channel.get(ch)
         if s is None:
-            channels.append({"name": f"ch{ch}", "l_nh": 18000, "c_tank_ff": 33000})
+            tank = TANK_DEFAULTS
+            channels.append({"name": f"ch{ch}", "l_nh": tank["l_nh"], "c_tank_ff": tank["c_tank_ff"]})
         else:
             channels.append({"name": s.name, "l_nh": s.l_nh, "c_tank_ff": s.c_tank_ff})
     params = dict(board.params)

@@ -35,9 +35,9 @@ from capskin.protocol import (
     frame,
     pf_to_counts,
 )
-from capskin.protocol.keys import PROX_SCALE, SEQ_WRAP, T_WRAP_US
+from capskin.protocol.keys import PROX_SCALE, SEQ_WRAP, T_WRAP_US, TANK_DEFAULTS
 
-CHANNEL = ChannelConfig(name="e0", l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
+CHANNEL = ChannelConfig(name="e0", **TANK_DEFAULTS)
 
 
 class FakeBoard:

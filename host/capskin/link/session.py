@@ -40,18 +40,14 @@ from capskin.protocol import (
     encode_frame,
     enum_name,
 )
-from capskin.protocol.keys import PROTOCOL_MAJOR, SEQ_WRAP
+from capskin.protocol.keys import PROTOCOL_MAJOR, SEQ_WRAP, TANK
 
 log = logging.getLogger(__name__)
 SILENCE_S = 2.0  # no frame for this long while live: the link is treated as lost
-# What a board's hello may say of a channel: the firmware's board-file ranges (board_config.py),
-# f_ref_hz from its clock range over the largest divider. Outside them pF are not computable.
-HELLO_CHANNEL_RANGES: dict[str, tuple[int, int]] = {
-    "l_nh": (100, 100_000_000),
-    "c_tank_ff": (0, 100_000_000),
-    "f_ref_hz": (1_000_000 // 0x3FF, 60_000_000),
-    "fin_sel": (1, 2),
-}
+# What a board's hello may say of a channel: the tank table's ranges (protocol/keys.toml [tank], the
+# firmware's board-file ranges; f_ref_hz its clock range over the largest divider). Outside them pF
+# are not computable.
+HELLO_CHANNEL_RANGES: dict[str, tuple[int, int]] = {name: (t.low, t.high) for name, t in TANK.items()}
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,19 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 
-DEVICE_DEBOUNCE = 2  # CONTRACTS.md run-time parameters: `debounce` default (floor, samples)
-DEVICE_DEBOUNCE_US = 20_000  # `debounce_us` default: contact must persist this long
-DEVICE_PERIOD_US = 10_000  # `period_us` default
-DEVICE_HYSTERESIS_FF = 150  # `hysteresis_ff` default
+from capskin.protocol.keys import PARAMS
+
+# The board's run-time parameter defaults (protocol/keys.toml [param], CONTRACTS.md), which the
+# host takes for a board whose hello lacks one
+DEVICE_DEBOUNCE = PARAMS["debounce"].default  # floor, samples
+DEVICE_DEBOUNCE_US = PARAMS["debounce_us"].default  # contact must persist this long
+DEVICE_PERIOD_US = PARAMS["period_us"].default
+DEVICE_HYSTERESIS_FF = PARAMS["hysteresis_ff"].default
+DEVICE_MAX_OFFSET_FF = PARAMS["max_offset_ff"].default  # eq. (23)
+DEVICE_TOUCH_OFFSET_FF = PARAMS["touch_offset_ff"].default  # eq. (24)
 # Upper bounds of fields that size buffers or can silence detection (a prox_debounce of 10^5 never
 # reports proximity; 10^9 allocates ~30 GiB at the first frame): generous, far above any use.
-MAX_DEBOUNCE = 1000  # samples, as the board's own `debounce` range
+MAX_DEBOUNCE = PARAMS["debounce"].high  # samples, the board's own `debounce` range (one range)
 MAX_DEBOUNCE_MS = 10_000.0  # a contact that must persist longer is never reported in time
 MAX_EPSILON = 10_000  # samples (a ring of this per sensor)
 MAX_GAMMA = 1_000_000  # samples
@@ -106,8 +112,8 @@ class FusionConfig:
     motion_threshold_rad_s: float = 0.02  # any joint faster than this: the arm moves
     still_hold_s: float = 0.3  # below threshold this long before the arm counts as still
     settle_s: float = 1.5  # after a stop, the pose model stays in charge this long (device re-settles)
-    max_offset_pf: float = 0.5  # eq. (23): c_max = base + this
-    touch_offset_pf: float = 1.0  # eq. (24): c_touch = base + this
+    max_offset_pf: float = DEVICE_MAX_OFFSET_FF * 1e-3  # eq. (23): c_max = base + this
+    touch_offset_pf: float = DEVICE_TOUCH_OFFSET_FF * 1e-3  # eq. (24): c_touch = base + this
     disagree_proximity: float = 0.5  # device and host proximity further apart than this: disagreement
     recal_max_proximity: float = 0.2  # after a stop, ask the device to recalibrate if the model sees less
     # Second opinion at standstill (fusion.py): the pose model's reference follows the device's by at
@@ -174,7 +180,10 @@ class FusionConfig:
                 time_us = int(
                     params.get("debounce_us", DEVICE_DEBOUNCE_US if "debounce" not in params else 0)
                 )
-            kw["debounce"] = debounce_samples(floor, time_us, int(params.get("period_us", DEVICE_PERIOD_US)))
+            period_us = int(params.get("period_us", DEVICE_PERIOD_US))
+            # at most MAX_DEBOUNCE, as the board refuses more: a long time at a fast board is capped
+            # (contact reported sooner, the safe side) instead of refusing the board at its hello
+            kw["debounce"] = min(MAX_DEBOUNCE, debounce_samples(floor, time_us, period_us))
         if self.hysteresis_pf is None and params.get("hysteresis_ff") is not None:
             kw["hysteresis_pf"] = int(params["hysteresis_ff"]) * 1e-3
         if self.thresholds_from_device:

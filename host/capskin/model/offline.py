@@ -23,14 +23,14 @@ import numpy as np
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.fusion import JUSTIFIED_REASONS, Decisions, DeviceResult, Fusion
 from capskin.paths import import_firmware_module
-from capskin.protocol.keys import MotionMode
+from capskin.protocol.keys import TANK_DEFAULTS, MotionMode
 from capskin.protocol.messages import ChannelConfig
 from capskin.protocol.units import counts_to_pf, pf_to_counts
 
 RECAL_MIN_INTERVAL_S = 1.0  # as capskin.link.pipeline: a repeat waits for the device's answer
 
 # Defaults of firmware/standstill.py's Channel: 18 uH, 33 pF tank, 40 MHz reference, fin_sel 2
-DEFAULT_CHANNEL = dict(l_nh=18000, c_tank_ff=33000, f_ref_hz=40_000_000, fin_sel=2)
+DEFAULT_CHANNEL = TANK_DEFAULTS
 
 
 class OfflinePipeline:

@@ -1,4 +1,5 @@
-"""Typed messages of protocol v1 (protocol/SPEC.md, layer 3); the wire layout is in FIELDS.
+"""Typed messages of protocol v1 (protocol/SPEC.md, layer 3); the wire layout is in FIELDS, generated
+from protocol/keys.toml [layout] (keys.LAYOUTS), as the firmware's.
 
 Every value is an integer in the link's units (counts, fF, nH, Hz, us, urad); floats appear only in
 derived properties. Optional fields are None when the key is absent, so decode/encode is byte-exact.
@@ -10,11 +11,9 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import ClassVar
 
-from capskin.protocol.keys import Key, MsgType, Param
+from capskin.protocol.keys import LAYOUTS, Field, MsgType, Param
 
-# Field kinds on the wire: u uint, i int, s text, d {uint: int}, U [uint], I [int], C [channel map].
-# FIELDS rows: (attribute, key, kind, required, largest value or None).
-Field = tuple[str, Key, str, bool, int | None]
+__all__ = ["Field"]  # FIELDS rows: (attribute, key, kind, required, largest value or None)
 
 
 def enum_name(enum: type[IntEnum], value: int) -> str:
@@ -36,13 +35,7 @@ class ChannelConfig:
     f_ref_hz: int
     fin_sel: int
 
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("name", Key.NAME, "s", True, None),
-        ("l_nh", Key.L_NH, "u", True, None),
-        ("c_tank_ff", Key.C_TANK_FF, "u", True, None),
-        ("f_ref_hz", Key.F_REF_HZ, "u", True, None),
-        ("fin_sel", Key.FIN_SEL, "u", True, 3),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["channel"]
 
 
 @dataclass(frozen=True)
@@ -63,20 +56,7 @@ class Hello:
     chip_devs: tuple[int, ...] | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.HELLO
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("minor", Key.MINOR, "u", True, None),
-        ("fw_version", Key.FW_VERSION, "s", True, None),
-        ("board", Key.BOARD, "s", True, None),
-        ("chip_mfr", Key.CHIP_MFR, "u", True, 0xFFFF),
-        ("chip_dev", Key.CHIP_DEV, "u", True, 0xFFFF),
-        ("channels", Key.CHANNELS, "C", True, None),
-        ("period_us", Key.PERIOD_US, "u", True, None),
-        ("params", Key.PARAMS, "d", True, None),
-        ("max_frame", Key.MAX_FRAME, "u", True, None),
-        ("n_joints", Key.N_JOINTS, "u", False, None),
-        ("chip_mfrs", Key.CHIP_MFRS, "U", False, 0xFFFF),
-        ("chip_devs", Key.CHIP_DEVS, "U", False, 0xFFFF),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["hello"]
 
     def param(self, name: str) -> int | None:
         """A parameter in force by its table name (e.g. "alpha_ff"), None if the device lacks it."""
@@ -96,15 +76,7 @@ class Sample:
     joints_urad: tuple[int, ...] | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.SAMPLE
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("seq", Key.SEQ, "u", True, 0xFFFF),
-        ("t_us", Key.T_US, "u", True, (1 << 30) - 1),
-        ("raw", Key.RAW, "U", True, (1 << 28) - 1),
-        ("base", Key.BASE, "U", True, (1 << 28) - 1),
-        ("prox", Key.PROX, "U", True, 0xFFFF),
-        ("flags", Key.FLAGS, "U", True, 0xFFFF),
-        ("joints_urad", Key.JOINTS, "I", False, None),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["sample"]
 
     @property
     def joints_rad(self) -> tuple[float, ...] | None:
@@ -123,14 +95,7 @@ class ReferenceUpdate:
     reason: int | None = None  # RefReason; None from a minor-0 device that does not send it
 
     TYPE: ClassVar[MsgType] = MsgType.REFERENCE_UPDATE
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("ch", Key.CH, "u", True, None),
-        ("old", Key.OLD, "u", True, (1 << 28) - 1),
-        ("new", Key.NEW, "u", True, (1 << 28) - 1),
-        ("window", Key.WINDOW, "u", True, None),
-        ("t_us", Key.T_US, "u", True, (1 << 30) - 1),
-        ("reason", Key.REASON, "u", False, None),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["reference_update"]
 
 
 @dataclass(frozen=True)
@@ -143,12 +108,7 @@ class Fault:
     ch: int | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.FAULT
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("ch", Key.CH, "u", False, None),
-        ("source", Key.SOURCE, "u", True, None),
-        ("code", Key.CODE, "u", True, None),
-        ("detail", Key.DETAIL, "s", False, None),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["fault"]
 
 
 @dataclass(frozen=True)
@@ -160,11 +120,7 @@ class Joints:
     source: int
 
     TYPE: ClassVar[MsgType] = MsgType.JOINTS
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("t_us", Key.T_US, "u", True, (1 << 30) - 1),
-        ("angles_urad", Key.JOINTS, "I", True, None),
-        ("source", Key.SOURCE, "u", True, None),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["joints"]
 
     @property
     def angles_rad(self) -> tuple[float, ...]:
@@ -180,11 +136,7 @@ class Ack:
     t_us: int | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.ACK
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("seq", Key.SEQ, "u", True, 0xFFFF),
-        ("t_us", Key.T_US, "u", False, (1 << 30) - 1),
-        ("cmd", Key.CMD, "u", True, None),
-    )
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["ack"]
 
 
 @dataclass(frozen=True)
@@ -197,15 +149,7 @@ class Nack:
     detail: str | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.NACK
-    FIELDS: ClassVar[tuple[Field, ...]] = (
-        ("seq", Key.SEQ, "u", True, 0xFFFF),
-        ("code", Key.CODE, "u", True, None),
-        ("detail", Key.DETAIL, "s", False, None),
-        ("cmd", Key.CMD, "u", True, None),
-    )
-
-
-_SEQ: Field = ("seq", Key.SEQ, "u", True, 0xFFFF)
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["nack"]
 
 
 @dataclass(frozen=True)
@@ -216,7 +160,7 @@ class SetParams:
     params: dict[int, int]
 
     TYPE: ClassVar[MsgType] = MsgType.SET_PARAMS
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ, ("params", Key.PARAMS, "d", True, None))
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["set_params"]
 
 
 @dataclass(frozen=True)
@@ -227,7 +171,7 @@ class SetMotionMode:
     mode: int
 
     TYPE: ClassVar[MsgType] = MsgType.SET_MOTION_MODE
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ, ("mode", Key.MODE, "u", True, None))
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["set_motion_mode"]
 
 
 @dataclass(frozen=True)
@@ -238,7 +182,7 @@ class Recalibrate:
     ch: int | None = None
 
     TYPE: ClassVar[MsgType] = MsgType.RECALIBRATE
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ, ("ch", Key.CH, "u", False, None))
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["recalibrate"]
 
 
 @dataclass(frozen=True)
@@ -248,7 +192,7 @@ class Ping:
     seq: int
 
     TYPE: ClassVar[MsgType] = MsgType.PING
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ,)
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["ping"]
 
 
 @dataclass(frozen=True)
@@ -258,7 +202,7 @@ class RequestHello:
     seq: int
 
     TYPE: ClassVar[MsgType] = MsgType.REQUEST_HELLO
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ,)
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["request_hello"]
 
 
 @dataclass(frozen=True)
@@ -268,7 +212,7 @@ class Stop:
     seq: int
 
     TYPE: ClassVar[MsgType] = MsgType.STOP
-    FIELDS: ClassVar[tuple[Field, ...]] = (_SEQ,)
+    FIELDS: ClassVar[tuple[Field, ...]] = LAYOUTS["stop"]
 
 
 Message = (

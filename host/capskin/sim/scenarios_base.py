@@ -6,20 +6,22 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from capskin.protocol.keys import PARAMS
 from capskin.sim.physics import SkinSource
 from capskin.sim.physics_world import Block, Plane
 
 PAPER_PERIOD_S = 0.15  # paper Sec. IV-A: "about 0.15 s"
 
-# Paper Table I and eqs. (23)-(24); n, gamma, epsilon in samples.
+# Paper Table I and eqs. (23)-(24); n, gamma, epsilon in samples. The board's defaults are Table I's
+# (protocol/keys.toml [param]), taken from there; beta, gamma, epsilon are the host's.
 PAPER_PARAMS: dict[str, float] = {
-    "n": 100,
-    "alpha_pf": 0.5,
+    "n": PARAMS["n"].default,
+    "alpha_pf": PARAMS["alpha_ff"].default * 1e-3,
     "beta_pf": 0.5,
     "gamma": 50,
     "epsilon": 10,
-    "max_offset_pf": 0.5,
-    "touch_offset_pf": 1.0,
+    "max_offset_pf": PARAMS["max_offset_ff"].default * 1e-3,
+    "touch_offset_pf": PARAMS["touch_offset_ff"].default * 1e-3,
     "period_s": PAPER_PERIOD_S,
 }
 
