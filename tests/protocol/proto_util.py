@@ -19,7 +19,7 @@ def load_vectors(name: str) -> list[dict[str, Any]]:
 
 @cache
 def cddl_for(rule: str) -> pycddl.Schema:
-    """The CDDL with `rule` as its root (cddl-rs mis-handles a type choice of maps at the root)."""
+    """The CDDL with one message's rule as its root (test_proto_cddl.py checks the file's own root)."""
     return pycddl.Schema(f"root = {rule}\n" + CDDL_PATH.read_text())
 
 

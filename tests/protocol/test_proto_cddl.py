@@ -1,0 +1,89 @@
+"""The CDDL as it is (its first rule, `capskin-message`, as the root, as any validator takes it)
+accepts every valid vector and every encoded message, extension keys included, and rejects every
+invalid message vector it can see; what CDDL cannot say is listed, and checked to stay so."""
+
+from __future__ import annotations
+
+import cbor2
+import pycddl
+import pytest
+from capskin.protocol import decode, encode
+from capskin.protocol.keys import Key
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from proto_util import CDDL_PATH, VECTORS_DIR, fw_wire, load_vectors
+from test_proto_codec import messages
+
+SCHEMA = pycddl.Schema(CDDL_PATH.read_text())
+VALID = load_vectors("valid")
+MESSAGE_BAD = [v for v in load_vectors("invalid") if v["layer"] == "message"]
+# Invalid message vectors no CDDL validator can refuse, and why (the decoders do refuse them)
+BEYOND_CDDL = {
+    "sample_lengths": "the per-channel arrays of one sample have one length: CDDL has no such rule",
+    "trailing_bytes": "bytes after the one CBOR item: the validator reads one item, the framing ends it",
+}
+LAST_KEY = max(Key)  # keys above it are a later minor version's: the extension point
+
+
+def _valid(payload: bytes) -> bool:
+    try:
+        SCHEMA.validate_cbor(payload)
+    except pycddl.ValidationError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize("vec", VALID, ids=lambda v: v["name"])
+def test_every_valid_vector_is_valid_cddl(vec):
+    assert _valid(bytes.fromhex(vec["payload_hex"])), vec["name"]
+
+
+def test_unknown_key_vector_is_valid_cddl():
+    """SPEC: unknown keys are ignored; the CDDL's extension point says the same."""
+    vec = next(v for v in VALID if v["name"] == "ping_unknown_key")
+    assert max(cbor2.loads(bytes.fromhex(vec["payload_hex"]))) > LAST_KEY
+    assert _valid(bytes.fromhex(vec["payload_hex"]))
+
+
+@pytest.mark.parametrize("vec", MESSAGE_BAD, ids=lambda v: v["name"])
+def test_every_invalid_message_vector_is_rejected(vec):
+    payload = bytes.fromhex(vec["hex"])
+    if vec["name"] in BEYOND_CDDL:
+        assert _valid(payload), f"the CDDL now rejects {vec['name']}: drop it from BEYOND_CDDL"
+    else:
+        assert not _valid(payload), vec["name"]
+
+
+def test_beyond_cddl_names_real_vectors():
+    assert set(BEYOND_CDDL) <= {v["name"] for v in MESSAGE_BAD}
+
+
+@settings(max_examples=200, deadline=None)
+@given(messages)
+def test_every_encoded_message_is_valid_cddl(msg):
+    assert _valid(encode(msg))
+
+
+scalars = st.integers(-(2**63), 2**64 - 1) | st.text(max_size=8) | st.binary(max_size=8) | st.booleans()
+extension_values = (
+    scalars | st.lists(scalars, max_size=3) | st.dictionaries(st.integers(0, 99), scalars, max_size=3)
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    vec=st.sampled_from(VALID),
+    extra=st.dictionaries(st.integers(LAST_KEY + 1, 2**32), extension_values, min_size=1, max_size=3),
+)
+def test_extension_keys_are_valid_and_ignored_by_both_decoders(vec, extra):
+    """Any later key with any value: the CDDL accepts it, host and firmware decode what they did."""
+    payload = bytes.fromhex(vec["payload_hex"])
+    extended = cbor2.dumps({**cbor2.loads(payload), **extra}, canonical=True)
+    assert _valid(extended)
+    assert decode(extended) == decode(payload)
+    w = fw_wire()
+    assert w.decode_message(extended) == w.decode_message(payload)
+
+
+def test_vector_files_are_the_ones_checked():
+    assert sorted(p.name for p in VECTORS_DIR.glob("*.json")) == ["invalid.json", "valid.json"]
