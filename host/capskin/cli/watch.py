@@ -8,7 +8,8 @@ import sys
 import time
 
 from capskin.config import ConfigError, load_config
-from capskin.config.schema import ENDPOINT_RE, ZenohConfig
+from capskin.config.fields import ENDPOINT_RE
+from capskin.config.schema import ZenohConfig
 
 
 def register(subparsers) -> None:

@@ -1,28 +1,45 @@
-"""The daemon's TOML configuration: typed dataclasses and a validator that names file, field, problem.
+"""The daemon's TOML configuration: typed dataclasses, each field declared once (`setting`: key,
+range, check, example line), and a validator that names file, field, problem.
 
 Every key is checked (type, range, unknown keys are typos and rejected), so a bad file fails at
-start-up with one clear line instead of half-way through a run.
+start-up with one clear line instead of half-way through a run. `dumps_config` and
+`capskin config --example` walk the same declarations (config/dump.py, config/example.py).
 """
 
 from __future__ import annotations
 
 import math
-import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
+from capskin.config.fields import (
+    COMMENT_COLUMN,
+    NAME_RE,
+    ConfigError,
+    Custom,
+    Table,
+    doc_lines,
+    example_items,
+    example_line,
+    example_tables,
+    finite_pair,
+    plain_items,
+    read,
+    setting,
+    tables_of,
+    unique,
+)
 from capskin.protocol.keys import PARAMS, TANK
 
-NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,31}$")
+__all__ = ["NAME_RE", "ConfigError"]
+
 LOG_LEVELS = ("debug", "info", "warning", "error")
 JOINT_SOURCES = ("none", "board", "udp", "file", "sim", "zenoh")
 ZENOH_MODES = ("peer", "client")
 # rmw_zenoh: <domain>/<topic>/<type name>/<type hash>; bridge: zenoh-bridge-ros2dds, the plain topic
 ZENOH_LAYOUTS = ("rmw_zenoh", "bridge")
-ENDPOINT_RE = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
-TOPIC_RE = re.compile(r"^(/[A-Za-z_][A-Za-z0-9_]*)+$")
 # sensor_msgs/msg/JointState as rmw_zenoh names it on Jazzy and later (rosbags hash_rihs01, tested)
 JOINT_STATE_RIHS01 = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
 UDP_ENCODINGS = ("json", "cbor")
@@ -32,45 +49,183 @@ MAX_CHIPS = 16  # firmware board_config.py: buses 0..7, two I2C addresses (0x2A,
 # firmware accepts (both from protocol/keys.toml [param]), so a value the board would nack is
 # refused at --check instead.
 PARAM_RANGES: dict[str, tuple[int, int]] = {name: (p.low, p.high) for name, p in PARAMS.items()}
+# [boards.params] keys --example sets (the rest it lists commented out), all at the table's defaults
+EXAMPLE_PARAMS = ("n", "alpha_ff", "max_offset_ff", "touch_offset_ff", "period_us", "freeze")
+PARAM_DOCS = {
+    "n": "standstill window",
+    "alpha_ff": "standstill std threshold",
+    "max_offset_ff": "c_max = base + this",
+    "touch_offset_ff": "c_touch = base + this",
+    "period_us": "sample period",
+    "freeze": "hold reference updates in proximity/contact",
+    "debounce": "contact needs at least this many conversions above touch",
+    "debounce_us": "contact must persist this long (the host's contact too)",
+    "hysteresis_ff": "contact clears below touch - this (the host's contact too)",
+}
+BOARD_CLOCKS = ("host", "device")
+BAG_CAP_UNITS = ("counts", "pf")
+BAG_JOINT_KINDS = ("joint_state", "tf")
 
 
-class ConfigError(ValueError):
-    """A configuration problem: `str()` is one line naming file, field and problem."""
+def _tank(name: str, doc: str, **kw: Any) -> Any:
+    spec = TANK[name]
+    return setting(spec.default, f"{doc}, {spec.unit}" if spec.unit else doc, lo=spec.low, hi=spec.high, **kw)
 
-    def __init__(self, source: str, where: str, problem: str) -> None:
-        self.source, self.where, self.problem = source, where, problem
-        super().__init__(f"{source}: {where}: {problem}" if where else f"{source}: {problem}")
+
+class _Channel(Custom):
+    """A sensor's channel: required, 0 .. 4 * chips - 1 of its board."""
+
+    def read(self, t, key, default, values, ctx):
+        value = t.get(key, int, t.require(key))
+        chips = ctx["chips"]
+        top = CHANNELS_PER_CHIP * chips - 1
+        if not 0 <= value <= top:
+            problem = (
+                f"{value!r} is out of range [0, {top}] ({ctx['board']}.chips = {chips}, 4 channels each)"
+            )
+            raise t.fail(key, problem)
+        return value
+
+    def dump(self, value, path):
+        return [(None, {"channel": value})]
+
+    def example(self, default, path):
+        return [(None, ["channel = 0"])]
 
 
 @dataclass(frozen=True)
 class SensorConfig:
     """One electrode on one FDC2214 channel, with its tank constants (checked against `hello`)."""
 
-    name: str
-    channel: int
-    l_nh: int = TANK["l_nh"].default
-    c_tank_ff: int = TANK["c_tank_ff"].default
-    f_ref_hz: int = TANK["f_ref_hz"].default
-    fin_sel: int = TANK["fin_sel"].default
+    name: str = setting(check="name", required=True)
+    channel: int = setting(custom=_Channel())
+    l_nh: int = _tank("l_nh", "tank inductance")
+    c_tank_ff: int = _tank("c_tank_ff", "tank capacitor")
+    f_ref_hz: int = _tank("f_ref_hz", "reference clock after the divider")
+    fin_sel: int = _tank("fin_sel", "2 for single-ended electrodes, 1 for differential")
+
+    TOML_DOC: ClassVar[str] = (
+        "One [[boards.sensors]] per electrode: name (required, unique over all boards), the board's\n"
+        "channel (required, 0 .. 4 * chips - 1: chip 0 has 0..3, chip 1 has 4..7, ...) and the tank\n"
+        "constants. A sensor on a channel the board's hello lacks refuses the board (exit 3). The board\n"
+        "reports its own constants in hello; a mismatch is logged. CSV replay uses these to turn pF into\n"
+        "counts. A two-chip board (8 electrodes) sets chips = 2 and adds sensors up to channel = 7."
+    )
 
 
-BOARD_CLOCKS = ("host", "device")
+class _Params(Custom):
+    """[boards.params]: run-time parameters by name, in the ranges the board accepts."""
+
+    def read(self, t, key, default, values, ctx):
+        pt = t.table(key)
+        params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
+        pt.done()
+        _check_hysteresis(pt, params)
+        return params
+
+    def dump(self, value, path):
+        return [(f"[{path}.params]", dict(value))]
+
+    def example(self, default, path):
+        lines = []
+        for name, spec in PARAMS.items():
+            doc = ", ".join(x for x in (PARAM_DOCS.get(name, ""), spec.unit) if x)
+            lines.append(example_line(name, spec.default, doc, commented=name not in EXAMPLE_PARAMS))
+        header = f"[{path}.params]"
+        doc = (
+            "Run-time parameters sent with set_params after the handshake (units as named; defaults and\n"
+            "ranges: protocol/keys.toml [param], CONTRACTS.md). Leave a key out to keep the board's own\n"
+            "value."
+        )
+        return [(header, doc_lines(doc) + [header] + lines)]
+
+
+class _Sensors(Custom):
+    """[[boards.sensors]]: at least one, channels and names unique."""
+
+    def read(self, t, key, default, values, ctx):
+        sub = {**ctx, "chips": values["chips"], "board": t.where}
+        sensors = tuple(read(st, SensorConfig, sub) for st in t.tables(key))
+        if not sensors:
+            raise t.fail(key, "a board needs at least one [[boards.sensors]]")
+        unique(t, key, [s.channel for s in sensors], "channel")
+        return sensors
+
+    def dump(self, value, path):
+        return [(f"[[{path}.sensors]]", plain_items(s)) for s in value]
+
+    def example(self, default, path):
+        first = example_items(SensorConfig, {"name": "s0"})
+        header = f"[[{path}.sensors]]"
+        rest = [[header, f'name = "s{i}"', f"channel = {i}"] for i in range(1, 4)]
+        return [(header, doc_lines(SensorConfig.TOML_DOC) + [header] + first)] + [(header, r) for r in rest]
 
 
 @dataclass(frozen=True)
 class BoardConfig:
-    name: str
-    port: str  # "" or "sim" = simulated board; else a path or a serial_for_url URL
-    baudrate: int = 115200
-    reconnect_s: float = 1.0
-    handshake_timeout_s: float = 3.0
-    params: dict[str, int] = field(default_factory=dict)
-    sensors: tuple[SensorConfig, ...] = ()
-    chips: int = 1  # FDC2214s on the board: sensor channels 0 .. 4 * chips - 1 (hello has the truth)
+    """One [[boards]] table per board (a skin may span several links). Each has its own sensors."""
+
+    name: str = setting(
+        check="name", default_from=lambda values, ctx: f"board{ctx['index']}", example="board0"
+    )
+    # "" or "sim" = simulated board; else a path or a serial_for_url URL
+    port: str = setting(
+        "",
+        "a device path (/dev/ttyACM0), or any pyserial URL\n(socket://127.0.0.1:5000, loop://). "
+        'Empty or "sim" = the simulated\nboard (real firmware on MicroPython). "linux:/dev/i2c-1" (or\n'
+        '"linux:/etc/capskin/capskin_board.json") = the firmware run in\nthis process on a Linux board.',
+    )
+    baudrate: int = setting(115200, "ignored by USB CDC, used by real UARTs", lo=300, hi=12_000_000)
+    reconnect_s: float = setting(1.0, "wait between reconnect attempts after an unplug", lo=0.01, hi=3600.0)
+    handshake_timeout_s: float = setting(3.0, "hello must arrive within this", lo=0.05, hi=120.0)
+    params: dict[str, int] = setting(
+        {}, custom=_Params()
+    )  # run-time parameters sent with set_params after the handshake
+    sensors: tuple[SensorConfig, ...] = setting((), custom=_Sensors())
+    # FDC2214s on the board: sensor channels 0 .. 4 * chips - 1 (hello has the truth)
+    chips: int = setting(
+        1,
+        "FDC2214 chips on the board (1..16; firmware board file `chips`):\nits channels are the chips' "
+        "channels in order, 4 per chip",
+        lo=1,
+        hi=MAX_CHIPS,
+    )
     # "host": device time mapped onto host time (a real board, joints from the robot by host time);
     # "device": the board's own time from its first frame (the simulated board, which in --fast runs
     # ahead of the wall clock); default "device" for port "" / "sim", else "host"
-    clock: str = "host"
+    clock: str = setting(
+        "host",
+        "\"host\" maps the board's time onto this PC's (a real\n"
+        'board; joints from the robot by host time), "device" takes the\n'
+        "board's own time from its first frame (the simulated board,\n"
+        "which in --fast runs ahead of the wall clock). Default:\n"
+        '"device" for the simulated board, else "host".',
+        choices=BOARD_CLOCKS,
+        default_from=lambda values, ctx: "device" if values["port"] in ("", "sim") else "host",
+        commented=True,
+    )
+
+    TOML_DOC: ClassVar[str] = __doc__ or ""
+
+
+class _Boards(Custom):
+    def read(self, t, key, default, values, ctx):
+        boards = tuple(read(bt, BoardConfig, {"index": i}) for i, bt in enumerate(t.tables(key)))
+        unique(t, key, [b.name for b in boards], "board name")
+        unique(t, key, [s.name for b in boards for s in b.sensors], "sensor name")
+        return boards
+
+    def dump(self, value, path):
+        out = []
+        for b in value:
+            tables = tables_of(b, "boards")
+            out += [("[[boards]]", tables[0][1])] + tables[1:]
+        return out
+
+    def example(self, default, path):
+        tables = example_tables(BoardConfig, "boards", {"name": "board0"})
+        lines = ["[[boards]]" if x == "[boards]" else x for x in tables[0][1]]
+        return [("[[boards]]", lines)] + tables[1:]
 
 
 @dataclass(frozen=True)
@@ -78,32 +233,105 @@ class JointMap:
     """Model joint `name` = scale * source field `source` + offset_rad."""
 
     name: str
-    source: str
-    scale: float = 1.0
-    offset_rad: float = 0.0
+    source: str = setting(key="from", doc="the source's field name (default: the joint's name)")
+    scale: float = setting(1.0, lo=-1e6, hi=1e6)
+    offset_rad: float = setting(0.0, lo=-100.0, hi=100.0)
+
+
+class _Mapping(Custom):
+    """[joints.map.<joint>]: one table per mapped joint, named by one of joints.names."""
+
+    def read(self, t, key, default, values, ctx):
+        mt = t.table(key)
+        mapping = []
+        for jn in mt.data:
+            if jn not in values["names"]:
+                raise mt.fail(jn, "is not one of joints.names")
+            jt = mt.table(jn)
+            mapping.append(read(jt, JointMap, ctx, name=jn, source=jt.get("from", str, jn)))
+        mt.done()
+        return tuple(mapping)
+
+    def dump(self, value, path):
+        return [(f"[{path}.map.{m.name}]", plain_items(m)) for m in value]
+
+    def example(self, default, path):
+        doc = doc_lines(
+            "Optional mapping from the source's field names: model joint = scale * field + offset_rad."
+        )
+        header = f"[{path}.map.j1]"
+        return [(header, doc + [header] + example_items(JointMap, {"source": "j1"}))]
+
+
+class _Ranges(Custom):
+    """range_rad: [lo, hi] per joint in names order (empty: -pi..pi for every joint)."""
+
+    def read(self, t, key, default, values, ctx):
+        raw = t.get(key, list, [])
+        names = values["names"]
+        if raw and len(raw) != len(names):
+            raise t.fail(key, f"{len(raw)} ranges for {len(names)} joints (one [lo, hi] per joints.names)")
+        for i, r in enumerate(raw):
+            if not finite_pair(r):
+                raise t.fail(f"{key}[{i}]", f"{r!r} is not [lo, hi] with finite lo < hi (radians)")
+        return tuple((float(r[0]), float(r[1])) for r in raw)
+
+    def dump(self, value, path):
+        return [(None, {"range_rad": [list(r) for r in value]})] if value else []
+
+    def example(self, default, path):
+        doc = (
+            "[lo, hi] per joint: the arm's working range (the pose polynomial is\nscaled to it; default "
+            "-pi..pi). Measured: a 2-joint sweep of +-0.5 rad\nfits far better with it (README), but more "
+            'poses read as "learning".'
+        )
+        return [(None, [example_line("range_rad", [[-2.9, 2.9], [-2.6, 2.6]], doc, commented=True)])]
 
 
 @dataclass(frozen=True)
 class JointsZenohConfig:
     """`[joints] source = "zenoh"`: a sensor_msgs/msg/JointState topic (layout and domain: [zenoh])."""
 
-    topic: str = "/joint_states"
-    type_hash: str = JOINT_STATE_RIHS01  # rmw_zenoh layout: another hash is a different type, refused
+    topic: str = setting("/joint_states", check="topic")
+    # rmw_zenoh layout: another hash is a different type, refused
+    type_hash: str = setting(JOINT_STATE_RIHS01, "JointState (Jazzy+)")
+
+    TOML_DOC: ClassVar[str] = 'For source = "zenoh": joints matched by name (JointState.name, [joints.map])'
 
 
 @dataclass(frozen=True)
 class JointsConfig:
-    source: str = "none"
-    names: tuple[str, ...] = ()
-    max_age_s: float = 0.1
-    udp_host: str = "127.0.0.1"
-    udp_port: int = 9871
-    file: str = ""
-    mapping: tuple[JointMap, ...] = ()
+    source: str = setting(
+        "none",
+        "none | board (angles in the board's frames) | udp (robot\n"
+        "controller sends JSON or CBOR datagrams, see\n"
+        "examples/udp_joint_sender.py) | file (CSV: t, joint_<name>) |\n"
+        "sim (simulated arm) | zenoh (ROS 2 sensor_msgs/msg/JointState\n"
+        "through rmw_zenoh or zenoh-bridge-ros2dds, see [zenoh])",
+        choices=JOINT_SOURCES,
+    )
+    names: tuple[str, ...] = setting((), "the model's joints, in order", check="names", example=["j1", "j2"])
+    max_age_s: float = setting(
+        0.1, "joints older than this (or missing) pause the model, outputs degraded", lo=0.001, hi=60.0
+    )
+    udp_host: str = setting("127.0.0.1", "where the UDP joint listener binds", check="host")
+    udp_port: int = setting(9871, lo=1, hi=65535)
+    file: str = setting("", 'CSV file when source = "file"')
+    mapping: tuple[JointMap, ...] = setting((), custom=_Mapping(), key="map")
     # (lo, hi) per joint in names order: the pose basis is scaled to these (the arm's working range
     # gives the polynomial its full order; empty = -pi..pi for every joint, capskin.model.basis)
-    range_rad: tuple[tuple[float, float], ...] = ()
-    zenoh: JointsZenohConfig = JointsZenohConfig()
+    range_rad: tuple[tuple[float, float], ...] = setting((), custom=_Ranges())
+    zenoh: JointsZenohConfig = setting(JointsZenohConfig())
+
+    TOML_DOC: ClassVar[str] = "Joint angles for the pose model."
+
+    def toml_check(self, t: Table) -> None:
+        """Rules across [joints] keys (fields.read calls it before refusing unknown keys)."""
+        if self.source == "file" and not self.file:
+            raise t.fail("file", 'is required when source = "file"')
+        if self.source in ("zenoh", "board") and not self.names:
+            how = " (matched by name, see [joints.map])" if self.source == "zenoh" else ""
+            raise t.fail("names", f'is required when source = "{self.source}"{how}')
 
 
 @dataclass(frozen=True)
@@ -115,25 +343,100 @@ class ZenohConfig:
     configuration (TLS, access control), used whole: the other session keys may not be given then.
     """
 
-    mode: str = "peer"
-    listen: tuple[str, ...] = ("tcp/127.0.0.1:0",)
-    connect: tuple[str, ...] = ("tcp/127.0.0.1:7447",)
-    multicast_scouting: bool = False
-    config_file: str = ""
-    layout: str = "rmw_zenoh"
-    domain: int = 0  # ROS_DOMAIN_ID (rmw_zenoh layout)
+    mode: str = setting("peer", "peer | client", choices=ZENOH_MODES, dump_if=lambda z: not z.config_file)
+    listen: tuple[str, ...] = setting(
+        ("tcp/127.0.0.1:0",),
+        "an ephemeral port on loopback",
+        check="endpoints",
+        dump_if=lambda z: not z.config_file,
+    )
+    connect: tuple[str, ...] = setting(
+        ("tcp/127.0.0.1:7447",),
+        "a zenohd router on this PC (rmw_zenoh's default); retried",
+        check="endpoints",
+        dump_if=lambda z: not z.config_file,
+    )
+    multicast_scouting: bool = setting(False, dump_if=lambda z: not z.config_file)
+    config_file: str = setting(
+        "",
+        "Zenoh's own configuration (TLS, access control), used whole instead",
+        example="zenoh.json5",
+        commented=True,
+        dump_if=lambda z: bool(z.config_file),
+    )
+    layout: str = setting(
+        "rmw_zenoh",
+        "rmw_zenoh: <domain>/<topic>/<type>/<hash> | bridge: zenoh-bridge-ros2dds",
+        choices=ZENOH_LAYOUTS,
+    )
+    domain: int = setting(0, "ROS_DOMAIN_ID (rmw_zenoh layout)", lo=0, hi=232)
+
+    TOML_DOC: ClassVar[str] = (
+        'The Zenoh session (joints.source = "zenoh", [outputs.zenoh]). Loopback unless configured.'
+    )
 
 
 @dataclass(frozen=True)
 class OutputsZenohConfig:
-    enabled: bool = False
-    robot: str = "robot"  # capskin/<robot>/<board>/...: one name per arm on a shared network
-    ros2: bool = True  # also standard ROS 2 types (DiagnosticArray, Float32, Bool) and capskin_msgs
-    per_sensor: bool = True  # the per-sensor Float32/Bool topics (2 messages per sensor and frame)
+    """capskin/<robot>/<board>/{decisions,device,link} for `capskin watch`"""
+
+    enabled: bool = setting(False)
+    # capskin/<robot>/<board>/...: one name per arm on a shared network
+    robot: str = setting("robot", "one name per arm on a shared Zenoh network", check="name")
+    # also standard ROS 2 types (DiagnosticArray, Float32, Bool) and capskin_msgs
+    ros2: bool = setting(True, "also ROS 2 topics (DiagnosticArray, Float32, Bool, capskin_msgs/SkinFrame)")
+    # the per-sensor Float32/Bool topics (2 messages per sensor and frame)
+    per_sensor: bool = setting(
+        True, "the per-sensor Float32/Bool topics (40 % of the ROS 2 cost at 64 sensors)"
+    )
+
+    TOML_DOC: ClassVar[str] = __doc__ or ""
 
 
-BAG_CAP_UNITS = ("counts", "pf")
-BAG_JOINT_KINDS = ("joint_state", "tf")
+class _Axis(Custom):
+    """tf_axis: a non-zero [x, y, z], kept as a unit vector."""
+
+    def read(self, t, key, default, values, ctx):
+        axis = t.get(key, list, list(default))
+        if (
+            len(axis) != 3
+            or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in axis
+            )
+            or math.hypot(*axis) < 1e-9
+        ):
+            raise t.fail(key, f"{axis!r} is not a non-zero [x, y, z]")
+        norm = math.hypot(*axis)
+        return (axis[0] / norm, axis[1] / norm, axis[2] / norm)
+
+    def dump(self, value, path):
+        return [(None, {"tf_axis": list(value)})]
+
+    def example(self, default, path):
+        doc = "tf: each joint is its frame's rotation about this axis"
+        return [(None, [example_line("tf_axis", list(default), doc)])]
+
+
+class _Frames(Custom):
+    """[bag.tf_frames]: joint name = "child_frame_id", joints from joints.names."""
+
+    def read(self, t, key, default, values, ctx):
+        ft = t.table(key)
+        frames = []
+        for jn in ft.data:
+            if jn not in ctx["joint_names"]:
+                raise ft.fail(jn, "is not one of joints.names")
+            frames.append((jn, ft.get(jn, str, "")))
+        ft.done()
+        return tuple(frames)
+
+    def dump(self, value, path):
+        return [(f"[{path}.tf_frames]", dict(value))]
+
+    def example(self, default, path):
+        header = f"[{path}.tf_frames]"
+        first = header.ljust(COMMENT_COLUMN - 1) + ' # tf: joint name = "child_frame_id"'
+        return [(header, [first, '# j1 = "link1"'])]
 
 
 @dataclass(frozen=True)
@@ -147,158 +450,119 @@ class BagConfig:
     `tf_axis`). Times are the bag's record times.
     """
 
-    capacitance_topic: str = ""
-    capacitance_unit: str = "pf"
-    capacitance_scale: float = 1.0
-    joint_topic: str = ""
-    joint_kind: str = "joint_state"
-    tf_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    tf_frames: tuple[tuple[str, str], ...] = ()  # (joint name, child_frame_id)
+    capacitance_topic: str = setting(
+        "", 'e.g. "/skin/raw": a *MultiArray, one value per sensor in config order', check="topic_or_empty"
+    )
+    capacitance_unit: str = setting(
+        "pf", "pf | counts (raw FDC2214 counts, converted with the tank constants)", choices=BAG_CAP_UNITS
+    )
+    capacitance_scale: float = setting(1.0, "value * scale first (e.g. 0.001 for fF)", lo=-1e9, hi=1e9)
+    joint_topic: str = setting(
+        "", 'e.g. "/joint_states" (sensor_msgs/JointState) or "/tf"', check="topic_or_empty"
+    )
+    joint_kind: str = setting(
+        "joint_state",
+        "joint_state (names through [joints.map]) | tf (tf2_msgs/TFMessage)",
+        choices=BAG_JOINT_KINDS,
+    )
+    tf_axis: tuple[float, float, float] = setting((0.0, 0.0, 1.0), custom=_Axis())
+    tf_frames: tuple[tuple[str, str], ...] = setting((), custom=_Frames())
+
+    TOML_DOC: ClassVar[str] = (
+        "`capskin replay` of ROS 1 (.bag) and ROS 2 (directory, .mcap, .db3) bags recorded by others."
+    )
 
 
 @dataclass(frozen=True)
 class RecordConfig:
-    path: str = ""  # "" = not recording
-    flush_s: float = 1.0
-    chunk_kb: int = 256
-    rotate_mb: float = 0.0  # 0 = never
-    rotate_s: float = 0.0
+    path: str = setting("", 'FILE.mcap to record to ("" = off; --record overrides)')
+    flush_s: float = setting(
+        1.0,
+        "longest time data sits in memory; after kill -9 the file is\nreadable up to the last flush",
+        lo=0.01,
+        hi=600.0,
+    )
+    chunk_kb: int = setting(256, "MCAP chunk size before compression", lo=1, hi=65536)
+    rotate_mb: float = setting(0.0, "start a new file after this size (0 = never)", lo=0.0, hi=1e6)
+    rotate_s: float = setting(0.0, "start a new file after this time (0 = never)", lo=0.0, hi=1e7)
 
 
 @dataclass(frozen=True)
 class OutputsConfig:
-    record: RecordConfig = RecordConfig()
-    foxglove: bool = False
-    foxglove_host: str = "127.0.0.1"
-    foxglove_port: int = 8765
-    udp: bool = False
-    udp_host: str = "127.0.0.1"
-    udp_port: int = 9870
-    udp_encoding: str = "json"
-    jsonl: bool = False
-    status: bool = True
-    zenoh: OutputsZenohConfig = OutputsZenohConfig()
+    record: RecordConfig = setting(RecordConfig())
+    foxglove: bool = setting(False, key="foxglove.enabled")
+    foxglove_host: str = setting("127.0.0.1", key="foxglove.host", check="host")
+    foxglove_port: int = setting(8765, key="foxglove.port", lo=0, hi=65535)
+    udp: bool = setting(False, key="udp.enabled")
+    udp_host: str = setting("127.0.0.1", key="udp.host", check="host")
+    udp_port: int = setting(9870, key="udp.port", lo=1, hi=65535)
+    udp_encoding: str = setting("json", "json | cbor", key="udp.encoding", choices=UDP_ENCODINGS)
+    jsonl: bool = setting(False, key="jsonl.enabled")
+    status: bool = setting(True, "live status line on stderr (frames/s, drops, CRC errors, states)")
+    zenoh: OutputsZenohConfig = setting(OutputsZenohConfig())
+
+    TOML_TABLES: ClassVar[dict[str, str]] = {
+        "foxglove": "Foxglove / Lichtblick: open connection ws://127.0.0.1:8765",
+        "udp": (
+            'PlotJuggler UDP server: port 9870, protocol json or cbor,\n"use field as timestamp" = timestamp'
+        ),
+        "jsonl": "one JSON object per frame on stdout",
+    }
+
+
+class _Model(Custom):
+    """[model]: host thresholds for the pose model / fusion, checked by capskin.model's validation."""
+
+    def read(self, t, key, default, values, ctx):
+        from capskin.model.config import configs_from_mapping
+
+        mt = t.table(key)
+        out: dict[str, float] = {k: mt.get(k, (int, float, bool), 0.0) for k in mt.data}
+        try:
+            configs_from_mapping(out)
+        except ValueError as exc:
+            text = str(exc)
+            field_name, _, problem = text.partition(": ")
+            raise mt.fail(field_name.removeprefix("model."), problem or text) from None
+        return out
+
+    def dump(self, value, path):
+        return [("[model]", dict(value))]
+
+    def example(self, default, path):
+        doc = (
+            "Host thresholds for the pose model and fusion (numbers, passed by name to capskin.model).\n"
+            "Contact debounce/hysteresis follow the board's parameters in force unless set here."
+        )
+        spike = (
+            "reported proximity = min of the last N samples (1 = off): a one-\nconversion spike is no "
+            "alarm; also without joints (device path)"
+        )
+        lines = [
+            "# "
+            + example_line("gamma_s", 7.5, "arbitration score in seconds (paper: 50 samples at 0.15 s); the"),
+            "# " + example_line("epsilon_s", 1.5, "board's period_us converts them to samples"),
+            "# " + example_line("prox_debounce", 2, spike),
+        ]
+        return [("[model]", doc_lines(doc) + ["[model]"] + lines)]
 
 
 @dataclass(frozen=True)
 class Config:
-    source: str
-    log_level: str = "info"
-    boards: tuple[BoardConfig, ...] = ()
-    joints: JointsConfig = JointsConfig()
-    outputs: OutputsConfig = OutputsConfig()
-    model: dict[str, float] = field(default_factory=dict)
-    zenoh: ZenohConfig = ZenohConfig()
-    bag: BagConfig = BagConfig()
+    source: str  # where it was read from (not a key of the file)
+    log_level: str = setting("info", "debug | info | warning | error", choices=LOG_LEVELS)
+    boards: tuple[BoardConfig, ...] = setting((), custom=_Boards())
+    joints: JointsConfig = setting(JointsConfig())
+    outputs: OutputsConfig = setting(OutputsConfig())
+    model: dict[str, float] = setting({}, custom=_Model())
+    zenoh: ZenohConfig = setting(ZenohConfig())
+    bag: BagConfig = setting(BagConfig())
 
     def sensor_names(self) -> list[str]:
         return [s.name for b in self.boards for s in b.sensors]
 
 
-class _Table:
-    """A TOML table being read: typed getters that record which keys were used."""
-
-    def __init__(self, data: dict[str, Any], where: str, source: str) -> None:
-        if not isinstance(data, dict):
-            raise ConfigError(source, where, "expected a table")
-        self.data, self.where, self.source, self.used = data, where, source, set()
-
-    def path(self, key: str) -> str:
-        return f"{self.where}.{key}" if self.where else key
-
-    def fail(self, key: str, problem: str) -> ConfigError:
-        return ConfigError(self.source, self.path(key), problem)
-
-    def get(self, key: str, kind: type | tuple[type, ...], default: Any) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        kinds = kind if isinstance(kind, tuple) else (kind,)
-        if isinstance(value, bool) and bool not in kinds:
-            raise self.fail(key, f"expected {_kind_name(kinds)}, got a boolean")
-        if not isinstance(value, kinds):
-            raise self.fail(key, f"expected {_kind_name(kinds)}, got {type(value).__name__} {value!r}")
-        return float(value) if float in kinds and isinstance(value, int) and bool not in kinds else value
-
-    def number(self, key: str, default: float, lo: float, hi: float) -> float:
-        value = self.get(key, (int, float), default)
-        if not lo <= value <= hi:
-            raise self.fail(key, f"{value!r} is out of range [{lo}, {hi}]")
-        return float(value)
-
-    def integer(self, key: str, default: int, lo: int, hi: int) -> int:
-        value = self.get(key, int, default)
-        if not lo <= value <= hi:
-            raise self.fail(key, f"{value!r} is out of range [{lo}, {hi}]")
-        return value
-
-    def choice(self, key: str, default: str, options: tuple[str, ...]) -> str:
-        value = self.get(key, str, default)
-        if value not in options:
-            raise self.fail(key, f"{value!r} is not one of {', '.join(options)}")
-        return value
-
-    def name(self, key: str, default: str | None = None) -> str:
-        value = self.get(key, str, default)
-        if value is None:
-            raise self.fail(key, "is required")
-        if not NAME_RE.match(value):
-            raise self.fail(key, f"{value!r} is not a name (letters, digits, _; at most 32)")
-        return value
-
-    def require(self, key: str) -> Any:
-        if key not in self.data:
-            raise self.fail(key, "is required")
-        return self.data[key]
-
-    def table(self, key: str) -> _Table:
-        return _Table(self.get(key, dict, {}), self.path(key), self.source)
-
-    def tables(self, key: str) -> list[_Table]:
-        items = self.get(key, list, [])
-        return [_Table(item, f"{self.path(key)}[{i}]", self.source) for i, item in enumerate(items)]
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise self.fail(unknown[0], "unknown key (misspelt?)")
-
-
-def _kind_name(kinds: tuple[type, ...]) -> str:
-    if set(kinds) == {int, float}:
-        return "a number"
-    names = {int: "an integer", float: "a number", str: "a string", bool: "a boolean", dict: "a table"}
-    return " or ".join(names.get(k, "a list" if k is list else k.__name__) for k in kinds)
-
-
-def _host(t: _Table, key: str, default: str) -> str:
-    value = t.get(key, str, default)
-    if not value or any(c.isspace() for c in value):
-        raise t.fail(key, f"{value!r} is not a host name or address")
-    return value
-
-
-def _channel(t: _Table, chips: int, board: str) -> int:
-    value = t.get("channel", int, t.require("channel"))
-    top = CHANNELS_PER_CHIP * chips - 1
-    if not 0 <= value <= top:
-        problem = f"{value!r} is out of range [0, {top}] ({board}.chips = {chips}, 4 channels each)"
-        raise t.fail("channel", problem)
-    return value
-
-
-def _sensor(t: _Table, chips: int, board: str) -> SensorConfig:
-    s = SensorConfig(
-        name=t.name("name"),
-        channel=_channel(t, chips, board),
-        **{name: t.integer(name, *TANK[name][:3]) for name in TANK},
-    )
-    t.done()
-    return s
-
-
-def _check_hysteresis(pt: _Table, params: dict[str, int]) -> None:
+def _check_hysteresis(pt: Table, params: dict[str, int]) -> None:
     """The board nacks hysteresis_ff >= touch_offset_ff (standstill.set_params): say so at --check."""
     touch = params.get("touch_offset_ff", PARAMS["touch_offset_ff"].default)
     hysteresis = params.get("hysteresis_ff", PARAMS["hysteresis_ff"].default)
@@ -309,242 +573,28 @@ def _check_hysteresis(pt: _Table, params: dict[str, int]) -> None:
         )
 
 
-def _board(t: _Table, index: int) -> BoardConfig:
-    pt = t.table("params")
-    params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
-    pt.done()
-    _check_hysteresis(pt, params)
-    chips = t.integer("chips", 1, 1, MAX_CHIPS)
-    port = t.get("port", str, "")
-    sensors = tuple(_sensor(st, chips, t.where) for st in t.tables("sensors"))
-    if not sensors:
-        raise t.fail("sensors", "a board needs at least one [[boards.sensors]]")
-    _unique(t, "sensors", [s.channel for s in sensors], "channel")
-    b = BoardConfig(
-        name=t.name("name", f"board{index}"),
-        port=port,
-        baudrate=t.integer("baudrate", 115200, 300, 12_000_000),
-        reconnect_s=t.number("reconnect_s", 1.0, 0.01, 3600.0),
-        handshake_timeout_s=t.number("handshake_timeout_s", 3.0, 0.05, 120.0),
-        params=params,
-        sensors=sensors,
-        chips=chips,
-        clock=t.choice("clock", "device" if port in ("", "sim") else "host", BOARD_CLOCKS),
-    )
-    t.done()
-    return b
+def _check_zenoh(t: Table) -> None:
+    """config_file is Zenoh's own file, used whole: no session keys beside it."""
+    zt = t.data.get("zenoh")
+    if isinstance(zt, dict) and zt.get("config_file"):
+        session_keys = {"mode", "listen", "connect", "multicast_scouting"} & set(zt)
+        if session_keys:
+            key = sorted(session_keys)[0]
+            raise t.fail(f"zenoh.{key}", "not allowed with config_file (the Zenoh file is used whole)")
 
 
-def _unique(t: _Table, key: str, values: list[Any], what: str) -> None:
-    seen: set[Any] = set()
-    for v in values:
-        if v in seen:
-            raise t.fail(key, f"{what} {v!r} appears twice")
-        seen.add(v)
-
-
-def _joints(t: _Table) -> JointsConfig:
-    names = t.get("names", list, [])
-    for i, n in enumerate(names):
-        if not isinstance(n, str) or not NAME_RE.match(n):
-            raise t.fail(f"names[{i}]", f"{n!r} is not a joint name")
-    _unique(t, "names", names, "joint")
-    source = t.choice("source", "none", JOINT_SOURCES)
-    path = t.get("file", str, "")
-    if source == "file" and not path:
-        raise t.fail("file", 'is required when source = "file"')
-    mt = t.table("map")
-    mapping = []
-    for jn in mt.data:
-        if jn not in names:
-            raise mt.fail(jn, "is not one of joints.names")
-        jt = mt.table(jn)
-        mapping.append(
-            JointMap(
-                name=jn,
-                source=jt.get("from", str, jn),
-                scale=jt.number("scale", 1.0, -1e6, 1e6),
-                offset_rad=jt.number("offset_rad", 0.0, -100.0, 100.0),
-            )
-        )
-        jt.done()
-    mt.done()
-    ranges = _joint_ranges(t, names)
-    zt = t.table("zenoh")
-    topic = zt.get("topic", str, "/joint_states")
-    if not TOPIC_RE.match(topic):
-        raise zt.fail("topic", f"{topic!r} is not a ROS 2 topic name (/a/b_c)")
-    jz = JointsZenohConfig(topic=topic, type_hash=zt.get("type_hash", str, JOINT_STATE_RIHS01))
-    zt.done()
-    if source == "zenoh" and not names:
-        raise t.fail("names", 'is required when source = "zenoh" (matched by name, see [joints.map])')
-    j = JointsConfig(
-        source=source,
-        names=tuple(names),
-        max_age_s=t.number("max_age_s", 0.1, 0.001, 60.0),
-        udp_host=_host(t, "udp_host", "127.0.0.1"),
-        udp_port=t.integer("udp_port", 9871, 1, 65535),
-        file=path,
-        mapping=tuple(mapping),
-        range_rad=ranges,
-        zenoh=jz,
-    )
-    t.done()
-    return j
-
-
-def _joint_ranges(t: _Table, names: list[str]) -> tuple[tuple[float, float], ...]:
-    raw = t.get("range_rad", list, [])
-    if raw and len(raw) != len(names):
-        raise t.fail(
-            "range_rad", f"{len(raw)} ranges for {len(names)} joints (one [lo, hi] per joints.names)"
-        )
-    out = []
-    for i, r in enumerate(raw):
-        ok = (
-            isinstance(r, list)
-            and len(r) == 2
-            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r)
-        )
-        if not ok or not (math.isfinite(r[0]) and math.isfinite(r[1]) and r[0] < r[1]):
-            raise t.fail(f"range_rad[{i}]", f"{r!r} is not [lo, hi] with finite lo < hi (radians)")
-        out.append((float(r[0]), float(r[1])))
-    return tuple(out)
-
-
-def _outputs(t: _Table) -> OutputsConfig:
-    rt = t.table("record")
-    record = RecordConfig(
-        path=rt.get("path", str, ""),
-        flush_s=rt.number("flush_s", 1.0, 0.01, 600.0),
-        chunk_kb=rt.integer("chunk_kb", 256, 1, 65536),
-        rotate_mb=rt.number("rotate_mb", 0.0, 0.0, 1e6),
-        rotate_s=rt.number("rotate_s", 0.0, 0.0, 1e7),
-    )
-    rt.done()
-    ft, ut, jt, zt = t.table("foxglove"), t.table("udp"), t.table("jsonl"), t.table("zenoh")
-    o = OutputsConfig(
-        record=record,
-        foxglove=ft.get("enabled", bool, False),
-        foxglove_host=_host(ft, "host", "127.0.0.1"),
-        foxglove_port=ft.integer("port", 8765, 0, 65535),
-        udp=ut.get("enabled", bool, False),
-        udp_host=_host(ut, "host", "127.0.0.1"),
-        udp_port=ut.integer("port", 9870, 1, 65535),
-        udp_encoding=ut.choice("encoding", "json", UDP_ENCODINGS),
-        jsonl=jt.get("enabled", bool, False),
-        status=t.get("status", bool, True),
-        zenoh=OutputsZenohConfig(
-            enabled=zt.get("enabled", bool, False),
-            robot=zt.name("robot", "robot"),
-            ros2=zt.get("ros2", bool, True),
-            per_sensor=zt.get("per_sensor", bool, True),
-        ),
-    )
-    for sub in (ft, ut, jt, zt):
-        sub.done()
-    t.done()
-    return o
-
-
-def _endpoints(t: _Table, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
-    raw = t.get(key, list, list(default))
-    for i, e in enumerate(raw):
-        if not isinstance(e, str) or not ENDPOINT_RE.match(e):
-            raise t.fail(f"{key}[{i}]", f"{e!r} is not a Zenoh endpoint (e.g. tcp/127.0.0.1:7447)")
-    return tuple(raw)
-
-
-def _zenoh(t: _Table) -> ZenohConfig:
-    config_file = t.get("config_file", str, "")
-    session_keys = {"mode", "listen", "connect", "multicast_scouting"} & set(t.data)
-    if config_file and session_keys:
-        raise t.fail(sorted(session_keys)[0], "not allowed with config_file (the Zenoh file is used whole)")
-    z = ZenohConfig(
-        mode=t.choice("mode", "peer", ZENOH_MODES),
-        listen=_endpoints(t, "listen", ZenohConfig.listen),
-        connect=_endpoints(t, "connect", ZenohConfig.connect),
-        multicast_scouting=t.get("multicast_scouting", bool, False),
-        config_file=config_file,
-        layout=t.choice("layout", "rmw_zenoh", ZENOH_LAYOUTS),
-        domain=t.integer("domain", 0, 0, 232),
-    )
-    t.done()
-    return z
-
-
-def _bag(t: _Table, joint_names: tuple[str, ...]) -> BagConfig:
-    topics = {}
-    for key in ("capacitance_topic", "joint_topic"):
-        topics[key] = t.get(key, str, "")
-        if topics[key] and not TOPIC_RE.match(topics[key]):
-            raise t.fail(key, f"{topics[key]!r} is not a topic name (/a/b_c)")
-    axis = t.get("tf_axis", list, [0.0, 0.0, 1.0])
-    if (
-        len(axis) != 3
-        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in axis)
-        or math.hypot(*axis) < 1e-9
-    ):
-        raise t.fail("tf_axis", f"{axis!r} is not a non-zero [x, y, z]")
-    norm = math.hypot(*axis)
-    ft = t.table("tf_frames")
-    frames = []
-    for jn in ft.data:
-        if jn not in joint_names:
-            raise ft.fail(jn, "is not one of joints.names")
-        frames.append((jn, ft.get(jn, str, "")))
-    ft.done()
-    b = BagConfig(
-        capacitance_topic=topics["capacitance_topic"],
-        capacitance_unit=t.choice("capacitance_unit", "pf", BAG_CAP_UNITS),
-        capacitance_scale=t.number("capacitance_scale", 1.0, -1e9, 1e9),
-        joint_topic=topics["joint_topic"],
-        joint_kind=t.choice("joint_kind", "joint_state", BAG_JOINT_KINDS),
-        tf_axis=(axis[0] / norm, axis[1] / norm, axis[2] / norm),
-        tf_frames=tuple(frames),
-    )
-    t.done()
-    return b
-
-
-def _model(t: _Table) -> dict[str, float]:
-    """Host thresholds for the pose model / fusion, checked by capskin.model's own validation."""
-    from capskin.model.config import configs_from_mapping
-
-    out: dict[str, float] = {}
-    for key in t.data:
-        out[key] = t.get(key, (int, float, bool), 0.0)
-    try:
-        configs_from_mapping(out)
-    except ValueError as exc:
-        text = str(exc)
-        field_name, _, problem = text.partition(": ")
-        field_name = field_name.removeprefix("model.")
-        raise t.fail(field_name, problem or text) from None
-    return out
+def _joint_names(data: dict[str, Any]) -> tuple[str, ...]:
+    """joints.names as written, for [bag.tf_frames] (joints checks them itself)."""
+    joints = data.get("joints", {})
+    names = joints.get("names", []) if isinstance(joints, dict) else []
+    return tuple(n for n in names if isinstance(n, str)) if isinstance(names, list) else ()
 
 
 def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     """Validate a parsed TOML document; raises ConfigError naming source, field and problem."""
-    top = _Table(data, "", source)
-    boards = tuple(_board(bt, i) for i, bt in enumerate(top.tables("boards")))
-    _unique(top, "boards", [b.name for b in boards], "board name")
-    all_sensors = [s.name for b in boards for s in b.sensors]
-    _unique(top, "boards", all_sensors, "sensor name")
-    joints = _joints(top.table("joints"))
-    if joints.source == "board" and not joints.names:
-        raise ConfigError(source, "joints.names", 'is required when source = "board"')
-    cfg = Config(
-        source=source,
-        log_level=top.choice("log_level", "info", LOG_LEVELS),
-        boards=boards,
-        joints=joints,
-        outputs=_outputs(top.table("outputs")),
-        model=_model(top.table("model")),
-        zenoh=_zenoh(top.table("zenoh")),
-        bag=_bag(top.table("bag"), joints.names),
-    )
-    top.done()
+    top = Table(data, "", source)
+    _check_zenoh(top)
+    cfg = read(top, Config, {"joint_names": _joint_names(data)}, source=source)
     _check_basis_size(top, cfg)
     return cfg
 
@@ -552,7 +602,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
 MAX_BASIS_TERMS = 2000  # pose-model terms per sensor: its Gram matrix is terms^2 doubles (32 MB here)
 
 
-def _check_basis_size(top: _Table, cfg: Config) -> None:
+def _check_basis_size(top: Table, cfg: Config) -> None:
     """degree and the number of joints together size every sensor's fit: refuse what cannot fit."""
     import math
 
