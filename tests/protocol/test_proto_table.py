@@ -7,6 +7,7 @@ import copy
 import dataclasses
 import importlib.util
 import io
+import re
 import tokenize
 import tomllib
 
@@ -68,6 +69,12 @@ def test_parameter_defaults_and_ranges_are_one_table():
     assert board_config.defaults()["period_us"] == host_keys.PARAMS["period_us"].default
     for name, spec in host_keys.TANK.items():
         assert tuple(fw_keys.TANK[name]) == spec[:3]
+
+
+def test_contracts_table_shows_the_tables_defaults():
+    contracts = (REPO_ROOT / "docs" / "CONTRACTS.md").read_text()
+    rows = dict(re.findall(r"^\| ([a-z_]+) \| [^|]+ \| (\d+) \| [^|]+ \|$", contracts, re.M))
+    assert {name: int(v) for name, v in rows.items()} == {n: s.default for n, s in host_keys.PARAMS.items()}
 
 
 NAMES = sorted(n for n in host_keys.PARAMS if n not in ("period_us", "hysteresis_ff", "touch_offset_ff"))
