@@ -2,12 +2,12 @@
 
 `capskin run` changes the loaded file (ports from `--port`, sensors and joints of a simulated
 board's scenario); replay must see those, not the file on disk. `loads_config(dumps_config(c))`
-gives `c` back (tested), except `source`. The tables are the declarations' (fields.tables_of).
+gives `c` back (tested), except `source`. The tables are the declarations' (render.tables_of).
 """
 
 from __future__ import annotations
 
-from capskin.config.fields import tables_of, toml_value
+from capskin.config.render import tables_of, toml_value
 from capskin.config.schema import Config
 
 

@@ -1,10 +1,10 @@
 """The commented default configuration printed by `capskin config --example` (it passes --check),
-written from the fields' declarations (config/schema.py, fields.example_tables): every field with
+written from the fields' declarations (the section modules, render.example_tables): every field with
 its default, range or choices and what it does."""
 
 from __future__ import annotations
 
-from capskin.config.fields import example_tables
+from capskin.config.render import example_tables
 from capskin.config.schema import Config
 
 HEADER = """\
