@@ -4,11 +4,13 @@ invalid message vector it can see; what CDDL cannot say is listed, and checked t
 
 from __future__ import annotations
 
+import re
+
 import cbor2
 import pycddl
 import pytest
 from capskin.protocol import decode, encode
-from capskin.protocol.keys import Key
+from capskin.protocol.keys import LAYOUTS, Key
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from proto_util import CDDL_PATH, VECTORS_DIR, fw_wire, load_vectors
@@ -87,3 +89,25 @@ def test_extension_keys_are_valid_and_ignored_by_both_decoders(vec, extra):
 
 def test_vector_files_are_the_ones_checked():
     assert sorted(p.name for p in VECTORS_DIR.glob("*.json")) == ["invalid.json", "valid.json"]
+
+
+def _cddl_bodies() -> dict[str, dict[str, bool]]:
+    """{message: {key name: required}} from the CDDL's `<message>-body = ( ... )` groups and the
+    channel map."""
+    text = re.sub(r"[ \t]*;[^\n]*", "", CDDL_PATH.read_text())  # without comments
+    groups = dict(re.findall(r"^([a-z-]+)-body = \((.*?)\)$", text, re.M | re.S))
+    groups["channel"] = re.search(r"^channel = \{(.*?)\}$", text, re.M | re.S).group(1)
+    out = {}
+    for name, body in groups.items():
+        entries = re.findall(r"(\?\s*)?k-([a-z-]+) =>", body)
+        out[name.replace("-", "_")] = {k.replace("-", "_"): not opt for opt, k in entries if k != "type"}
+    return out
+
+
+def test_cddl_says_what_the_layout_table_says():
+    """Every message's keys, and which are optional, are the same in the CDDL and in keys.toml."""
+    layouts = {
+        name: {Key(int(key)).name.lower(): required for _, key, _, required, _ in rows}
+        for name, rows in LAYOUTS.items()
+    }
+    assert _cddl_bodies() == layouts
