@@ -70,6 +70,10 @@ def build(raw: dict, path: Path | str = TABLE) -> dict:
     for section in RANGED:
         table[section + "_spec"] = {name: _spec(path, section, name, e) for name, e in raw[section].items()}
     table["layout"] = {name: _layout(path, raw, name, rows) for name, rows in raw["layout"].items()}
+    if set(raw["layout"]) != set(raw["message"]) | {"channel"}:
+        raise ValueError(f"{path}: [layout] must have exactly the [message] types and channel")
+    if list(table["param"].values()) != list(range(len(table["param"]))):
+        raise ValueError(f"{path}: [param] keys must be 0, 1, 2, ... in order (PARAM_NAMES is by key)")
     one_byte = {"v": raw["key"]["v"], "type": raw["key"]["type"], "major": raw["protocol"]["major"]}
     one_byte |= {"sample": raw["message"]["sample"]}
     one_byte |= {name: raw["key"][name] for name, _, _, _, _ in table["layout"]["sample"]}
@@ -94,6 +98,8 @@ def _layout(path: Path | str, raw: dict, message: str, rows: list[dict]) -> list
     if message != "channel" and message not in raw["message"]:
         raise ValueError(f"{path}: [layout] {message} is not a [message]")
     out = []
+    if len({row["key"] for row in rows}) != len(rows):
+        raise ValueError(f"{path}: [layout] {message} names a key twice")
     for row in rows:
         if row["key"] not in raw["key"] or row["kind"] not in KINDS:
             raise ValueError(f"{path}: [layout] {message}: unknown key or kind in {row}")

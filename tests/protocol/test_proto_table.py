@@ -163,6 +163,9 @@ def _table_with(edit) -> dict:
         (lambda t: t["layout"]["ping"].append({"key": "nope", "kind": "uint"}), "unknown key"),
         (lambda t: t["layout"]["ping"].append({"key": "ch", "kind": "float"}), "unknown key or kind"),
         (lambda t: t["layout"].__setitem__("pong", []), "not a"),
+        (lambda t: t["layout"].pop("stop"), "exactly the"),
+        (lambda t: t["layout"]["ping"].append({"key": "seq", "kind": "uint"}), "a key twice"),
+        (lambda t: t["param"]["n"].__setitem__("key", 99), "0, 1, 2"),
     ],
 )
 def test_generator_refuses_a_table_that_cannot_work(edit, problem):
