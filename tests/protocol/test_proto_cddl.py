@@ -9,7 +9,7 @@ import re
 import cbor2
 import pycddl
 import pytest
-from capskin.protocol import decode, encode
+from capskin.protocol import Deframer, decode, encode
 from capskin.protocol.keys import LAYOUTS, Key
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -19,6 +19,7 @@ from test_proto_codec import messages
 SCHEMA = pycddl.Schema(CDDL_PATH.read_text())
 VALID = load_vectors("valid")
 MESSAGE_BAD = [v for v in load_vectors("invalid") if v["layer"] == "message"]
+FRAME_BAD = [v for v in load_vectors("invalid") if v["layer"] == "frame"]
 # Invalid message vectors no CDDL validator can refuse, and why (the decoders do refuse them)
 BEYOND_CDDL = {
     "sample_lengths": "the per-channel arrays of one sample have one length: CDDL has no such rule",
@@ -54,6 +55,14 @@ def test_every_invalid_message_vector_is_rejected(vec):
         assert _valid(payload), f"the CDDL now rejects {vec['name']}: drop it from BEYOND_CDDL"
     else:
         assert not _valid(payload), vec["name"]
+
+
+@pytest.mark.parametrize("vec", FRAME_BAD, ids=lambda v: v["name"])
+def test_damaged_frames_give_the_validator_nothing_and_are_no_message(vec):
+    """A damaged frame yields no payload to validate; its raw bytes are no valid message either."""
+    data = bytes.fromhex(vec["hex"])
+    assert Deframer().feed(data) == []
+    assert not _valid(data)
 
 
 def test_beyond_cddl_names_real_vectors():
