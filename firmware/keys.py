@@ -175,7 +175,7 @@ PARAMS = {
     "drift_ff": (400, 0, 100000),
     "report_ff": (100, 1, 100000),
     "window_step_us": (150000, 1000, 10000000),
-    "debounce_us": (20000, 0, 10000000),
+    "debounce_us": (20000, 0, 999000),
 }
 
 # [tank] name: (default, low, high)

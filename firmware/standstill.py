@@ -83,9 +83,6 @@ EV_FIRST, EV_ABSORB, EV_RECAL, EV_MOVED = REASON_FIRST, REASON_ABSORB, REASON_RE
 # computed here for the board and the host's offline pipeline alike.
 PARAMS = {name: _TABLE[name] for name in _TABLE if name != "period_us"}
 PERIOD_US = _TABLE["period_us"]
-# debounce_us at period_us may ask for more conversions than `debounce` accepts as a floor: never
-# more than its max (one range: the host caps its own contact debounce at the same number)
-MAX_DEBOUNCE = _TABLE["debounce"][2]
 
 
 def window_step(window_step_us, period_us):
@@ -191,11 +188,6 @@ class Channel(Window):
         touch = kw.get("touch_offset_ff", self.touch_offset_ff)
         if kw.get("hysteresis_ff", self.hysteresis_ff) >= touch:
             raise ValueError("hysteresis_ff: must be below touch_offset_ff (%d)" % touch)
-        period = kw.get("period_us", self.period_us)
-        d_us = kw.get("debounce_us", self.debounce_us)
-        if debounce_samples(kw.get("debounce", self.debounce), d_us, period) > MAX_DEBOUNCE:
-            text = "debounce_us: %d us at period_us %d is more than %d conversions"
-            raise ValueError(text % (d_us, period, MAX_DEBOUNCE))
         new_n = kw.get("n", self.n) != self.n or self.ring is None
         for name in kw:
             setattr(self, name, kw[name])

@@ -74,6 +74,11 @@ def build(raw: dict, path: Path | str = TABLE) -> dict:
         raise ValueError(f"{path}: [layout] must have exactly the [message] types and channel")
     if list(table["param"].values()) != list(range(len(table["param"]))):
         raise ValueError(f"{path}: [param] keys must be 0, 1, 2, ... in order (PARAM_NAMES is by key)")
+    p = table["param_spec"]
+    if 1 + p["debounce_us"][2] // p["period_us"][1] > p["debounce"][2]:
+        raise ValueError(
+            f"{path}: [param] debounce_us max at the shortest period_us exceeds debounce max (conversions)"
+        )
     one_byte = {"v": raw["key"]["v"], "type": raw["key"]["type"], "major": raw["protocol"]["major"]}
     one_byte |= {"sample": raw["message"]["sample"]}
     one_byte |= {name: raw["key"][name] for name, _, _, _, _ in table["layout"]["sample"]}

@@ -14,7 +14,7 @@ import tomllib
 import pytest
 from capskin.config import ConfigError, parse_config
 from capskin.config.schema import PARAM_RANGES
-from capskin.model.config import MAX_DEBOUNCE, FusionConfig
+from capskin.model.config import MAX_DEBOUNCE, MAX_DEBOUNCE_MS, FusionConfig
 from capskin.paths import PROTOCOL_DIR, REPO_ROOT, import_firmware_module
 from capskin.protocol import keys as host_keys
 from capskin.protocol.messages import MESSAGE_CLASSES, ChannelConfig
@@ -93,10 +93,7 @@ def test_board_accepts_a_parameter_exactly_when_the_host_check_does(name, value)
         board_ok = True
     except ValueError:
         board_ok = False
-    if name == "debounce_us" and lo <= value <= hi:  # the pair rule below; at the default period
-        assert board_ok == (standstill.debounce_samples(2, value, 10_000) <= MAX_DEBOUNCE)
-    else:
-        assert board_ok == (lo <= value <= hi)
+    assert board_ok == (lo <= value <= hi)
     _, errors = board_config.validate({"params": {name: value}})
     assert (not errors) == (lo <= value <= hi)
     data = {"boards": [{"port": "sim", "params": {name: value}, "sensors": [{"name": "s", "channel": 0}]}]}
@@ -112,24 +109,20 @@ def test_board_accepts_a_parameter_exactly_when_the_host_check_does(name, value)
 @given(
     floor=st.integers(1, host_keys.PARAMS["debounce"].high),
     debounce_us=st.integers(0, host_keys.PARAMS["debounce_us"].high),
-    period_us=st.integers(host_keys.PARAMS["period_us"].low, 200_000),
-    debounce_ms=st.none() | st.floats(0.0, 10_000.0),
+    period_us=st.integers(host_keys.PARAMS["period_us"].low, host_keys.PARAMS["period_us"].high),
+    debounce_ms=st.none() | st.floats(0.0, MAX_DEBOUNCE_MS),
 )
 def test_contact_debounce_has_one_range(floor, debounce_us, period_us, debounce_ms):
-    """The board refuses a time that is more conversions than `debounce` accepts; the host never
-    asks for more (it caps), and where the board accepts, both count the same conversions."""
-    want = standstill.debounce_samples(floor, debounce_us, period_us)
+    """Every debounce/debounce_us/period_us in the table's ranges is valid on the board at every
+    period and never more conversions than `debounce` may be; the host's own contact debounce, from
+    the device's or its own time, stays in the same range and equals the board's."""
     params = {"debounce": floor, "debounce_us": debounce_us, "period_us": period_us}
-    try:
-        standstill.Channel(**params)
-        assert want <= MAX_DEBOUNCE
-    except ValueError as exc:
-        assert want > MAX_DEBOUNCE
-        assert "debounce_us" in str(exc)
+    channel = standstill.Channel(**params)  # accepted
+    assert channel._debounce_n == standstill.debounce_samples(floor, debounce_us, period_us) <= MAX_DEBOUNCE
     host = FusionConfig(debounce_ms=debounce_ms).with_device_params(params)  # never raises
     assert 1 <= host.debounce_samples <= MAX_DEBOUNCE == host_keys.PARAMS["debounce"].high
-    if debounce_ms is None and want <= MAX_DEBOUNCE:
-        assert host.debounce_samples == want
+    if debounce_ms is None:
+        assert host.debounce_samples == channel._debounce_n
 
 
 @settings(max_examples=200, deadline=None)
@@ -166,6 +159,7 @@ def _table_with(edit) -> dict:
         (lambda t: t["layout"].pop("stop"), "exactly the"),
         (lambda t: t["layout"]["ping"].append({"key": "seq", "kind": "uint"}), "a key twice"),
         (lambda t: t["param"]["n"].__setitem__("key", 99), "0, 1, 2"),
+        (lambda t: t["param"]["debounce_us"].__setitem__("max", 10_000_000), "exceeds debounce max"),
     ],
 )
 def test_generator_refuses_a_table_that_cannot_work(edit, problem):

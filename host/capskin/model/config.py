@@ -23,7 +23,8 @@ DEVICE_TOUCH_OFFSET_FF = PARAMS["touch_offset_ff"].default  # eq. (24)
 # Upper bounds of fields that size buffers or can silence detection (a prox_debounce of 10^5 never
 # reports proximity; 10^9 allocates ~30 GiB at the first frame): generous, far above any use.
 MAX_DEBOUNCE = PARAMS["debounce"].high  # samples, the board's own `debounce` range (one range)
-MAX_DEBOUNCE_MS = 10_000.0  # a contact that must persist longer is never reported in time
+# the board's `debounce_us` range: at any period it is at most MAX_DEBOUNCE conversions (keys.toml)
+MAX_DEBOUNCE_MS = PARAMS["debounce_us"].high / 1000
 MAX_EPSILON = 10_000  # samples (a ring of this per sensor)
 MAX_GAMMA = 1_000_000  # samples
 MAX_TIME_S = 3600.0  # gamma_s, epsilon_s (converted to samples), settle_s, still_hold_s
@@ -181,8 +182,8 @@ class FusionConfig:
                     params.get("debounce_us", DEVICE_DEBOUNCE_US if "debounce" not in params else 0)
                 )
             period_us = int(params.get("period_us", DEVICE_PERIOD_US))
-            # at most MAX_DEBOUNCE, as the board refuses more: a long time at a fast board is capped
-            # (contact reported sooner, the safe side) instead of refusing the board at its hello
+            # in the table's ranges this is at most MAX_DEBOUNCE; a recording from outside them is
+            # capped there (contact reported sooner, the safe side) instead of refusing to replay it
             kw["debounce"] = min(MAX_DEBOUNCE, debounce_samples(floor, time_us, period_us))
         if self.hysteresis_pf is None and params.get("hysteresis_ff") is not None:
             kw["hysteresis_pf"] = int(params["hysteresis_ff"]) * 1e-3

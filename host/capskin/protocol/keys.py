@@ -179,7 +179,7 @@ PARAMS: dict[str, ParamSpec] = {
     "drift_ff": ParamSpec(400, 0, 100000, "fF"),
     "report_ff": ParamSpec(100, 1, 100000, "fF"),
     "window_step_us": ParamSpec(150000, 1000, 10000000, "us"),
-    "debounce_us": ParamSpec(20000, 0, 10000000, "us"),
+    "debounce_us": ParamSpec(20000, 0, 999000, "us"),
 }
 # [tank]
 TANK: dict[str, ParamSpec] = {
