@@ -5,14 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from capskin.config.fields import (
-    Custom,
-    Table,
-    read,
-    setting,
-    unique,
-)
+from capskin.config.fields import Custom, Table, read, setting, unique
 from capskin.config.render import (
+    Tables,
     doc_lines,
     example_items,
     example_line,
@@ -52,7 +47,7 @@ def _tank(name: str, doc: str, **kw: Any) -> Any:
 class _Channel(Custom):
     """A sensor's channel: required, 0 .. 4 * chips - 1 of its board."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         value = t.get(key, int, t.require(key))
         chips = ctx["chips"]
         top = CHANNELS_PER_CHIP * chips - 1
@@ -63,10 +58,10 @@ class _Channel(Custom):
             raise t.fail(key, problem)
         return value
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(None, {"channel": value})]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         return [(None, ["channel = 0"])]
 
 
@@ -93,17 +88,17 @@ class SensorConfig:
 class _Params(Custom):
     """[boards.params]: run-time parameters by name, in the ranges the board accepts."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         pt = t.table(key)
         params = {k: pt.integer(k, 0, *PARAM_RANGES[k]) for k in pt.data if k in PARAM_RANGES}
         pt.done()
         _check_hysteresis(pt, params)
         return params
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(f"[{path}.params]", dict(value))]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         lines = []
         for name, spec in PARAMS.items():
             doc = ", ".join(x for x in (PARAM_DOCS.get(name, ""), spec.unit) if x)
@@ -120,7 +115,7 @@ class _Params(Custom):
 class _Sensors(Custom):
     """[[boards.sensors]]: at least one, channels and names unique."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         sub = {**ctx, "chips": values["chips"], "board": t.where}
         sensors = tuple(read(st, SensorConfig, sub) for st in t.tables(key))
         if not sensors:
@@ -128,10 +123,10 @@ class _Sensors(Custom):
         unique(t, key, [s.channel for s in sensors], "channel")
         return sensors
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(f"[[{path}.sensors]]", plain_items(s)) for s in value]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         first = example_items(SensorConfig, {"name": "s0"})
         header = f"[[{path}.sensors]]"
         rest = [[header, f'name = "s{i}"', f"channel = {i}"] for i in range(1, 4)]
@@ -188,20 +183,20 @@ class BoardConfig:
 class BoardsField(Custom):
     """[[boards]]: names unique, sensor names unique over all boards."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         boards = tuple(read(bt, BoardConfig, {"index": i}) for i, bt in enumerate(t.tables(key)))
         unique(t, key, [b.name for b in boards], "board name")
         unique(t, key, [s.name for b in boards for s in b.sensors], "sensor name")
         return boards
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         out = []
         for b in value:
             tables = tables_of(b, "boards")
             out += [("[[boards]]", tables[0][1])] + tables[1:]
         return out
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         tables = example_tables(BoardConfig, "boards", {"name": "board0"})
         lines = ["[[boards]]" if x == "[boards]" else x for x in tables[0][1]]
         return [("[[boards]]", lines)] + tables[1:]

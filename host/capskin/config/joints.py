@@ -3,21 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
-from capskin.config.fields import (
-    Custom,
-    Table,
-    finite_pair,
-    read,
-    setting,
-)
-from capskin.config.render import (
-    doc_lines,
-    example_items,
-    example_line,
-    plain_items,
-)
+from capskin.config.fields import Custom, Table, finite_pair, read, setting
+from capskin.config.render import Tables, doc_lines, example_items, example_line, plain_items
 
 JOINT_SOURCES = ("none", "board", "udp", "file", "sim", "zenoh")
 # sensor_msgs/msg/JointState as rmw_zenoh names it on Jazzy and later (rosbags hash_rihs01, tested)
@@ -37,7 +26,7 @@ class JointMap:
 class _Mapping(Custom):
     """[joints.map.<joint>]: one table per mapped joint, named by one of joints.names."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         mt = t.table(key)
         mapping = []
         for jn in mt.data:
@@ -48,10 +37,10 @@ class _Mapping(Custom):
         mt.done()
         return tuple(mapping)
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(f"[{path}.map.{m.name}]", plain_items(m)) for m in value]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         doc = doc_lines(
             "Optional mapping from the source's field names: model joint = scale * field + offset_rad."
         )
@@ -62,7 +51,7 @@ class _Mapping(Custom):
 class _Ranges(Custom):
     """range_rad: [lo, hi] per joint in names order (empty: -pi..pi for every joint)."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         raw = t.get(key, list, [])
         names = values["names"]
         if raw and len(raw) != len(names):
@@ -72,10 +61,10 @@ class _Ranges(Custom):
                 raise t.fail(f"{key}[{i}]", f"{r!r} is not [lo, hi] with finite lo < hi (radians)")
         return tuple((float(r[0]), float(r[1])) for r in raw)
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(None, {"range_rad": [list(r) for r in value]})] if value else []
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         doc = (
             "[lo, hi] per joint: the arm's working range (the pose polynomial is\nscaled to it; default "
             "-pi..pi). Measured: a 2-joint sweep of +-0.5 rad\nfits far better with it (README), but more "

@@ -4,16 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
-from capskin.config.fields import (
-    Custom,
-    setting,
-)
-from capskin.config.render import (
-    COMMENT_COLUMN,
-    example_line,
-)
+from capskin.config.fields import Custom, Table, setting
+from capskin.config.render import COMMENT_COLUMN, Tables, example_line
 
 ZENOH_MODES = ("peer", "client")
 # rmw_zenoh: <domain>/<topic>/<type name>/<type hash>; bridge: zenoh-bridge-ros2dds, the plain topic
@@ -85,7 +79,7 @@ class OutputsZenohConfig:
 class _Axis(Custom):
     """tf_axis: a non-zero [x, y, z], kept as a unit vector."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         axis = t.get(key, list, list(default))
         if (
             len(axis) != 3
@@ -98,10 +92,10 @@ class _Axis(Custom):
         norm = math.hypot(*axis)
         return (axis[0] / norm, axis[1] / norm, axis[2] / norm)
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(None, {"tf_axis": list(value)})]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         doc = "tf: each joint is its frame's rotation about this axis"
         return [(None, [example_line("tf_axis", list(default), doc)])]
 
@@ -109,7 +103,7 @@ class _Axis(Custom):
 class _Frames(Custom):
     """[bag.tf_frames]: joint name = "child_frame_id", joints from joints.names."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         ft = t.table(key)
         frames = []
         for jn in ft.data:
@@ -119,10 +113,10 @@ class _Frames(Custom):
         ft.done()
         return tuple(frames)
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [(f"[{path}.tf_frames]", dict(value))]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         header = f"[{path}.tf_frames]"
         first = header.ljust(COMMENT_COLUMN - 1) + ' # tf: joint name = "child_frame_id"'
         return [(header, [first, '# j1 = "link1"'])]

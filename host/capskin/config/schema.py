@@ -25,14 +25,8 @@ from capskin.config.boards import (
 )
 from capskin.config.fields import NAME_RE, ConfigError, Custom, Table, read, setting
 from capskin.config.joints import JOINT_SOURCES, JOINT_STATE_RIHS01, JointMap, JointsConfig, JointsZenohConfig
-from capskin.config.outputs import (
-    BagConfig,
-    OutputsConfig,
-    OutputsZenohConfig,
-    RecordConfig,
-    ZenohConfig,
-)
-from capskin.config.render import doc_lines, example_line
+from capskin.config.outputs import BagConfig, OutputsConfig, OutputsZenohConfig, RecordConfig, ZenohConfig
+from capskin.config.render import Tables, doc_lines, example_line
 
 __all__ = [  # the configuration's types, from the modules of its sections
     "CHANNELS_PER_CHIP",
@@ -60,7 +54,7 @@ LOG_LEVELS = ("debug", "info", "warning", "error")
 class _Model(Custom):
     """[model]: host thresholds for the pose model / fusion, checked by capskin.model's validation."""
 
-    def read(self, t, key, default, values, ctx):
+    def read(self, t: Table, key: str, default: Any, values: dict[str, Any], ctx: dict[str, Any]) -> Any:
         from capskin.model.config import configs_from_mapping
 
         mt = t.table(key)
@@ -73,10 +67,10 @@ class _Model(Custom):
             raise mt.fail(field_name.removeprefix("model."), problem or text) from None
         return out
 
-    def dump(self, value, path):
+    def dump(self, value: Any, path: str) -> Tables:
         return [("[model]", dict(value))]
 
-    def example(self, default, path):
+    def example(self, default: Any, path: str) -> Tables:
         doc = (
             "Host thresholds for the pose model and fusion (numbers, passed by name to capskin.model).\n"
             "Contact debounce/hysteresis follow the board's parameters in force unless set here."
