@@ -224,7 +224,7 @@ class PaperDirect:
 
 
 class PipelineMethod:
-    """capskin itself: `capskin.model.offline.OfflinePipeline` (firmware standstill tracker in
+    """capskin itself: `capskin.pipeline.offline.OfflinePipeline` (firmware standstill tracker in
     process, then the host Fusion). Built from the source's metadata."""
 
     name = "capskin"
@@ -245,8 +245,8 @@ class PipelineMethod:
 
 
 def capskin_method(source: Any) -> Method:
-    """The capskin method for a source; ImportError until the pose-model room's pipeline exists."""
-    from capskin.model.offline import OfflinePipeline  # the pose-model room's module
+    """The capskin method for a source: the OfflinePipeline (capskin.pipeline) on its metadata."""
+    from capskin.pipeline.offline import OfflinePipeline
 
     pipeline = OfflinePipeline(
         sensor_names=list(source.electrode_names),
