@@ -1,4 +1,4 @@
-"""`capskin run` with `[model] state_file`: a restarted daemon is not "learning" at poses it knows.
+"""`capskin run` with `[model_state] file`: a restarted daemon is not "learning" at poses it knows.
 
 The simulated demo arm swings joint1 from the first frame; a fresh pose model says "learning" until
 its fit is trusted there. Run once (the model is saved at shutdown), run again on the same scenario:

@@ -68,7 +68,7 @@ class Daemon:
         if j.source == "sim" and not self.device_joints:
             raise ValueError('joints.source = "sim" needs a simulated board (a board with port "" or "sim")')
         ms = cfg.model_state  # the learnt pose models: restored at each board's hello, saved below
-        self.model_store = ModelStore(ms.state_file, ms.save_interval_s, self._note_restore)
+        self.model_store = ModelStore(ms.file, ms.save_interval_s, self._note_restore)
         self.pipeline = Pipeline(
             cfg,
             self.out,
