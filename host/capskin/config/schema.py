@@ -97,6 +97,7 @@ class ModelStateConfig:
         'the pose models, saved and restored ("": not kept)',
         example="/var/lib/capskin/model.npz",
         commented=True,
+        dump_if=lambda m: bool(m.file),
     )
     save_interval_s: float = setting(
         60.0, "also saved this often, and at shutdown (0: at shutdown only)", lo=0.0, hi=86400.0
