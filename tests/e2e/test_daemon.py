@@ -9,6 +9,7 @@ import time
 
 from capskin.record.mcap_reader import read_recording
 from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
+from support.example_config import example_with
 from support.fake_board import FakeBoard
 
 LINES_TIMEOUT_S = 30.0
@@ -49,9 +50,8 @@ def test_record_sigterm_then_replay_equals_live(tmp_path):
 def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
     rec = tmp_path / "killed.mcap"
     cfg = tmp_path / "c.toml"
-    from capskin.config import EXAMPLE_TOML
 
-    cfg.write_text(EXAMPLE_TOML.replace("flush_s = 1.0", "flush_s = 0.1"))
+    cfg.write_text(example_with(("flush_s = 1.0", "flush_s = 0.1")))
     with FakeBoard(touch_pf) as fb:
         p = _start(fb, tmp_path, "--config", str(cfg), "--record", str(rec))
         lines = read_lines(p, 100, LINES_TIMEOUT_S)
@@ -71,14 +71,13 @@ def test_kill_9_while_recording_leaves_a_readable_file(tmp_path):
 
 
 def test_bad_config_and_sim_joints_without_scenario(tmp_path):
-    from capskin.config import EXAMPLE_TOML
 
     bad = tmp_path / "bad.toml"
     bad.write_text("[[boards]]\nname = 'b'\n")
     r = subprocess.run(CLI + ["run", "--config", str(bad)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and f"{bad}: boards[0].sensors: a board needs at least one" in r.stderr
     sim = tmp_path / "sim.toml"
-    sim.write_text(EXAMPLE_TOML.replace('source = "none"', 'source = "sim"'))
+    sim.write_text(example_with(('source = "none"', 'source = "sim"')))
     r = subprocess.run(CLI + ["run", "--config", str(sim)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and 'joints.source: "sim" needs --scenario' in r.stderr
     r = subprocess.run(CLI + ["replay", str(tmp_path / "x.txt")], capture_output=True, text=True, timeout=60)

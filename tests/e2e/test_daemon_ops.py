@@ -9,6 +9,7 @@ import subprocess
 from capskin.config import EXAMPLE_TOML
 from capskin.record.mcap_reader import read_recording
 from support.daemon_process import CLI, frame_records, read_lines, stop, touch_pf
+from support.example_config import example_with
 from support.fake_board import FakeBoard
 
 LINES_TIMEOUT_S = 40.0
@@ -42,7 +43,7 @@ def test_sigint_closes_the_recording_cleanly(tmp_path):
 
 def test_rotation_by_time_gives_complete_parts_that_each_replay(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text(EXAMPLE_TOML.replace("rotate_s = 0 ", "rotate_s = 1 "))
+    cfg.write_text(example_with(("rotate_s = 0.0", "rotate_s = 1.0")))
     rec = tmp_path / "rot.mcap"
     with FakeBoard(touch_pf) as fb:
         p = _run(cfg, "--port", fb.url, "--record", str(rec), "--seconds", "3.5")

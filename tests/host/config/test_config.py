@@ -13,6 +13,7 @@ from capskin.cli import main
 from capskin.config import EXAMPLE_TOML, ConfigError, load_config, loads_config, parse_config
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support.example_config import example_with
 
 BASE = tomllib.loads(EXAMPLE_TOML)
 
@@ -38,7 +39,7 @@ def test_example_values_are_read():
 
 def test_check_bad_file_names_file_and_field(tmp_path):
     f = tmp_path / "bad.toml"
-    f.write_text(EXAMPLE_TOML.replace("udp_port = 9871", 'udp_port = "x"'))
+    f.write_text(example_with(("udp_port = 9871", 'udp_port = "x"')))
     r = subprocess.run(
         [sys.executable, "-m", "capskin", "config", "--check", str(f)],
         capture_output=True,

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 from capskin.config import EXAMPLE_TOML, ConfigError, dumps_config, loads_config
+from support.example_config import example_with
 
 ROOT = Path(__file__).parents[3]
 BASE = EXAMPLE_TOML.split("[outputs.zenoh]")[0]  # the example without its zenoh sections
@@ -34,7 +35,7 @@ def test_bad_zenoh_settings_name_the_field(extra, where):
 
 
 def test_joint_topic_and_names_are_checked():
-    text = EXAMPLE_TOML.replace('source = "none"', 'source = "zenoh"')
+    text = example_with(('source = "none"', 'source = "zenoh"'))
     with pytest.raises(ConfigError, match="joints.zenoh.topic"):
         loads_config(text.replace('topic = "/joint_states"', 'topic = "joint states"'))
     with pytest.raises(ConfigError, match='joints.names: is required when source = "zenoh"'):
@@ -42,7 +43,7 @@ def test_joint_topic_and_names_are_checked():
 
 
 def test_zenoh_sections_round_trip_through_dumps():
-    cfg = loads_config(EXAMPLE_TOML.replace('layout = "rmw_zenoh"', 'layout = "bridge"'))
+    cfg = loads_config(example_with(('layout = "rmw_zenoh"', 'layout = "bridge"')))
     back = loads_config(dumps_config(cfg))
     assert dataclasses.replace(back, source=cfg.source) == cfg and back.zenoh.layout == "bridge"
     cfg = loads_config(BASE + '[zenoh]\nconfig_file = "z.json5"\n')
