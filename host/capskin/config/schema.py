@@ -13,7 +13,7 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from capskin.config.boards import (
     CHANNELS_PER_CHIP,
@@ -89,6 +89,27 @@ class _Model(Custom):
 
 
 @dataclass(frozen=True)
+class ModelStateConfig:
+    """[model_state]: where the learnt pose models are kept across restarts (capskin.model.store)."""
+
+    file: str = setting(
+        "",
+        'the pose models, saved and restored ("": not kept)',
+        example="/var/lib/capskin/model.npz",
+        commented=True,
+        dump_if=lambda m: bool(m.file),
+    )
+    save_interval_s: float = setting(
+        60.0, "also saved this often, and at shutdown (0: at shutdown only)", lo=0.0, hi=86400.0
+    )
+
+    TOML_DOC: ClassVar[str] = (
+        "The learnt pose models across restarts: saved atomically, restored at each board's hello;\n"
+        "a file that cannot be used is one log line and a fresh model (docs/daemon.md)."
+    )
+
+
+@dataclass(frozen=True)
 class Config:
     source: str  # where it was read from (not a key of the file)
     log_level: str = setting("info", "debug | info | warning | error", choices=LOG_LEVELS)
@@ -96,6 +117,7 @@ class Config:
     joints: JointsConfig = setting(JointsConfig())
     outputs: OutputsConfig = setting(OutputsConfig())
     model: dict[str, float] = setting({}, custom=_Model())
+    model_state: ModelStateConfig = setting(ModelStateConfig())
     zenoh: ZenohConfig = setting(ZenohConfig())
     bag: BagConfig = setting(BagConfig())
 
