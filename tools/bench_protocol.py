@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
 """Protocol benchmark: host decode throughput of sample frames and firmware encode time per frame.
 
-Prints figures, asserts nothing. Host: cbor2 decode alone (the baseline) vs the typed decode vs the
-full deframe + decode path, at 4 and 64 channels. Firmware: SamplePacker.pack() on real MicroPython
-(the wasm port; ticks are ms-granular there, so many frames are timed together) vs CPython.
+Prints figures, asserts nothing. Host, at 4 and 64 channels, every path fed the same stream in the
+same reads: the baseline is a naive loop (split on 0x00, pure-Python COBS, CRC-16/XMODEM via
+binascii, cbor2.loads, no validation); then the per-frame Deframer + codec.decode, and the batch
+decoder (protocol.batch, frames into numpy arrays). The goal line checks the batch decoder >= 2x the
+naive loop at both sizes. Firmware: SamplePacker.pack() on real MicroPython (the wasm port; ticks
+are ms-granular there, so many frames are timed together) vs CPython.
 """
 
 from __future__ import annotations
 
 import argparse
+import binascii
 import random
 import sys
 import time
@@ -20,6 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from capskin.protocol import Deframer, Sample, decode, encode, frame  # noqa: E402
+from capskin.protocol.batch import BatchDecoder  # noqa: E402
+
+READ_B = 4096  # bytes per read, as a serial port hands them over
+GOAL_X = 2.0
 
 
 def make_samples(n_channels: int, n: int) -> list[Sample]:
@@ -40,29 +48,80 @@ def best_rate(fn, n_items: int, repeats: int) -> float:
     return n_items / best
 
 
+def naive_cobs_decode(data: bytes) -> bytes:
+    """Textbook COBS decode, block by block (slices, not bytes): the fair pure-Python one."""
+    out = bytearray()
+    pos, n = 0, len(data)
+    while pos < n:
+        code = data[pos]
+        end = pos + code
+        if code == 0 or end > n:
+            raise ValueError("bad COBS")
+        out += data[pos + 1 : end]
+        pos = end
+        if code != 0xFF and pos < n:
+            out.append(0)
+    return bytes(out)
+
+
+def naive_loop(stream: bytes) -> int:
+    """The baseline: split each read on 0x00, COBS, CRC, cbor2.loads; returns the messages decoded."""
+    pending = b""
+    n = 0
+    for i in range(0, len(stream), READ_B):
+        parts = (pending + stream[i : i + READ_B]).split(b"\x00")
+        pending = parts.pop()
+        for enc in parts:
+            if not enc:
+                continue
+            try:
+                body = naive_cobs_decode(enc)
+            except ValueError:
+                continue
+            if len(body) < 3 or binascii.crc_hqx(body[:-2], 0) != int.from_bytes(body[-2:], "big"):
+                continue
+            cbor2.loads(body[:-2])
+            n += 1
+    return n
+
+
+def deframe_decode(stream: bytes) -> int:
+    d = Deframer()
+    n = 0
+    for i in range(0, len(stream), READ_B):
+        for p in d.feed(stream[i : i + READ_B]):
+            decode(p)
+            n += 1
+    return n
+
+
+def batch_decode(stream: bytes) -> int:
+    d = BatchDecoder()
+    n = 0
+    for i in range(0, len(stream), READ_B):
+        for item in d.feed(stream[i : i + READ_B]):
+            n += len(item) if hasattr(item, "seq") else 1
+    return n
+
+
 def host_table(n_frames: int, repeats: int) -> list[tuple[str, int, int, float]]:
     rows = []
     for n_ch in (4, 64):
         payloads = [encode(s) for s in make_samples(n_ch, n_frames)]
         stream = b"".join(frame(p) for p in payloads)
         size = len(stream) // n_frames
-
-        def cbor_only(payloads=payloads):
-            for p in payloads:
-                cbor2.loads(p)
-
-        def typed(payloads=payloads):
-            for p in payloads:
-                decode(p)
-
-        def full(stream=stream):
-            d = Deframer()
-            for i in range(0, len(stream), 4096):  # serial-sized reads
-                for p in d.feed(stream[i : i + 4096]):
-                    decode(p)
-
-        for name, fn in (("cbor2.loads only", cbor_only), ("codec.decode", typed), ("deframe+decode", full)):
-            rows.append((name, n_ch, size, best_rate(fn, n_frames, repeats)))
+        BatchDecoder().feed(stream[:READ_B])  # load the compiled kernel outside the timing
+        paths = (
+            ("naive loop (base)", naive_loop),
+            ("deframe+decode", deframe_decode),
+            ("batch decoder", batch_decode),
+        )
+        for name, fn in paths:
+            got = fn(stream)
+            if got != n_frames:
+                raise SystemExit(f"{name} decoded {got} of {n_frames} frames")
+            rate = best_rate(lambda fn=fn, stream=stream: fn(stream), n_frames, repeats)
+            rows.append((name, n_ch, size, rate))
     return rows
 
 
@@ -115,17 +174,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--fw-frames", type=int, default=2000, help="frames packed per firmware timing (4 ch)"
     )
+    parser.add_argument("--host-only", action="store_true", help="skip the firmware timings")
     args = parser.parse_args(argv)
 
-    print(f"host decode of sample frames ({args.frames} frames, best of {args.repeats})")
-    print(f"{'path':<18} {'channels':>8} {'frame B':>8} {'frames/s':>12} {'us/frame':>9} {'vs cbor2':>9}")
+    print(f"host decode of sample frames ({args.frames} frames in {READ_B} B reads, best of {args.repeats})")
+    print(f"{'path':<18} {'channels':>8} {'frame B':>8} {'frames/s':>12} {'us/frame':>9} {'vs naive':>9}")
     baseline: dict[int, float] = {}
+    batch_x: dict[int, float] = {}
     for name, n_ch, size, rate in host_table(args.frames, args.repeats):
         baseline.setdefault(n_ch, rate)
-        print(
-            f"{name:<18} {n_ch:>8} {size:>8} {rate:>12,.0f} {1e6 / rate:>9.1f} {rate / baseline[n_ch]:>8.2f}x"
-        )
+        x = rate / baseline[n_ch]
+        if name == "batch decoder":
+            batch_x[n_ch] = x
+        print(f"{name:<18} {n_ch:>8} {size:>8} {rate:>12,.0f} {1e6 / rate:>9.1f} {x:>8.2f}x")
+    for n_ch, x in batch_x.items():
+        verdict = "met" if x >= GOAL_X else "NOT met"
+        print(f"goal: batch decoder >= {GOAL_X:.0f}x the naive loop at {n_ch} channels: {x:.2f}x, {verdict}")
 
+    if args.host_only:
+        return 0
     print()
     print("firmware SamplePacker.pack() (COBS + CRC-16/XMODEM + CBOR, no allocation)")
     print(f"{'interpreter':<22} {'channels':>8} {'frames':>7} {'us/frame':>9}")
