@@ -1,7 +1,10 @@
 """The live daemon loop: every board session, the joint source, the pipeline and the outputs.
 
-One thread, non-blocking polls, a short sleep when nothing arrived. SIGINT and SIGTERM end the
-loop; the outputs (and so the MCAP file) are closed in `finally`, so both leave a complete file.
+One thread, non-blocking polls; when nothing arrived it waits in select() on every link (and joint
+socket) for at most WAIT_MAX_S, so an idle daemon costs next to nothing. An input with no descriptor
+to wait on (pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S
+instead. SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and
+so the MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
 there is nothing left to serve and the run ends at once. Each input's poll is an isolation boundary:
 an exception from one board or joint source is counted (`faults`) and the loop goes on; boards that
@@ -11,7 +14,9 @@ are not live get "unknown" records on every output (`Pipeline.tick`).
 from __future__ import annotations
 
 import logging
+import select
 import signal
+import socket
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -29,7 +34,8 @@ from capskin.outputs.status import StatusLine, render
 from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
-IDLE_SLEEP_S = 0.002
+IDLE_SLEEP_S = 0.002  # the poll interval when some input cannot be waited on
+WAIT_MAX_S = 0.02  # the longest wait in select(): timers (reconnect, unknown records, status) run this often
 
 
 @dataclass
@@ -88,6 +94,10 @@ class Daemon:
             self._stop = True
 
         old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._wake_r, wake_w = socket.socketpair()
+        for sock in (self._wake_r, wake_w):
+            sock.setblocking(False)
+        old_wakeup = signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
         start = time.monotonic()
         failed: list[str] = []
         try:
@@ -102,9 +112,12 @@ class Daemon:
                 if self.out.ended:
                     log.debug("stdout closed by its reader: stopping")
                     break
-                if n == 0:
-                    time.sleep(IDLE_SLEEP_S)
+                if n == 0 and not self._stop:
+                    self.wait()
         finally:
+            signal.set_wakeup_fd(old_wakeup)
+            self._wake_r.close()
+            wake_w.close()
             for s, h in old.items():
                 signal.signal(s, h)
             failed = [s.cfg.name for s in self.sessions if s.state == "failed"]  # before close() resets it
@@ -131,6 +144,40 @@ class Daemon:
                 [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
             )
         return n
+
+    def wait(self) -> None:
+        """Nothing arrived: wait until a link or joint socket is readable, a signal comes, or
+        WAIT_MAX_S passes; sleep IDLE_SLEEP_S instead if some input can only be polled."""
+        fds = self._wait_fds()
+        if fds is None:
+            time.sleep(IDLE_SLEEP_S)
+            return
+        try:
+            ready, _, _ = select.select([self._wake_r, *fds], [], [], WAIT_MAX_S)
+        except (OSError, ValueError):  # a link closed under us: the next poll says so
+            time.sleep(IDLE_SLEEP_S)
+            return
+        if self._wake_r in ready:
+            try:
+                self._wake_r.recv(64)
+            except OSError:
+                pass
+
+    def _wait_fds(self) -> list[int] | None:
+        """The descriptors to wait on; None when an input has none (so the loop must poll it)."""
+        fds: list[int] = []
+        for s in self.sessions:
+            fd = s.fileno()
+            if fd is None:
+                return None
+            if fd >= 0:
+                fds.append(fd)
+        for src in self.sources:
+            get = getattr(src, "fileno", None)
+            if get is None:
+                return None
+            fds.append(get())
+        return fds
 
     def _poll(self, source: Any, name: str) -> int:
         try:

@@ -155,6 +155,14 @@ class BoardSession:
         self.state = "closed"
         self.status.connected = False
 
+    def fileno(self) -> int | None:
+        """The open link's descriptor to wait on; None when the transport has none (it must be polled).
+        Without a link (closed, waiting to reconnect) there is nothing to wait on but time: -1."""
+        if self.transport is None:
+            return -1
+        get = getattr(self.transport, "fileno", None)
+        return None if get is None else get()
+
     # -- commands -----------------------------------------------------------------------------
     def send(self, cls: type, name: str, **fields: Any) -> int | None:
         """Send a command (a protocol dataclass taking `seq`); returns its seq, None if the link is down."""

@@ -1,7 +1,8 @@
 """Byte transports to a board: anything `serial.serial_for_url` opens (/dev/tty*, pty, socket://, loop://).
 
 The session only needs `read_available() -> bytes` (never blocks), `write(bytes)` and `close()`;
-an unplugged board shows up as `LinkLost` from either, whatever the transport.
+an unplugged board shows up as `LinkLost` from either, whatever the transport. `fileno()` gives
+the descriptor the daemon waits on in select() (None: the transport has none, so it is polled).
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ class SerialTransport:
         except (serial.SerialException, OSError) as exc:
             raise LinkLost(f"{self.url}: {exc}") from exc
         return bytes(data)
+
+    def fileno(self) -> int | None:
+        try:
+            return int(self.port.fileno())  # a tty, a pty, socket:// ; loop:// has none
+        except (AttributeError, NotImplementedError, OSError, ValueError, TypeError):
+            return None
 
     def write(self, data: bytes) -> None:
         try:

@@ -65,6 +65,9 @@ class LinuxBoardTransport:
             raise LinkLost(f"{self.url}: board loop ended" + (f": {self.error}" if self.error else ""))
         return data
 
+    def fileno(self) -> int:
+        return self._host.fileno()  # the host end of the socketpair: the daemon waits on it
+
     def write(self, data: bytes) -> None:
         try:
             self._host.sendall(data)
