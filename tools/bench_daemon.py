@@ -1,10 +1,15 @@
 #!/usr/bin/env python3
-"""Daemon benchmark: host cost per sample frame, stage by stage, at 4 and 64 sensors.
+"""Daemon benchmark: host cost per sample frame, stage by stage, and % of one core live.
 
-Prints a table, asserts nothing. Stages add up: deframe + decode (the same-run baseline), then the
+Prints tables, asserts nothing. Stages add up: deframe + decode (the same-run baseline), then the
 live Pipeline on the device's answer (no joints), then with the pose model (Fusion, joints in the
 frames), then the same writing the MCAP recording (zstd). Times are the best of `--repeats` runs
 over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-only cost.
+
+Live (`--live-s`): the real Daemon loop against a fake board in another process (socket://, 100 Hz,
+4 channels, one joint in the frames, Fusion on, MCAP recording), CPU time of this process over wall
+time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
+before (the same-run baseline); goal <= 3 % of one core.
 """
 
 from __future__ import annotations
@@ -13,6 +18,9 @@ import argparse
 import dataclasses
 import math
 import random
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -108,12 +116,77 @@ STAGES = (
 )
 
 
+GOAL_CORE_PCT = 3.0
+BOARD = """
+import math, sys
+from capskin.link.fake_board import FakeBoard
+fb = FakeBoard(n_channels=4, period_s=0.01, joints=lambda t: (0.8 * math.sin(0.5 * t),))
+print(fb.url, flush=True)
+sys.stdin.read()
+fb.close()
+"""
+
+
+class _Polled:
+    """A joint source with no descriptor: makes the daemon poll every IDLE_SLEEP_S (the old loop)."""
+
+    def poll(self) -> int:
+        return 0
+
+
+def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, int]:
+    """% of one core this process spent running the daemon for `seconds`, and the frames it handled."""
+    from capskin.link.daemon import Daemon
+
+    cfg = default_config()
+    sensors = tuple(SensorConfig(f"s{i}", i) for i in range(4))
+    board = dataclasses.replace(cfg.boards[0], port=url, sensors=sensors)
+    joints = JointsConfig(source="board", names=("j1",), max_age_s=0.1)
+    cfg = dataclasses.replace(cfg, boards=(board,), joints=joints)
+    d = Daemon(cfg, record_path=str(tmp / f"live_{polled}.mcap"), status=False, stop_after_s=seconds)
+    d.build()
+    if polled:
+        d.sources.append(_Polled())
+    r0, w0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+    d.run()
+    r1, w1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return 100.0 * cpu / (w1 - w0), d.sessions[0].status.frames
+
+
+def live_table(seconds: float) -> None:
+    print()
+    print(f"live daemon, 100 Hz x 4 sensors, Fusion + MCAP recording, {seconds:g} s each (CPU / wall)")
+    print("| loop | % of one core | frames |")
+    print("|---|---:|---:|")
+    board = subprocess.Popen(
+        [sys.executable, "-c", BOARD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        url = board.stdout.readline().strip()
+        pct = {}
+        with tempfile.TemporaryDirectory() as d:
+            for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
+                pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
+                print(f"| {label} | {pct[polled]:.1f} | {frames} |")
+    finally:
+        board.stdin.close()
+        board.wait(timeout=30)
+    verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core: {pct[False]:.1f} %, {verdict}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--frames", type=int, default=1500)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sensors", type=int, nargs="+", default=[4, 64])
+    ap.add_argument("--live-s", type=float, default=20.0, help="seconds of each live run (0: skip)")
+    ap.add_argument("--live-only", action="store_true", help="only the live runs")
     args = ap.parse_args()
+    if args.live_only:
+        live_table(args.live_s)
+        return
     print(f"daemon per-frame cost, {args.frames} frames, best of {args.repeats}")
     print("| sensors | stage | µs/frame | frames/s | x base | MCAP bytes/frame |")
     print("|---:|---|---:|---:|---:|---:|")
@@ -132,6 +205,8 @@ def main() -> None:
                 per = f"{size / args.frames:.0f}" if size else "-"
                 print(f"| {k} | {label} | {us:.1f} | {1e6 / us:,.0f} | {us / base_us:.1f} | {per} |")
     print(f"(a board sends {1 / PERIOD_S:.0f} frames/s at the default 10 ms period)")
+    if args.live_s > 0:
+        live_table(args.live_s)
 
 
 if __name__ == "__main__":
