@@ -3,6 +3,8 @@
 
 Usage: .venv/bin/python tools/bench_model.py [--max-history 1e6] [--quick]
 
+Measurement only: every goal line says met or NOT met, from this run's figures.
+
 Default history goes to 1e5 (about 20 s in all); --max-history 1e6 runs the bank through a million
 samples (about 4 minutes in all on this shared machine, so it stays a flag). Each history mark is
 timed against a second bank held near 1e3 samples, interleaved, so machine load cancels out.
@@ -10,18 +12,33 @@ timed against a second bank held near 1e3 samples, interleaved, so machine load 
 The baseline is `capskin.model.paper_direct.DirectPaperModel`: the paper read literally, refitting
 from the whole raw history every sample. Its history is pre-filled (building it sample by sample
 costs O(n^2)) and it is only timed up to 1e4 samples (it grows linearly; beyond that one frame
-takes seconds). Targets (issue 5): bank flat in history within 20 % from 1e3 to 1e6; >= 100x faster
-than refitting at 1e4; 1024 sensors, 2 joints, degree 4 at >= 1000 frames/s on one core.
+takes seconds). Two vectorised refits over the same features are timed too (issue 14): a numpy
+`lstsq` over the whole history each frame (no Python loop; the speed-up goal is checked against it),
+and the normal equations over the whole history (Phi^T Phi + the bank's ridge, Phi^T c) solved each
+frame with `np.linalg.solve` (shown for comparison). BLAS runs on one thread (set before numpy
+loads, unless the environment says otherwise): every contender gets one core.
+
+The 1024-sensor worst case: one group per sensor, every sensor arbitrating (a step of 2 beta on
+every sensor at once after warm-up opens 1024 splits: the all-trigger frame), timed over the frames
+that follow while all splits are open, against normal frames of the same bank before the step.
+Goals (issues 5, 14): bank >= 100x the lstsq refit at 1e4 history; flat within 20 % from 1e3 to 1e6;
+1024 sensors x 2 joints x degree 4 >= 1000 frames/s with every sensor arbitrating; the all-trigger
+frame <= 3x a normal frame.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-import numpy as np
-from capskin.model import ModelConfig, PoseModelBank
-from capskin.model.paper_direct import DirectPaperModel
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # one core for every contender: BLAS threads thrash a shared machine
+
+import numpy as np  # noqa: E402
+from capskin.model import ModelConfig, PoseModelBank  # noqa: E402
+from capskin.model.bank import EVENT_TRIGGER  # noqa: E402
+from capskin.model.paper_direct import DirectPaperModel  # noqa: E402
 
 N_JOINTS = 2
 CFG = ModelConfig(degree=4)
@@ -80,6 +97,76 @@ def direct_cost(history: int, rng: np.random.Generator, frames: int = 5) -> floa
     return (time.perf_counter() - t0) / frames
 
 
+def _features(bank: PoseModelBank, start: int, n: int) -> np.ndarray:
+    """(n, P) pose features of frames start..start+n-1, as the bank computes them."""
+    return np.array([bank.basis.features(bank.basis.scale(pose(start + i))[0]) for i in range(n)])
+
+
+def lstsq_cost(history: int, rng: np.random.Generator, frames: int = 20) -> float:
+    """Refit by numpy lstsq over the whole history (features precomputed, vectorised) each frame."""
+    bank = PoseModelBank(1, N_JOINTS, CFG)
+    phi = _features(bank, 0, history + frames)
+    c = 68 + rng.normal(0, 0.01, history + frames)
+    t0 = time.perf_counter()
+    for j in range(frames):
+        n = history + j + 1
+        np.linalg.lstsq(phi[:n], c[:n], rcond=None)
+    return (time.perf_counter() - t0) / frames
+
+
+def normal_equations_cost(history: int, rng: np.random.Generator, frames: int = 20) -> float:
+    """Refit by the normal equations over the whole history each frame (Phi^T Phi + ridge, Phi^T c,
+    np.linalg.solve), vectorised."""
+    bank = PoseModelBank(1, N_JOINTS, CFG)
+    phi = _features(bank, 0, history + frames)
+    c = 68 + rng.normal(0, 0.01, history + frames)
+    ridge = CFG.ridge * np.eye(phi.shape[1])
+    t0 = time.perf_counter()
+    for j in range(frames):
+        n = history + j + 1
+        np.linalg.solve(phi[:n].T @ phi[:n] + ridge, phi[:n].T @ c[:n])
+    return (time.perf_counter() - t0) / frames
+
+
+def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float]:
+    """One group per sensor: normal frame, the all-trigger frame, then frames with every sensor
+    arbitrating (seconds each), with the count of sensors that triggered and stayed arbitrating."""
+    bank = PoseModelBank(k, N_JOINTS, CFG)
+    bank.fits._regroup(np.arange(k), by_mask=False)  # fresh bank: exact, every group holds no data
+    warm = max(400, 4 * bank.n_min)
+    i = 0
+    for i in range(warm):
+        bank.update(68 + rng.normal(0, 0.01, k), pose(i))
+    normal = []
+    for j in range(frames):
+        c = 68 + rng.normal(0, 0.01, k)
+        t0 = time.perf_counter()
+        bank.update(c, pose(warm + j))
+        normal.append(time.perf_counter() - t0)
+    at = warm + frames
+    step = 68 + 2 * CFG.beta_pf
+    t0 = time.perf_counter()
+    st = bank.update(step + rng.normal(0, 0.01, k), pose(at))
+    trigger = time.perf_counter() - t0
+    triggered = int(np.count_nonzero(st.event == EVENT_TRIGGER))
+    arb, still = [], k
+    # timed once the candidates grow (after epsilon) and before any score can reach gamma
+    for j in range(CFG.epsilon + min(frames, CFG.gamma - 5)):
+        c = step + rng.normal(0, 0.01, k)
+        t0 = time.perf_counter()
+        st = bank.update(c, pose(at + 1 + j))
+        if j >= CFG.epsilon:
+            arb.append(time.perf_counter() - t0)
+        still = min(still, int(np.count_nonzero(st.arbitrating)))
+    return {
+        "normal": float(np.median(normal)),
+        "trigger": trigger,
+        "arbitrating": float(np.median(arb)),
+        "triggered": triggered,
+        "still": still,
+    }
+
+
 def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, tuple[float, float]]:
     """Per sensor count: cost with shared groups (sensors of one mask, none arbitrating: 1 group)
     and with one group per sensor (the worst case: every sensor's window differs)."""
@@ -105,14 +192,24 @@ def main() -> None:
     t_start = time.perf_counter()
     hist = history_sweep(int(args.max_history), rng)
     direct = {h: direct_cost(h, rng) for h in (1_000, 10_000)}
+    lstsq = {h: lstsq_cost(h, rng) for h in hist if h <= 100_000}
+    normal_eq = {h: normal_equations_cost(h, rng) for h in hist if h <= 100_000}
     print("cost per frame vs history (1 sensor, 2 joints, degree 4); baseline: a bank near 1e3, same run")
+    print("refits, us per frame and the bank's speed-up over each: DirectPaperModel (paper, literal),")
+    print("numpy lstsq over the whole history, normal equations over the whole history + solve")
     print(
-        f"{'history':>10} {'bank us':>10} {'baseline us':>12} {'ratio':>7} {'refit us':>12} {'speed-up':>10}"
+        f"{'history':>10} {'bank us':>10} {'baseline us':>12} {'ratio':>7} {'direct us':>10} {'x':>7}"
+        f" {'lstsq us':>10} {'x':>7} {'normal-eq':>10} {'x':>7}"
     )
+
+    def cell(v: float | None, cost: float) -> str:
+        return f"{v * 1e6:10.0f} {v / cost:6.1f}x" if v else f"{'not run':>10} {'-':>7}"
+
     for h, (cost, base) in hist.items():
-        d = direct.get(h)
-        ref = f"{d * 1e6:12.0f} {d / cost:9.0f}x" if d else f"{'not run':>12} {'-':>10}"
-        print(f"{h:>10} {cost * 1e6:10.1f} {base * 1e6:12.1f} {cost / base:7.2f} {ref}")
+        print(
+            f"{h:>10} {cost * 1e6:10.1f} {base * 1e6:12.1f} {cost / base:7.2f} {cell(direct.get(h), cost)}"
+            f" {cell(lstsq.get(h), cost)} {cell(normal_eq.get(h), cost)}"
+        )
     lo, hi = min(hist), max(hist)
     drift = (hist[hi][0] / hist[hi][1]) / (hist[lo][0] / hist[lo][1]) - 1
     print(
@@ -120,8 +217,11 @@ def main() -> None:
         f" (target within 20 %): {_met(abs(drift) <= 0.2)}"
     )
     if 10_000 in hist:
-        ratio = direct[10_000] / hist[10_000][0]
-        print(f"speed-up at 1e4 history: {ratio:.0f}x (target >= 100x): {_met(ratio >= 100)}")
+        cost = hist[10_000][0]
+        for name, ref in (("DirectPaperModel", direct), ("normal equations", normal_eq)):
+            print(f"speed-up at 1e4 history vs {name}: {ref[10_000] / cost:.1f}x (for comparison)")
+        ratio = lstsq[10_000] / cost
+        print(f"speed-up at 1e4 history vs numpy lstsq: {ratio:.1f}x (target >= 100x): {_met(ratio >= 100)}")
     sens = sensor_sweep(rng, 60 if args.quick else 200)
     print("\ncost per frame vs sensors (2 joints, degree 4, 15 terms); shared: one group (same window),")
     print("per-sensor: one group per sensor (every window differs, e.g. all arbitrating at once)")
@@ -135,10 +235,23 @@ def main() -> None:
             f" {single * 1e6:14.1f} {1 / single:10.0f}"
         )
     fps, fps_single = 1 / sens[1024][0], 1 / sens[1024][1]
-    print(
-        f"1024 sensors: {fps:.0f} frames/s shared, {fps_single:.0f} per-sensor"
-        f" (target >= 1000): {_met(fps >= 1000)}"
-    )
+    print(f"1024 sensors: {fps:.0f} frames/s shared, {fps_single:.0f} one group each (no split open)")
+    k = 1024
+    runs = [worst_case(rng, k, 20 if args.quick else 40) for _ in range(1 if args.quick else 3)]
+    w = {key: float(np.median([r[key] for r in runs])) for key in runs[0]}
+    print(f"\n{k} sensors, 2 joints, degree 4, one group per sensor (median of {len(runs)} runs)")
+    print(f"{'frame':>24} {'us/frame':>10} {'frames/s':>10} {'x normal':>9}")
+    for key, label in (
+        ("normal", "normal"),
+        ("trigger", "all trigger at once"),
+        ("arbitrating", "all arbitrating"),
+    ):
+        print(f"{label:>24} {w[key] * 1e6:10.0f} {1 / w[key]:10.0f} {w[key] / w['normal']:9.2f}")
+    print(f"sensors triggered on the step: {w['triggered']:.0f} of {k}; arbitrating: {w['still']:.0f}")
+    fps_arb, trig_x = 1 / w["arbitrating"], w["trigger"] / w["normal"]
+    met = _met(fps_arb >= 1000 and w["still"] == k)
+    print(f"1024 sensors, every sensor arbitrating: {fps_arb:.0f} frames/s (target >= 1000): {met}")
+    print(f"all-trigger frame: {trig_x:.1f}x a normal frame (target <= 3x): {_met(trig_x <= 3)}")
     print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
 
 
