@@ -203,8 +203,10 @@ def bench_micropython(samples: int) -> None:
 def bench_rates() -> None:
     sim = import_firmware_module("fdc2214_sim")
     fdc = import_firmware_module("fdc2214")
-    print("## Sample rate the simulated chip timing allows (fREF 40 MHz, 4 / 2 channels auto-scan)\n")
-    print("| RCOUNT | SETTLECOUNT | us per channel | 4-ch Hz | 2-ch Hz | meets 100 Hz x4 |")
+    print(
+        "## Sample rate the datasheet timing allows (computed, not measured; fREF 40 MHz, 4 / 2 channels)\n"
+    )
+    print("| RCOUNT | SETTLECOUNT | us per channel | 4-ch Hz | 2-ch Hz | 100 Hz x4 by the datasheet |")
     print("|---|---|---|---|---|---|")
     for rcount, settle in [
         (0x0100, 10),

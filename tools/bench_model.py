@@ -21,6 +21,8 @@ loads, unless the environment says otherwise): every contender gets one core.
 The 1024-sensor worst case: one group per sensor, every sensor arbitrating (a step of 2 beta on
 every sensor at once after warm-up opens 1024 splits: the all-trigger frame), timed over the frames
 that follow while all splits are open, against normal frames of the same bank before the step.
+Sensors that trigger on one frame share a window again (the group count is printed), so the goal
+line takes the worse of those frames and of the one-group-each frames of the sensor sweep.
 Goals (issues 5, 14): bank >= 100x the lstsq refit at 1e4 history; flat within 20 % from 1e3 to 1e6;
 1024 sensors x 2 joints x degree 4 >= 1000 frames/s with every sensor arbitrating; the all-trigger
 frame <= 3x a normal frame.
@@ -149,7 +151,7 @@ def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float
     st = bank.update(step + rng.normal(0, 0.01, k), pose(at))
     trigger = time.perf_counter() - t0
     triggered = int(np.count_nonzero(st.event == EVENT_TRIGGER))
-    arb, still = [], k
+    arb, still, groups = [], k, 0
     # timed once the candidates grow (after epsilon) and before any score can reach gamma
     for j in range(CFG.epsilon + min(frames, CFG.gamma - 5)):
         c = step + rng.normal(0, 0.01, k)
@@ -157,6 +159,7 @@ def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float
         st = bank.update(c, pose(at + 1 + j))
         if j >= CFG.epsilon:
             arb.append(time.perf_counter() - t0)
+            groups = bank.fits.n_groups
         still = min(still, int(np.count_nonzero(st.arbitrating)))
     return {
         "normal": float(np.median(normal)),
@@ -164,6 +167,7 @@ def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float
         "arbitrating": float(np.median(arb)),
         "triggered": triggered,
         "still": still,
+        "groups": groups,
     }
 
 
@@ -248,9 +252,17 @@ def main() -> None:
     ):
         print(f"{label:>24} {w[key] * 1e6:10.0f} {1 / w[key]:10.0f} {w[key] / w['normal']:9.2f}")
     print(f"sensors triggered on the step: {w['triggered']:.0f} of {k}; arbitrating: {w['still']:.0f}")
+    print(
+        f"groups while all arbitrate: {w['groups']:.0f} (sensors that trigger on one frame share a window);"
+        f" one group each, no split open: {fps_single:.0f} frames/s (table above)"
+    )
     fps_arb, trig_x = 1 / w["arbitrating"], w["trigger"] / w["normal"]
-    met = _met(fps_arb >= 1000 and w["still"] == k)
-    print(f"1024 sensors, every sensor arbitrating: {fps_arb:.0f} frames/s (target >= 1000): {met}")
+    worst = min(fps_arb, fps_single)  # the goal's case: every sensor arbitrating, one group each
+    met = _met(worst >= 1000 and w["still"] == k)
+    print(
+        f"1024 sensors, every sensor arbitrating, one group each: worst of the two {worst:.0f} frames/s"
+        f" (target >= 1000): {met}"
+    )
     print(f"all-trigger frame: {trig_x:.1f}x a normal frame (target <= 3x): {_met(trig_x <= 3)}")
     print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
 

@@ -64,3 +64,27 @@ def test_capacitance_rises_as_the_count_falls_and_edges():
     with pytest.raises(ValueError, match="positive"):
         pf_to_counts(-40.0, REF)
     assert pf_to_counts(0.0, ChannelConfig("x", 1, 1, 1_000_000, 1)) == 2**28 - 1  # clipped at full scale
+
+
+def _counts_to_pf_with_errstate(raw, channel):
+    """counts_to_pf as it was written before the np.errstate block was removed (the reference)."""
+    l_h = channel.l_nh * 1e-9
+    r = np.asarray(raw, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        w = 2.0 * np.pi * (channel.fin_sel * channel.f_ref_hz * r / float(1 << 28))
+        return np.where(r > 0, 1e12 / (l_h * w * w), np.inf) - channel.c_tank_ff * 1e-3
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(-5, (1 << 28) - 1) | st.sampled_from([0, 1, (1 << 28) - 1]), min_size=1),
+    st.integers(100, 100_000_000),
+    st.integers(0, 100_000_000),
+    st.integers(1_000, 60_000_000),
+    st.sampled_from([1, 2]),
+)
+def test_array_conversion_is_bit_identical_to_the_errstate_form(raw, l_nh, c_tank_ff, f_ref_hz, fin_sel):
+    ch = ChannelConfig("e", l_nh, c_tank_ff, f_ref_hz, fin_sel)
+    got = counts_to_pf(np.array(raw), ch)
+    want = _counts_to_pf_with_errstate(raw, ch)
+    assert got.tobytes() == want.tobytes()

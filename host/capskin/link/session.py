@@ -26,7 +26,6 @@ from capskin.link.transport import LinkLost, open_transport
 from capskin.outputs.status import BoardStatus
 from capskin.protocol import (
     Ack,
-    Deframer,
     Hello,
     Nack,
     Param,
@@ -40,6 +39,7 @@ from capskin.protocol import (
     encode_frame,
     enum_name,
 )
+from capskin.protocol.batch import BatchDecoder, SampleBlock
 from capskin.protocol.keys import PROTOCOL_MAJOR, SEQ_WRAP
 
 log = logging.getLogger(__name__)
@@ -97,7 +97,7 @@ class BoardSession:
     def __post_init__(self) -> None:
         self.status = BoardStatus(self.cfg.name)
         self.transport: Any = None
-        self.deframer = Deframer()
+        self.deframer = BatchDecoder()
         self._cmd_seq = 0
         self._pending: dict[int, _Pending] = {}
         self._last_seq: int | None = None
@@ -125,7 +125,7 @@ class BoardSession:
                 log.warning("%s: %s (retrying every %.1f s)", self.cfg.name, exc, self.cfg.reconnect_s)
             return
         self._crc_base += self.deframer.stats.damaged
-        self.deframer = Deframer()
+        self.deframer = BatchDecoder()
         self.state = "handshake"
         self.hello = None
         self._seen.clear()
@@ -197,9 +197,15 @@ class BoardSession:
             self._last_rx_ns = now
             if self.state == "handshake":
                 self._seen += data[: max(0, SEEN_MAX - len(self._seen))]
-            for payload in self.deframer.feed(data):
+            for item in self.deframer.feed(data):
+                if isinstance(item, SampleBlock):  # decoded and checked in the batch: no codec.decode
+                    for i in range(len(item)):
+                        self._seen_frames += self.state == "handshake"
+                        self._handle_sample(item, i, now)
+                        n += 1
+                    continue
                 self._seen_frames += self.state == "handshake"
-                self._handle(payload, now)
+                self._handle(item.payload, now)
                 n += 1
             self.status.crc_errors = self._crc_base + self.deframer.stats.damaged
         if self.state == "handshake" and now > self._deadline_ns:
@@ -226,6 +232,12 @@ class BoardSession:
             self.status.bad_messages += 1
             self.faults.add("bad message", safe_text(exc))
             return
+        self._isolated(msg, payload, now_ns)
+
+    def _handle_sample(self, block: SampleBlock, i: int, now_ns: int) -> None:
+        self._isolated(block.sample(i), block.payload(i), now_ns)
+
+    def _isolated(self, msg: Any, payload: bytes, now_ns: int) -> None:
         try:
             self._dispatch(msg, payload, now_ns)
         except Exception as exc:  # noqa: BLE001 - the isolation boundary of this board's frames

@@ -37,9 +37,10 @@ def counts_to_pf(raw, channel):
         w = 2.0 * math.pi * _f_sensor_hz(float(raw), channel)
         return 1e12 / (l_h * w * w) - c_tank_pf
     r = np.asarray(raw, dtype=np.float64)
-    with np.errstate(divide="ignore"):
-        w = 2.0 * np.pi * _f_sensor_hz(r, channel)
-        return np.where(r > 0, 1e12 / (l_h * w * w), np.inf) - c_tank_pf
+    oscillating = r > 0
+    # counts <= 0 computed as 1 then replaced by inf: no division by zero, so no np.errstate block
+    w = 2.0 * np.pi * _f_sensor_hz(np.where(oscillating, r, 1.0), channel)
+    return np.where(oscillating, 1e12 / (l_h * w * w), np.inf) - c_tank_pf
 
 
 @overload

@@ -20,6 +20,8 @@ from capskin import __version__
 from capskin.record import schemas
 
 log = logging.getLogger(__name__)
+# json.dumps with options builds an encoder per call; one encoder, the same bytes
+_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 
 
 def part_path(path: Path, index: int) -> Path:
@@ -112,7 +114,7 @@ class Recorder:
         self.write_bytes(topic, data, log_time_ns, _keep=True)
 
     def write_json(self, topic: str, obj: dict[str, Any], log_time_ns: int) -> None:
-        data = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
+        data = _JSON.encode(obj).encode()
         self.write_bytes(topic, data, log_time_ns)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:

@@ -28,7 +28,10 @@ def silent_board():
     accepted = threading.Event()
 
     def accept():
-        conn, _ = server.accept()
+        try:
+            conn, _ = server.accept()
+        except OSError:  # closed at the end of a test that never connected
+            return
         conns.append(conn)
         accepted.set()
 
