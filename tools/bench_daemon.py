@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Daemon benchmark: host cost per sample frame, stage by stage, and % of one core live.
 
-Prints tables, asserts nothing. Stages add up: deframe + decode (the same-run baseline), then the
+Prints tables, asserts nothing. Stages add up: batch decode (protocol.batch, as the board session
+decodes; the same-run baseline), then the
 live Pipeline on the device's answer (no joints), then with the pose model (Fusion, joints in the
 frames), then the same writing the MCAP recording (zstd). Times are the best of `--repeats` runs
 over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-only cost.
@@ -30,7 +31,8 @@ from capskin.joints.sources import JointInput
 from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
-from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
+from capskin.protocol import ChannelConfig, Flag, Hello, Sample, encode_frame, pf_to_counts
+from capskin.protocol.batch import BatchDecoder
 from capskin.record.mcap_writer import Recorder
 
 PERIOD_S = 0.01
@@ -90,17 +92,18 @@ def run_stage(
     pipe = Pipeline(cfg, out, joints) if stage != "decode" else None
     if pipe is not None:
         pipe.on_device(DeviceMessage("board0", hello_bytes, hello, 0))
-    deframer = Deframer()
+    decoder = BatchDecoder()  # as the board session decodes
     t_ns = 1_000_000_000_000
     step_ns = int(PERIOD_S * 1e9)
     chunk = 4096
     t0 = time.perf_counter()
     for i in range(0, len(data), chunk):
-        for payload in deframer.feed(data[i : i + chunk]):
-            msg = decode(payload)
-            if pipe is not None:
+        for block in decoder.feed(data[i : i + chunk]):
+            if pipe is None:
+                continue
+            for j in range(len(block)):
                 t_ns += step_ns
-                pipe.on_device(DeviceMessage("board0", payload, msg, t_ns))
+                pipe.on_device(DeviceMessage("board0", block.payload(j), block.sample(j), t_ns))
     if rec is not None:
         rec.close()
     elapsed = time.perf_counter() - t0
@@ -109,7 +112,7 @@ def run_stage(
 
 
 STAGES = (
-    ("decode", "deframe + decode (baseline)"),
+    ("decode", "batch decode (baseline)"),
     ("device", "+ pipeline, device answer"),
     ("fusion", "+ pipeline with Fusion"),
     ("mcap", "+ Fusion + MCAP write"),
