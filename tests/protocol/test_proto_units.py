@@ -88,3 +88,23 @@ def test_array_conversion_is_bit_identical_to_the_errstate_form(raw, l_nh, c_tan
     got = counts_to_pf(np.array(raw), ch)
     want = _counts_to_pf_with_errstate(raw, ch)
     assert got.tobytes() == want.tobytes()
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(-40.0, 1e4, allow_nan=False) | st.sampled_from([0.0, -33.0, 1e-9, 1e300]),
+    st.integers(100, 100_000_000),
+    st.integers(0, 100_000_000),
+    st.integers(1_000, 60_000_000),
+    st.sampled_from([1, 2]),
+)
+def test_scalar_pf_to_counts_equals_the_array_path(c_pf, l_nh, c_tank_ff, f_ref_hz, fin_sel):
+    ch = ChannelConfig("e", l_nh, c_tank_ff, f_ref_hz, fin_sel)
+    try:
+        want = int(pf_to_counts(np.array([c_pf]), ch)[0])
+    except ValueError:
+        with pytest.raises(ValueError):
+            pf_to_counts(c_pf, ch)
+        return
+    got = pf_to_counts(c_pf, ch)
+    assert type(got) is int and got == want

@@ -54,6 +54,8 @@ def pf_to_counts(c_pf, channel):
     i.e. |dc/draw| = 2 * c_total / raw.
     """
     l_h = channel.l_nh * 1e-9
+    if isinstance(c_pf, (int, float)) and not isinstance(c_pf, bool):
+        return _pf_to_counts_scalar(float(c_pf), l_h, channel)
     scalar = np.ndim(c_pf) == 0 and not isinstance(c_pf, np.ndarray)
     c_total_f = (np.asarray(c_pf, dtype=np.float64) + channel.c_tank_ff * 1e-3) * 1e-12
     if np.any(c_total_f <= 0):
@@ -61,6 +63,18 @@ def pf_to_counts(c_pf, channel):
     f_hz = 1.0 / (2.0 * np.pi * np.sqrt(l_h * c_total_f))
     raw = np.clip(np.rint(f_hz * _TWO_28 / (channel.fin_sel * channel.f_ref_hz)), 0, RAW_FULL_SCALE)
     return int(raw) if scalar else raw.astype(np.int64)
+
+
+def _pf_to_counts_scalar(c_pf: float, l_h: float, channel: ChannelConfig) -> int:
+    """pf_to_counts of one float in math instead of numpy (about 10x cheaper per call), the same
+    IEEE operations in the same order: sqrt is correctly rounded and round() is half-to-even like
+    np.rint, so the counts are identical (tested)."""
+    c_total_f = (c_pf + channel.c_tank_ff * 1e-3) * 1e-12
+    if c_total_f <= 0:
+        raise ValueError("pf_to_counts: electrode + tank capacitance must be positive")
+    f_hz = 1.0 / (2.0 * math.pi * math.sqrt(l_h * c_total_f))
+    raw = round(f_hz * _TWO_28 / (channel.fin_sel * channel.f_ref_hz))
+    return min(max(raw, 0), RAW_FULL_SCALE)
 
 
 def pf_per_count(raw: int, channel: ChannelConfig) -> float:
