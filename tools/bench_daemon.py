@@ -28,9 +28,9 @@ from pathlib import Path
 
 from capskin.config import JointsConfig, SensorConfig, default_config
 from capskin.joints.sources import JointInput
-from capskin.link.pipeline import Pipeline
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
+from capskin.pipeline.live import Pipeline
 from capskin.protocol import ChannelConfig, Flag, Hello, Sample, encode_frame, pf_to_counts
 from capskin.protocol.batch import BatchDecoder
 from capskin.record.mcap_writer import Recorder
@@ -120,9 +120,10 @@ STAGES = (
 
 
 GOAL_CORE_PCT = 3.0
-BOARD = """
+BOARD = f"""
 import math, sys
-from capskin.link.fake_board import FakeBoard
+sys.path.insert(0, {str(Path(__file__).resolve().parents[1] / "tests")!r})
+from support.fake_board import FakeBoard
 fb = FakeBoard(n_channels=4, period_s=0.01, joints=lambda t: (0.8 * math.sin(0.5 * t),))
 print(fb.url, flush=True)
 sys.stdin.read()
@@ -139,7 +140,7 @@ class _Polled:
 
 def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, int]:
     """% of one core this process spent running the daemon for `seconds`, and the frames it handled."""
-    from capskin.link.daemon import Daemon
+    from capskin.app.daemon import Daemon
 
     cfg = default_config()
     sensors = tuple(SensorConfig(f"s{i}", i) for i in range(4))

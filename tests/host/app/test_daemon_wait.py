@@ -11,11 +11,11 @@ import socket
 import threading
 
 import pytest
+from capskin.app import daemon as daemon_mod
+from capskin.app.daemon import Daemon
 from capskin.config import default_config
-from capskin.link import daemon as daemon_mod
-from capskin.link.daemon import Daemon
-from capskin.link.fake_board import FakeBoard
 from capskin.protocol import encode_frame
+from support.fake_board import FakeBoard
 
 LIVENESS_S = 60.0  # generous: "it comes", not how fast
 
