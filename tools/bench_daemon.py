@@ -198,6 +198,7 @@ def main() -> None:
         tmp = Path(d)
         for k in args.sensors:
             hello, hb, data = make_frames(k, args.frames)
+            BatchDecoder().feed(data[:4096])  # load the compiled kernel outside the timing
             base_us = None
             for stage, label in STAGES:
                 best, size = math.inf, 0
