@@ -190,3 +190,19 @@ def test_a_sample_field_at_or_past_its_edge_is_decoded_or_refused_as_decode_does
                 m[key] = edge
             stream = frame(cbor2.dumps(m, canonical=True))
             assert batched([stream], MAX_FRAME) == per_frame([stream], MAX_FRAME), (key, edge)
+
+
+def test_the_kernel_parses_the_sample_layout_of_keys_toml():
+    """The kernel has the sample's keys and limits built in: a change to the table must show here."""
+    from capskin.protocol.keys import Key
+
+    assert [(attr, int(key), kind, required, largest) for attr, key, kind, required, largest in Sample.FIELDS] == [
+        ("seq", 2, "u", True, 0xFFFF),
+        ("t_us", 3, "u", True, (1 << 30) - 1),
+        ("raw", 4, "U", True, (1 << 28) - 1),
+        ("base", 5, "U", True, (1 << 28) - 1),
+        ("prox", 6, "U", True, 0xFFFF),
+        ("flags", 7, "U", True, 0xFFFF),
+        ("joints_urad", 8, "I", False, None),
+    ]
+    assert (int(Key.V), int(Key.TYPE)) == (0, 1)
