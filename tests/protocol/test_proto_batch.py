@@ -196,7 +196,8 @@ def test_the_kernel_parses_the_sample_layout_of_keys_toml():
     """The kernel has the sample's keys and limits built in: a change to the table must show here."""
     from capskin.protocol.keys import Key
 
-    assert [(attr, int(key), kind, required, largest) for attr, key, kind, required, largest in Sample.FIELDS] == [
+    fields = [(attr, int(key), kind, required, top) for attr, key, kind, required, top in Sample.FIELDS]
+    assert fields == [
         ("seq", 2, "u", True, 0xFFFF),
         ("t_us", 3, "u", True, (1 << 30) - 1),
         ("raw", 4, "U", True, (1 << 28) - 1),
