@@ -1,10 +1,16 @@
 #!/usr/bin/env python3
-"""Daemon benchmark: host cost per sample frame, stage by stage, at 4 and 64 sensors.
+"""Daemon benchmark: host cost per sample frame, stage by stage, and % of one core live.
 
-Prints a table, asserts nothing. Stages add up: deframe + decode (the same-run baseline), then the
+Prints tables, asserts nothing. Stages add up: batch decode (protocol.batch, as the board session
+decodes; the same-run baseline), then the
 live Pipeline on the device's answer (no joints), then with the pose model (Fusion, joints in the
 frames), then the same writing the MCAP recording (zstd). Times are the best of `--repeats` runs
 over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-only cost.
+
+Live (`--live-s`): the real Daemon loop against a fake board in another process (socket://, 100 Hz,
+4 channels, one joint in the frames, Fusion on, MCAP recording), CPU time of this process over wall
+time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
+before (the same-run baseline); goal <= 3 % of one core.
 """
 
 from __future__ import annotations
@@ -13,6 +19,9 @@ import argparse
 import dataclasses
 import math
 import random
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +31,8 @@ from capskin.joints.sources import JointInput
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.pipeline.live import Pipeline
-from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
+from capskin.protocol import ChannelConfig, Flag, Hello, Sample, encode_frame, pf_to_counts
+from capskin.protocol.batch import BatchDecoder
 from capskin.protocol.keys import TANK_DEFAULTS
 from capskin.record.mcap_writer import Recorder
 
@@ -83,17 +93,18 @@ def run_stage(
     pipe = Pipeline(cfg, out, joints) if stage != "decode" else None
     if pipe is not None:
         pipe.on_device(DeviceMessage("board0", hello_bytes, hello, 0))
-    deframer = Deframer()
+    decoder = BatchDecoder()  # as the board session decodes
     t_ns = 1_000_000_000_000
     step_ns = int(PERIOD_S * 1e9)
     chunk = 4096
     t0 = time.perf_counter()
     for i in range(0, len(data), chunk):
-        for payload in deframer.feed(data[i : i + chunk]):
-            msg = decode(payload)
-            if pipe is not None:
+        for block in decoder.feed(data[i : i + chunk]):
+            if pipe is None:
+                continue
+            for j in range(len(block)):
                 t_ns += step_ns
-                pipe.on_device(DeviceMessage("board0", payload, msg, t_ns))
+                pipe.on_device(DeviceMessage("board0", block.payload(j), block.sample(j), t_ns))
     if rec is not None:
         rec.close()
     elapsed = time.perf_counter() - t0
@@ -102,11 +113,72 @@ def run_stage(
 
 
 STAGES = (
-    ("decode", "deframe + decode (baseline)"),
+    ("decode", "batch decode (baseline)"),
     ("device", "+ pipeline, device answer"),
     ("fusion", "+ pipeline with Fusion"),
     ("mcap", "+ Fusion + MCAP write"),
 )
+
+
+GOAL_CORE_PCT = 3.0
+BOARD = f"""
+import math, sys
+sys.path.insert(0, {str(Path(__file__).resolve().parents[1] / "tests")!r})
+from support.fake_board import FakeBoard
+fb = FakeBoard(n_channels=4, period_s=0.01, joints=lambda t: (0.8 * math.sin(0.5 * t),))
+print(fb.url, flush=True)
+sys.stdin.read()
+fb.close()
+"""
+
+
+class _Polled:
+    """A joint source with no descriptor: makes the daemon poll every IDLE_SLEEP_S (the old loop)."""
+
+    def poll(self) -> int:
+        return 0
+
+
+def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, int]:
+    """% of one core this process spent running the daemon for `seconds`, and the frames it handled."""
+    from capskin.app.daemon import Daemon
+
+    cfg = default_config()
+    sensors = tuple(SensorConfig(f"s{i}", i) for i in range(4))
+    board = dataclasses.replace(cfg.boards[0], port=url, sensors=sensors)
+    joints = JointsConfig(source="board", names=("j1",), max_age_s=0.1)
+    cfg = dataclasses.replace(cfg, boards=(board,), joints=joints)
+    d = Daemon(cfg, record_path=str(tmp / f"live_{polled}.mcap"), status=False, stop_after_s=seconds)
+    d.build()
+    if polled:
+        d.sources.append(_Polled())
+    r0, w0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+    d.run()
+    r1, w1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return 100.0 * cpu / (w1 - w0), d.sessions[0].status.frames
+
+
+def live_table(seconds: float) -> None:
+    print()
+    print(f"live daemon, 100 Hz x 4 sensors, Fusion + MCAP recording, {seconds:g} s each (CPU / wall)")
+    print("| loop | % of one core | frames |")
+    print("|---|---:|---:|")
+    board = subprocess.Popen(
+        [sys.executable, "-c", BOARD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        url = board.stdout.readline().strip()
+        pct = {}
+        with tempfile.TemporaryDirectory() as d:
+            for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
+                pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
+                print(f"| {label} | {pct[polled]:.1f} | {frames} |")
+    finally:
+        board.stdin.close()
+        board.wait(timeout=30)
+    verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core: {pct[False]:.1f} %, {verdict}")
 
 
 def main() -> None:
@@ -114,7 +186,12 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=1500)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sensors", type=int, nargs="+", default=[4, 64])
+    ap.add_argument("--live-s", type=float, default=20.0, help="seconds of each live run (0: skip)")
+    ap.add_argument("--live-only", action="store_true", help="only the live runs")
     args = ap.parse_args()
+    if args.live_only:
+        live_table(args.live_s)
+        return
     print(f"daemon per-frame cost, {args.frames} frames, best of {args.repeats}")
     print("| sensors | stage | µs/frame | frames/s | x base | MCAP bytes/frame |")
     print("|---:|---|---:|---:|---:|---:|")
@@ -122,6 +199,7 @@ def main() -> None:
         tmp = Path(d)
         for k in args.sensors:
             hello, hb, data = make_frames(k, args.frames)
+            BatchDecoder().feed(data[:4096])  # load the compiled kernel outside the timing
             base_us = None
             for stage, label in STAGES:
                 best, size = math.inf, 0
@@ -133,6 +211,8 @@ def main() -> None:
                 per = f"{size / args.frames:.0f}" if size else "-"
                 print(f"| {k} | {label} | {us:.1f} | {1e6 / us:,.0f} | {us / base_us:.1f} | {per} |")
     print(f"(a board sends {1 / PERIOD_S:.0f} frames/s at the default 10 ms period)")
+    if args.live_s > 0:
+        live_table(args.live_s)
 
 
 if __name__ == "__main__":
