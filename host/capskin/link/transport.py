@@ -7,7 +7,31 @@ the descriptor the daemon waits on in select() (None: the transport has none, so
 
 from __future__ import annotations
 
+import os
+
 import serial
+
+HANDLERS_ENV = "CAPSKIN_SERIAL_HANDLERS"
+
+
+def register_url_handlers(packages: str | None = None) -> list[str]:
+    """Add packages of pyserial URL handlers (comma-separated; default: $CAPSKIN_SERIAL_HANDLERS).
+
+    pyserial opens `<scheme>://...` with the module `protocol_<scheme>` (a `Serial` class) of the
+    first package in `serial.protocol_handler_packages` that has one, so a new transport is one
+    such module (pyserial's own `urlhandler` package is the example); every port capskin opens goes
+    through `serial_for_url`. Returns the packages added.
+    """
+    text = os.environ.get(HANDLERS_ENV, "") if packages is None else packages
+    added = []
+    for name in (p.strip() for p in text.split(",")):
+        if name and name not in serial.protocol_handler_packages:
+            serial.protocol_handler_packages.append(name)
+            added.append(name)
+    return added
+
+
+register_url_handlers()
 
 
 class LinkLost(OSError):
