@@ -34,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from capskin.link import transport  # noqa: F401  $CAPSKIN_SERIAL_HANDLERS, for every command's ports
+
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
