@@ -259,7 +259,17 @@ class PoseModelBank:
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
             & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
         )
-        fits.add(phi, phik, bins, cell, cc, w.astype(np.float64), slot, x)
+        wf = w.astype(np.float64)
+        w_local = wf
+        if self.basis.local_cells and cfg.local_above_weight < 1.0:
+            # a reading above the trusted fit by more than local_above_pf (a hand hovering below
+            # beta, which the paper learns) enters its local cell with a small weight, so a cell is
+            # not taken over by it while the polynomial, which spreads it over the pose range, learns it
+            own = fits.lc_n[np.arange(self.n_sensors), np.maximum(slot, 0)] >= max(cfg.min_seen, 1)
+            with np.errstate(invalid="ignore"):  # only where the cell itself already reads the level
+                high = ready_g & seen_g & (slot >= 0) & own & (c_safe - pred_g > cfg.local_above_pf)
+            w_local = np.where(high, wf * cfg.local_above_weight, wf)
+        fits.add(phi, phik, bins, cell, cc, wf, slot, x, w_local)
         self.i += 1
         return step
 

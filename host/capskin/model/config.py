@@ -64,6 +64,8 @@ class ModelConfig:
     direction_relax_rad: float = 0.15  # travel after a turn over which the direction state flips
     local_cell_rad: float = 0.0  # local cells this wide per joint correct the fit's level (0: none)
     local_cells: int = 4096  # most local cells per joint mask (each costs ~4 floats per sensor + X)
+    local_above_pf: float = 0.1  # a sample this far above the trusted fit ...
+    local_above_weight: float = 1.0  # ... enters its local cell with this weight (1: as any other)
     coverage_bins: int = 32  # bins over each joint's range for "has the model seen this pose"
     min_seen: int = 3  # samples in the pose's bin (or a neighbour) for the pose to count as seen
     combo_bins: int = 8  # joint-combination grid: cells per joint over a sensor's joints ("seen together")
@@ -92,6 +94,9 @@ class ModelConfig:
         if not (self.local_cell_rad >= 0 and math.isfinite(self.local_cell_rad)):
             raise ValueError(f"local_cell_rad must be finite and >= 0 (0: off), got {self.local_cell_rad!r}")
         _int_in("local_cells", self.local_cells, 1, MAX_LOCAL_CELLS)
+        _positive("local_above_pf", self.local_above_pf)
+        if not 0.0 <= self.local_above_weight <= 1.0:
+            raise ValueError(f"local_above_weight must be in 0..1, got {self.local_above_weight!r}")
         _int_in("coverage_bins", self.coverage_bins, 1, MAX_BINS)
         _int_at_least("min_seen", self.min_seen, 0)
         _int_in("combo_bins", self.combo_bins, 1, MAX_COMBO_BINS)

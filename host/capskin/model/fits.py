@@ -99,6 +99,7 @@ class GrowingFits:
         self._ring_bin = np.zeros((ring_len, n_joints), dtype=np.int64)
         self._ring_cell = np.zeros((ring_len, k), dtype=np.int64)
         self._ring_slot = np.full((ring_len, k), -1, dtype=np.int64)
+        self._ring_wl = np.zeros((ring_len, k))
         self._ring_x = np.zeros((ring_len, n_inputs))
         self._ring_pos = 0
         self.refresh = refresh if refresh > 0 else max(1, math.ceil(k / 256))
@@ -154,6 +155,7 @@ class GrowingFits:
         w: np.ndarray,
         slot: np.ndarray | None = None,
         x: np.ndarray | None = None,
+        w_local: np.ndarray | None = None,
     ) -> None:
         """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor) with weight
         w (1 learn, 0 skip); `slot` (K,) is each sensor's local cell (-1: none) and `x` the basis
@@ -162,10 +164,11 @@ class GrowingFits:
             slot = np.full(self.k, -1, dtype=np.int64)
         if x is None:
             x = np.zeros(self._ring_x.shape[1])
+        wl = w if w_local is None else w_local  # the local cells' weight (bank: a reading above the fit counts less)
         if np.any(w):
-            has = np.flatnonzero((slot >= 0) & (w != 0))
+            has = np.flatnonzero((slot >= 0) & (wl != 0))
             if has.size:
-                s_, w_ = slot[has], w[has]
+                s_, w_ = slot[has], wl[has]
                 self.lc_n[has, s_] += w_
                 self.lc_c[has, s_] += w_ * cc[has]
                 self.lc_x[has, s_] += w_[:, None] * x[None, :]
@@ -202,6 +205,7 @@ class GrowingFits:
             self._ring_bin[j] = bins
             self._ring_cell[j] = cell
             self._ring_slot[j] = slot
+            self._ring_wl[j] = wl
             self._ring_x[j] = x
             self._ring_pos = (j + 1) % self.ring_len
         self._refresh_some()
@@ -254,9 +258,10 @@ class GrowingFits:
                 st.hist[:, self._cols, self._ring_bin[j]] -= w[j][:, None]
                 st.cells[rows, self._ring_cell[j, idx]] -= w[j]
                 sl = self._ring_slot[j, idx]
-                has = np.flatnonzero((sl >= 0) & (w[j] != 0))
+                wlj = self._ring_wl[j, idx]
+                has = np.flatnonzero((sl >= 0) & (wlj != 0))
                 if has.size:  # fancy indexing copied lc_*: these rows are this split's own
-                    wj = w[j][has]
+                    wj = wlj[has]
                     st.lc_n[has, sl[has]] -= wj
                     st.lc_c[has, sl[has]] -= wj * self._ring_c[j, idx[has]]
                     st.lc_x[has, sl[has]] -= wj[:, None] * self._ring_x[j][None, :]
@@ -285,6 +290,7 @@ class GrowingFits:
         self.lc_c[idx] = 0.0
         self.lc_x[idx] = 0.0
         self._ring_w[:, idx] = 0.0
+        self._ring_wl[:, idx] = 0.0
 
     def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
         """Make the given statistics the growing fits of sensors idx (the kept fit resumes)."""
@@ -302,6 +308,7 @@ class GrowingFits:
         self.lc_c[idx] = st.lc_c
         self.lc_x[idx] = st.lc_x
         self._ring_w[:, idx] = 0.0
+        self._ring_wl[:, idx] = 0.0
 
     def _refresh_some(self) -> None:
         """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).
