@@ -164,7 +164,9 @@ class GrowingFits:
             slot = np.full(self.k, -1, dtype=np.int64)
         if x is None:
             x = np.zeros(self._ring_x.shape[1])
-        wl = w if w_local is None else w_local  # the local cells' weight (bank: a reading above the fit counts less)
+        wl = (
+            w if w_local is None else w_local
+        )  # the local cells' weight (bank: a reading above the fit counts less)
         if np.any(w):
             has = np.flatnonzero((slot >= 0) & (wl != 0))
             if has.size:
