@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from capskin.model import kernel as compiled
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
@@ -77,7 +78,10 @@ class PoseModelBank:
         sensor_links: Sequence[int] | None = None,
         joint_range_rad: np.ndarray | None = None,
         period_s: float | None = None,
+        kernel: str = "compiled",
     ) -> None:
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
         if n_sensors < 1 or n_joints < 1:
             raise ValueError(f"need >= 1 sensor and >= 1 joint, got {n_sensors} sensors, {n_joints} joints")
         cfg = config or ModelConfig()
@@ -141,6 +145,11 @@ class PoseModelBank:
         self._prev_t: float | None = None
         self.direction = np.zeros(nj)  # play-type direction state per joint (direction_terms)
         self._dir_q = np.full(nj, np.nan)  # the pose the direction state was last moved from
+        # the compiled per-frame path (model/kernel.py) covers the defaults; the opt-in local cells,
+        # velocity and direction terms run on the numpy path
+        opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
+        self._compiled = kernel == "compiled" and not opt_in
+        self._exps = np.ascontiguousarray(self.basis.exps)
 
     def update(
         self,
@@ -176,6 +185,8 @@ class PoseModelBank:
             raise ValueError(f"angles_rad has shape {q.shape}, expected ({self.n_joints},)")
         if cfg.velocity_terms and t_s is None:
             raise ValueError("velocity_terms needs t_s on every update")
+        if self._compiled:
+            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
@@ -270,6 +281,67 @@ class PoseModelBank:
                 high = ready_g & seen_g & (slot >= 0) & own & (c_safe - pred_g > cfg.local_above_pf)
             w_local = np.where(high, wf * cfg.local_above_weight, wf)
         fits.add(phi, phik, bins, cell, cc, wf, slot, x, w_local)
+        self.i += 1
+        return step
+
+    def _update_compiled(
+        self,
+        c: np.ndarray,
+        q: np.ndarray,
+        learn: bool | np.ndarray,
+        hold_above_pf: float | np.ndarray | None,
+        release: np.ndarray | None,
+        hold_candidate: np.ndarray | None,
+    ) -> ModelStep:
+        """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
+        cfg, b, fits, k = self.config, self.basis, self.fits, self.n_sensors
+        c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
+        phi, u = np.empty(self.n_terms), np.empty(self.n_joints)
+        bins, cell, cc = np.empty(self.n_joints, np.int64), np.empty(k, np.int64), np.empty(k)
+        fout, iout, bout = np.empty((6, k)), np.empty((6, k), np.int64), np.empty((6, k), np.bool_)
+        use_hold = hold_above_pf is not None
+        hold = _per_sensor(0.0 if hold_above_pf is None else hold_above_pf, k, np.float64)
+        wait = _per_sensor(False if hold_candidate is None else hold_candidate, k, np.bool_)
+        pose_ok, busy = compiled.evaluate(
+            c, q, b.lo_rad, b.span_rad, self._exps, b.degree, fits.tmask, b.bins, b.combo_bins,
+            b.n_cells, b._cell_w, b.joint_masks, cfg.c_limit_pf, cfg.beta_pf, cfg.min_seen, self.n_min,
+            self.c0_pf, self._has_c0, self.split, self.gap, self.score_old, self.score_new,
+            self.score_draw, self.theta_old, self.old.n, self.old.hist, self.old.cells, fits.theta,
+            fits.n, fits.hist, fits.cells, hold, use_hold, wait, cfg.gamma, phi, u, bins, cell, cc,
+            fout, iout, bout,
+        )  # fmt: skip
+        step = ModelStep(
+            ref_pf=fout[compiled.F_REF],
+            candidate_pf=fout[compiled.F_CAND],
+            valid=bout[compiled.B_VALID],
+            ready=bout[compiled.B_READY],
+            seen=bout[compiled.B_SEEN],
+            arbitrating=bout[compiled.B_ARB],
+            n_fit=iout[compiled.I_N_FIT],
+            n_candidate=iout[compiled.I_N_CAND],
+            score_old=iout[compiled.I_SCORE_OLD],
+            score_new=iout[compiled.I_SCORE_NEW],
+            score_draw=iout[compiled.I_SCORE_DRAW],
+            event=np.zeros(k, dtype=np.int8),
+            pose_ok=bool(pose_ok),
+            above=bout[compiled.B_ABOVE],
+        )
+        if busy:
+            self._transitions(bout[compiled.B_TRIG], step.event)
+        w = np.empty(k)
+        learn_k = _per_sensor(learn, k, np.bool_)
+        release_k = _per_sensor(True if release is None else release, k, np.bool_)
+        anyw, mixed = compiled.learn_weights(step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w)
+        if mixed:
+            fits._split_mixed(w)
+        ng = fits._index() if anyw else 0
+        fits._ring_pos = compiled.add(
+            phi, fits.tmask, bins, cell, cc, w, anyw, u, ng, fits.g, fits.gc, fits.gs, fits.gpinv,
+            fits.gmask, fits.rc, fits.theta, fits.n, fits.hist, fits.cells, fits._ring_phi, fits._ring_w,
+            fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x,
+            fits._ring_pos,
+        )  # fmt: skip
+        fits._refresh_some()
         self.i += 1
         return step
 
@@ -411,4 +483,11 @@ class PoseModelBank:
         self.basis.rebuild_local_index()
 
 
-_NOT_STATE = ("config", "basis._local_groups", "basis._local_index")
+_NOT_STATE = ("config", "basis._local_groups", "basis._local_index", "_compiled", "_exps")
+KERNELS = ("compiled", "numpy")
+
+
+def _per_sensor(value: object, k: int, dtype: type) -> np.ndarray:
+    """A flag or value for all sensors or one per sensor, as a contiguous (k,) array."""
+    a = np.asarray(value, dtype=dtype)
+    return a if a.shape == (k,) and a.flags.c_contiguous else np.ascontiguousarray(np.broadcast_to(a, (k,)))

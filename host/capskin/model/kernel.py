@@ -1,0 +1,348 @@
+"""The pose model bank's per-frame hot path, compiled (numba): one pass per stage over all sensors.
+
+`PoseModelBank.update` with the numpy path costs ~100 small numpy calls per frame, almost all call
+overhead at a few sensors. These kernels do the same arithmetic over the bank's preallocated state:
+
+* `evaluate`: pose scaling, Legendre-product features, predictions of both fits, the coverage
+  `seen` check, eq. (11) trigger, eqs. (14)-(22) scores, the step's per-sensor fields;
+* `learn_weights`: which sensors learn this frame, and whether a group's members disagree (then
+  `GrowingFits._split_mixed`, numpy, regroups them first);
+* `add`: the grouped recursive least-squares update (rank-1 update of each group's symmetric
+  inverse, one pass over its upper half), statistics, coverage counts, and the ring.
+
+Rare transitions (trigger, kept/adopted/draw, regrouping, exact re-solves) stay in numpy. The
+opt-in inputs `local_cell_rad`, `velocity_terms` and `direction_terms` are not covered: the bank
+uses its numpy path when any is on. Compiled on first call and cached on disk (`cache=True`, as
+protocol/batch.py), so a fresh process pays the compile once per machine.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# Column indices of the float and integer step outputs (one (6, K) and one (6, K) array per frame)
+F_REF, F_CAND, F_D_OLD, F_D_NEW, F_PRED_G, F_PRED_O = range(6)
+I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
+B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG = range(6)
+
+
+@numba.njit(cache=True)
+def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # noqa: ANN001, ANN202
+    """fits.seen for sensor k (same rules: own bin or both neighbours, and a near combination cell)."""
+    nb = hist.shape[2]
+    for j in range(bins.shape[0]):
+        if not joint_mask[k, j]:
+            continue
+        b = bins[j]
+        own = hist[k, j, b] >= min_seen
+        left = hist[k, j, max(b - 1, 0)] >= min_seen
+        right = hist[k, j, min(b + 1, nb - 1)] >= min_seen
+        between = left and right and b > 0 and b < nb - 1
+        if not ((own or between) and inside[j]):
+            return False
+    for m in range(n_near):
+        if cells[k, near[k, m]] >= min_seen:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state passed flat
+    c,
+    q,
+    lo_rad,
+    span_rad,
+    exps,
+    degree,
+    tmask,
+    n_bins,
+    combo_bins,
+    n_cells,
+    cell_w,
+    joint_masks,
+    c_limit_pf,
+    beta_pf,
+    min_seen,
+    n_min,
+    c0_pf,
+    has_c0,
+    split,
+    gap,
+    score_old,
+    score_new,
+    score_draw,
+    theta_old,
+    old_n,
+    old_hist,
+    old_cells,
+    theta,
+    n,
+    hist,
+    cells,
+    hold_above_pf,
+    use_hold_above,
+    hold_candidate,
+    gamma,
+    phi,
+    u,
+    bins,
+    cell,
+    cc,
+    fout,
+    iout,
+    bout,
+):
+    """One frame's judgement for all sensors; updates c0 and the scores in place.
+
+    Writes phi, u, bins, cell (per sensor), cc (centred learnt value) and the step outputs (fout,
+    iout, bout rows, see F_/I_/B_). Returns (pose_ok, whether `_transitions` has anything to do).
+    """
+    k_n, nj = c.shape[0], q.shape[0]
+    p_n = phi.shape[0]
+    pose_ok = True
+    for j in range(nj):
+        if not np.isfinite(q[j]):
+            pose_ok = False
+    inside = np.zeros(nj, dtype=np.bool_)
+    cb = np.zeros(nj, dtype=np.int64)
+    step = np.zeros(nj, dtype=np.int64)
+    n_near = 1
+    near = np.zeros((k_n, nj + 1), dtype=np.int64)
+    if pose_ok:
+        n_near = nj + 1
+        table = np.empty((nj, degree + 1))
+        for j in range(nj):
+            x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
+            inside[j] = abs(x) <= 1.0
+            x = min(max(x, -1.0), 1.0)
+            u[j] = x
+            bins[j] = min(np.int64(0.5 * (x + 1.0) * n_bins), n_bins - 1)
+            xc = 0.5 * (x + 1.0) * combo_bins
+            cb[j] = min(np.int64(xc), combo_bins - 1)
+            frac = xc - cb[j]
+            s = 0
+            if frac < 0.25 and cb[j] > 0:
+                s = -1
+            if frac > 0.75 and cb[j] < combo_bins - 1:
+                s = 1
+            step[j] = s
+            table[j, 0] = 1.0
+            if degree >= 1:
+                table[j, 1] = x
+            for d in range(1, degree):
+                table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+        for t in range(exps.shape[0]):
+            v = table[0, exps[t, 0]]
+            for j in range(1, nj):
+                v *= table[j, exps[t, j]]
+            phi[t] = v
+        for k in range(k_n):
+            own = 0
+            for j in range(nj):
+                own += cell_w[k, j] * cb[j]
+            own %= n_cells
+            near[k, 0] = own
+            for j in range(nj):
+                near[k, j + 1] = (own + cell_w[k, j] * step[j]) % n_cells
+            cell[k] = own
+    else:
+        for t in range(p_n):
+            phi[t] = 0.0
+        for j in range(nj):
+            u[j] = 0.0
+            bins[j] = 0
+        for k in range(k_n):
+            cell[k] = 0
+    busy = False
+    for k in range(k_n):
+        ck = c[k]
+        valid = pose_ok and np.isfinite(ck) and abs(ck) <= c_limit_pf
+        if valid and not has_c0[k]:
+            c0_pf[k] = ck
+            has_c0[k] = True
+        c0 = c0_pf[k]
+        cc[k] = ck - c0 if valid else 0.0
+        c_safe = ck if valid else c0
+        dot_g = 0.0
+        dot_o = 0.0
+        for t in range(p_n):
+            f = phi[t] * tmask[k, t]
+            dot_g += f * theta[k, t]
+            dot_o += f * theta_old[k, t]
+        pred_g = c0 + dot_g + 0.0
+        pred_o = c0 + dot_o
+        seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        sp = split[k]
+        seen_o = sp and _seen(old_hist, old_cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        ready_g = n[k] >= n_min
+        trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
+        above = False
+        if use_hold_above:
+            above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
+            above = above and (c_safe - pred_g > hold_above_pf[k])
+        growing = sp and gap[k] == 0 and n[k] >= 1
+        scoring = growing and valid and not hold_candidate[k]
+        d_old = abs(pred_o - c_safe)
+        d_new = abs(pred_g - c_safe)
+        if scoring:
+            inc_o = d_new > d_old and beta_pf > d_old
+            inc_n = d_old > d_new and beta_pf > d_new
+            if inc_o:
+                score_old[k] += 1
+            elif inc_n:
+                score_new[k] += 1
+            else:
+                score_draw[k] += 1
+        ref = pred_o if sp else pred_g
+        fout[F_REF, k] = ref
+        fout[F_CAND, k] = pred_g if growing else ref
+        fout[F_D_OLD, k] = d_old
+        fout[F_D_NEW, k] = d_new
+        fout[F_PRED_G, k] = pred_g
+        fout[F_PRED_O, k] = pred_o
+        bout[B_VALID, k] = valid
+        bout[B_READY, k] = (old_n[k] >= n_min) if sp else ready_g
+        bout[B_SEEN, k] = seen_o if sp else seen_g
+        bout[B_ARB, k] = sp
+        bout[B_ABOVE, k] = above
+        bout[B_TRIG, k] = trig
+        iout[I_N_FIT, k] = np.int64(old_n[k] if sp else n[k])
+        iout[I_N_CAND, k] = np.int64(n[k]) if (sp and gap[k] == 0) else 0
+        iout[I_SCORE_OLD, k] = score_old[k]
+        iout[I_SCORE_NEW, k] = score_new[k]
+        iout[I_SCORE_DRAW, k] = score_draw[k]
+        iout[I_EVENT, k] = 0
+        if trig or (sp and gap[k] > 0) or score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma:
+            busy = True
+    return pose_ok, busy
+
+
+@numba.njit(cache=True)
+def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN001, ANN201
+    """w = valid & not waiting for i_e^+ & learn & not (above & not release), as 0/1 floats.
+
+    Returns (any sensor learns, some group has members that learn and members that do not)."""
+    k_n = valid.shape[0]
+    size = np.zeros(k_n, dtype=np.int64)
+    wsum = np.zeros(k_n)
+    anyw = False
+    for k in range(k_n):
+        ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
+        w[k] = 1.0 if ok else 0.0
+        anyw = anyw or ok
+        size[g[k]] += 1
+        wsum[g[k]] += w[k]
+    mixed = False
+    for i in range(k_n):
+        if wsum[i] > 0 and wsum[i] < size[i]:
+            mixed = True
+    return anyw, mixed
+
+
+@numba.njit(cache=True)
+def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
+    phi,
+    tmask,
+    bins,
+    cell,
+    cc,
+    w,
+    anyw,
+    u,
+    ng,
+    g,
+    gc,
+    gs,
+    gpinv,
+    gmask,
+    rc,
+    theta,
+    n,
+    hist,
+    cells,
+    ring_phi,
+    ring_w,
+    ring_c,
+    ring_bin,
+    ring_cell,
+    ring_slot,
+    ring_wl,
+    ring_x,
+    ring_pos,
+):
+    """GrowingFits.add for one frame without local cells; groups must be compact (`_index`).
+
+    Per group: u = Pinv phi_g, Pinv -= u u^T / (1 + phi_g . u) over the upper half, mirrored; per
+    sensor: theta += u * (c - phi_k . theta) / (1 + phi_g . u) (recursive ridge least squares).
+    Returns the ring's next position.
+    """
+    k_n, p_n = tmask.shape
+    if anyw:
+        for a in range(p_n):
+            for b in range(p_n):
+                gc[a, b] += phi[a] * phi[b]
+        wg = np.zeros(ng)
+        for k in range(k_n):
+            wg[g[k]] = w[k]
+        ug = np.zeros((ng, p_n))
+        scale = np.zeros(ng)
+        ph = np.empty(p_n)
+        for i in range(ng):
+            if wg[i] == 0.0:  # excluded samples stay out of G = gc - gs
+                for a in range(p_n):
+                    for b in range(p_n):
+                        gs[i, a, b] += phi[a] * phi[b]
+                continue
+            for a in range(p_n):
+                ph[a] = phi[a] * gmask[i, a]
+            den = 1.0
+            for a in range(p_n):
+                v = 0.0
+                for b in range(p_n):
+                    v += gpinv[i, a, b] * ph[b]
+                ug[i, a] = v
+                den += ph[a] * v
+            s = wg[i] / den
+            scale[i] = s
+            for a in range(p_n):
+                ua = ug[i, a] * s
+                for b in range(a, p_n):
+                    d = ua * ug[i, b]
+                    gpinv[i, a, b] -= d
+                    if b != a:
+                        gpinv[i, b, a] -= d
+        for k in range(k_n):
+            wk = w[k]
+            gi = g[k]
+            wc = wk * cc[k]
+            err = cc[k]
+            for a in range(p_n):
+                f = phi[a] * tmask[k, a]
+                rc[k, a] += f * wc
+                err -= f * theta[k, a]
+            if wg[gi] != 0.0:
+                se = scale[gi] * err
+                for a in range(p_n):
+                    theta[k, a] += ug[gi, a] * se
+            n[k] += wk
+            for j in range(bins.shape[0]):
+                hist[k, j, bins[j]] += wk
+            cells[k, cell[k]] += wk
+    r_n = ring_w.shape[0]
+    if r_n:
+        j = ring_pos
+        for a in range(p_n):
+            ring_phi[j, a] = phi[a]
+        for k in range(k_n):
+            ring_w[j, k] = w[k]
+            ring_c[j, k] = cc[k]
+            ring_cell[j, k] = cell[k]
+            ring_slot[j, k] = -1
+            ring_wl[j, k] = w[k]
+        for a in range(bins.shape[0]):
+            ring_bin[j, a] = bins[a]
+        for a in range(ring_x.shape[1]):
+            ring_x[j, a] = u[a]
+        return (j + 1) % r_n
+    return ring_pos
