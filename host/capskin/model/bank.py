@@ -331,7 +331,9 @@ class PoseModelBank:
         w = np.empty(k)
         learn_k = _per_sensor(learn, k, np.bool_)
         release_k = _per_sensor(True if release is None else release, k, np.bool_)
-        anyw, mixed = compiled.learn_weights(step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w)
+        anyw, mixed = compiled.learn_weights(
+            step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w
+        )
         if mixed:
             fits._split_mixed(w)
         ng = fits._index() if anyw else 0
@@ -341,7 +343,7 @@ class PoseModelBank:
             fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x,
             fits._ring_pos,
         )  # fmt: skip
-        fits._refresh_some()
+        fits._refresh_some(compiled=True)
         self.i += 1
         return step
 
@@ -489,5 +491,7 @@ KERNELS = ("compiled", "numpy")
 
 def _per_sensor(value: object, k: int, dtype: type) -> np.ndarray:
     """A flag or value for all sensors or one per sensor, as a contiguous (k,) array."""
+    if isinstance(value, bool | int | float):
+        return np.full(k, value, dtype=dtype)
     a = np.asarray(value, dtype=dtype)
     return a if a.shape == (k,) and a.flags.c_contiguous else np.ascontiguousarray(np.broadcast_to(a, (k,)))

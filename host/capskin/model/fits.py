@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from capskin.model import kernel
 from capskin.model.state import StateValue, load_object_state, object_state
 
 
@@ -312,19 +313,23 @@ class GrowingFits:
         self._ring_w[:, idx] = 0.0
         self._ring_wl[:, idx] = 0.0
 
-    def _refresh_some(self) -> None:
+    def _refresh_some(self, compiled: bool = False) -> None:
         """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).
 
         Every 16th frame, 16 x `refresh` sensors: one batched inverse per group among them amortises
-        numpy's call overhead; the group's shared inverse is replaced by the exact one.
+        numpy's call overhead; the group's shared inverse is replaced by the exact one. `compiled`:
+        by Cholesky in model/kernel.py (numpy's `inv` where a matrix is not positive definite).
         """
         self._tick = (self._tick + 1) % 16
         if self._tick:
             return
         lo = self._cursor
         step = 16 * self.refresh
-        idx = np.arange(lo, min(lo + step, self.k))
+        hi = min(lo + step, self.k)
         self._cursor = 0 if lo + step >= self.k else lo + step
+        if compiled and kernel.refresh(lo, hi, self.g, self.gc, self.gs, self.tmask, self.ridge, self.gpinv):
+            return
+        idx = np.arange(lo, hi)
         groups, rep, pos = np.unique(self.g[idx], return_index=True, return_inverse=True)
         _, inv = self.solve(idx[rep], self.window(idx[rep]))
         self.gpinv[groups] = inv

@@ -213,7 +213,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         iout[I_SCORE_NEW, k] = score_new[k]
         iout[I_SCORE_DRAW, k] = score_draw[k]
         iout[I_EVENT, k] = 0
-        if trig or (sp and gap[k] > 0) or score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma:
+        won = score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma
+        if trig or (sp and gap[k] > 0) or won:
             busy = True
     return pose_ok, busy
 
@@ -346,3 +347,64 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
             ring_x[j, a] = u[a]
         return (j + 1) % r_n
     return ring_pos
+
+
+@numba.njit(cache=True)
+def spd_inverse(a, out):  # noqa: ANN001, ANN201
+    """out = a^-1 for a symmetric positive definite a, by Cholesky (a = L L^T, then L^-T L^-1).
+
+    Returns False (out untouched) if a is not positive definite to working precision."""
+    p_n = a.shape[0]
+    low = np.zeros((p_n, p_n))
+    for j in range(p_n):
+        d = a[j, j]
+        for m in range(j):
+            d -= low[j, m] * low[j, m]
+        if not d > 0.0:
+            return False
+        low[j, j] = np.sqrt(d)
+        for i in range(j + 1, p_n):
+            v = a[i, j]
+            for m in range(j):
+                v -= low[i, m] * low[j, m]
+            low[i, j] = v / low[j, j]
+    inv_low = np.zeros((p_n, p_n))  # L^-1, lower triangular
+    for j in range(p_n):
+        inv_low[j, j] = 1.0 / low[j, j]
+        for i in range(j + 1, p_n):
+            v = 0.0
+            for m in range(j, i):
+                v -= low[i, m] * inv_low[m, j]
+            inv_low[i, j] = v / low[i, i]
+    for i in range(p_n):  # a^-1 = L^-T L^-1, upper half then mirrored
+        for j in range(i, p_n):
+            v = 0.0
+            for m in range(j, p_n):
+                v += inv_low[m, i] * inv_low[m, j]
+            out[i, j] = v
+            out[j, i] = v
+    return True
+
+
+@numba.njit(cache=True)
+def refresh(lo, hi, g, gc, gs, tmask, ridge, gpinv):  # noqa: ANN001, ANN201
+    """GrowingFits._refresh_some's exact re-solve: each group among sensors lo..hi-1 gets the exact
+    (G + ridge I)^-1 of its window (its first member's mask). Returns False if one is not positive
+    definite (the caller then re-solves those sensors in numpy)."""
+    k_n, p_n = tmask.shape
+    done = np.zeros(gpinv.shape[0], dtype=np.bool_)
+    a = np.empty((p_n, p_n))
+    out = np.empty((p_n, p_n))
+    for k in range(lo, hi):
+        gi = g[k]
+        if done[gi]:
+            continue
+        done[gi] = True
+        for i in range(p_n):
+            for j in range(p_n):
+                a[i, j] = (gc[i, j] - gs[gi, i, j]) * tmask[k, i] * tmask[k, j]
+            a[i, i] += ridge
+        if not spd_inverse(a, out):
+            return False
+        gpinv[gi] = out
+    return True
