@@ -150,6 +150,11 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
+        self._fpar = np.array([cfg.c_limit_pf, cfg.beta_pf])
+        degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
+        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma)
+        self._ipar = np.array(ipar, dtype=np.int64)
+        self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
 
     def update(
         self,
@@ -294,23 +299,27 @@ class PoseModelBank:
         hold_candidate: np.ndarray | None,
     ) -> ModelStep:
         """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
-        cfg, b, fits, k = self.config, self.basis, self.fits, self.n_sensors
+        b, fits, k = self.basis, self.fits, self.n_sensors
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
-        phi, u = np.empty(self.n_terms), np.empty(self.n_joints)
-        bins, cell, cc = np.empty(self.n_joints, np.int64), np.empty(k, np.int64), np.empty(k)
-        fout, iout, bout = np.empty((6, k)), np.empty((6, k), np.int64), np.empty((6, k), np.bool_)
+        fbuf, ibuf, bout = compiled.buffers(k, self.n_terms, self.n_joints)
         use_hold = hold_above_pf is not None
-        hold = _per_sensor(0.0 if hold_above_pf is None else hold_above_pf, k, np.float64)
-        wait = _per_sensor(False if hold_candidate is None else hold_candidate, k, np.bool_)
-        pose_ok, busy = compiled.evaluate(
-            c, q, b.lo_rad, b.span_rad, self._exps, b.degree, fits.tmask, b.bins, b.combo_bins,
-            b.n_cells, b._cell_w, b.joint_masks, cfg.c_limit_pf, cfg.beta_pf, cfg.min_seen, self.n_min,
-            self.c0_pf, self._has_c0, self.split, self.gap, self.score_old, self.score_new,
-            self.score_draw, self.theta_old, self.old.n, self.old.hist, self.old.cells, fits.theta,
-            fits.n, fits.hist, fits.cells, hold, use_hold, wait, cfg.gamma, phi, u, bins, cell, cc,
-            fout, iout, bout,
+        hold = self._per_sensor(0.0 if hold_above_pf is None else hold_above_pf, np.float64)
+        wait = self._per_sensor(False if hold_candidate is None else hold_candidate, np.bool_)
+        learn_k = self._per_sensor(learn, np.bool_)
+        release_k = self._per_sensor(True if release is None else release, np.bool_)
+        o = self.old
+        pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
+            c, q, self._fpar, self._ipar, b.lo_rad, b.span_rad, self._exps, fits.tmask, b._cell_w,
+            b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
+            self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
+            fits.n, fits.hist, fits.cells, hold, use_hold, wait, learn_k, release_k, fits.g, fbuf,
+            ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs, fits.gpinv, fits.gmask, fits.rc,
+            fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell,
+            fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
         )  # fmt: skip
-        step = ModelStep(
+        fout = fbuf[: 6 * k].reshape(6, k)
+        iout = ibuf[: 6 * k].reshape(6, k)
+        step = _step(
             ref_pf=fout[compiled.F_REF],
             candidate_pf=fout[compiled.F_CAND],
             valid=bout[compiled.B_VALID],
@@ -326,14 +335,18 @@ class PoseModelBank:
             pose_ok=bool(pose_ok),
             above=bout[compiled.B_ABOVE],
         )
-        if busy:
+        if ring_pos >= 0:  # learnt by `evaluate` already
+            fits._ring_pos = ring_pos
+            fits._refresh_some(compiled=True)
+            self.i += 1
+            return step
+        _, phi, u, cc, w = compiled.float_views(fbuf, k, self.n_terms, self.n_joints)
+        _, bins, cell = compiled.int_views(ibuf, k, self.n_joints)
+        if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
             self._transitions(bout[compiled.B_TRIG], step.event)
-        w = np.empty(k)
-        learn_k = _per_sensor(learn, k, np.bool_)
-        release_k = _per_sensor(True if release is None else release, k, np.bool_)
-        anyw, mixed = compiled.learn_weights(
-            step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w
-        )
+            anyw, mixed = compiled.learn_weights(
+                step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w
+            )
         if mixed:
             fits._split_mixed(w)
         ng = fits._index() if anyw else 0
@@ -346,6 +359,19 @@ class PoseModelBank:
         fits._refresh_some(compiled=True)
         self.i += 1
         return step
+
+    def _per_sensor(self, value: object, dtype: type) -> np.ndarray:
+        """`_per_sensor` for the kernels; a plain scalar's (k,) array is made once and reused
+        (the kernels only read these)."""
+        if not isinstance(value, bool | int | float):
+            return _per_sensor(value, self.n_sensors, dtype)
+        key = (value, np.dtype(dtype).char)
+        got = self._scalar_arrays.get(key)
+        if got is None:
+            if len(self._scalar_arrays) > 16:
+                self._scalar_arrays.clear()
+            got = self._scalar_arrays[key] = np.full(self.n_sensors, value, dtype=dtype)
+        return got
 
     def _local(
         self,
@@ -407,11 +433,12 @@ class PoseModelBank:
         fits.reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
         t = np.flatnonzero(trig)
         if t.size:  # eqs. (12)-(13): freeze f_{k;i_s,i_e^-}, open the split
-            st = fits.split_off(t)
-            self.theta_old[t], _ = fits.solve(t, st)
-            self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
-            self.old.cells[t] = st.cells
-            self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
+            if not (self._compiled and self._split_off_compiled(t)):
+                st = fits.split_off(t)
+                self.theta_old[t], _ = fits.solve(t, st)
+                self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
+                self.old.cells[t] = st.cells
+                self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -450,6 +477,15 @@ class PoseModelBank:
             self._clear_scores(draw)
             event[draw] = EVENT_DRAW
 
+    def _split_off_compiled(self, t: np.ndarray) -> bool:
+        """The frozen fits of sensors t by the compiled kernel (Cholesky solve); False: not done."""
+        f, o = self.fits, self.old
+        return compiled.split_off_solve(
+            t, f.g, f.gc, f.gs, f.rc, f.rs, f.n, f.hist, f.cells, f.tmask, f.ridge, f._ring_phi,
+            f._ring_w, f._ring_c, f._ring_bin, f._ring_cell, o.gd, o.r, o.n, o.hist, o.cells,
+            self.theta_old,
+        )  # fmt: skip
+
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0
         self.score_new[idx] = 0
@@ -485,13 +521,28 @@ class PoseModelBank:
         self.basis.rebuild_local_index()
 
 
-_NOT_STATE = ("config", "basis._local_groups", "basis._local_index", "_compiled", "_exps")
+_NOT_STATE = (
+    "config",
+    "basis._local_groups",
+    "basis._local_index",
+    "_compiled",
+    "_exps",
+    "_scalar_arrays",
+    "_fpar",
+    "_ipar",
+)
 KERNELS = ("compiled", "numpy")
+
+
+def _step(**fields: object) -> ModelStep:
+    """A ModelStep without the frozen dataclass' per-field object.__setattr__ (a few us per frame,
+    a third of the compiled path at one sensor); the same fields, all given."""
+    step = object.__new__(ModelStep)
+    step.__dict__.update(fields)
+    return step
 
 
 def _per_sensor(value: object, k: int, dtype: type) -> np.ndarray:
     """A flag or value for all sensors or one per sensor, as a contiguous (k,) array."""
-    if isinstance(value, bool | int | float):
-        return np.full(k, value, dtype=dtype)
     a = np.asarray(value, dtype=dtype)
     return a if a.shape == (k,) and a.flags.c_contiguous else np.ascontiguousarray(np.broadcast_to(a, (k,)))

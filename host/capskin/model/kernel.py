@@ -27,6 +27,47 @@ I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
 B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG = range(6)
 
 
+def buffers(k: int, p: int, nj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One frame's fresh output buffers for `evaluate`: floats, integers, flags."""
+    return np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64), np.empty((6, k), np.bool_)
+
+
+@numba.njit(cache=True)
+def _fviews(fbuf, k, p, nj):  # noqa: ANN001, ANN202
+    """fout (6, K), phi (P), u (L), cc (K), w (K) in the float buffer (also `float_views`)."""
+    o = 6 * k
+    return (
+        fbuf[:o].reshape((6, k)),
+        fbuf[o : o + p],
+        fbuf[o + p : o + p + nj],
+        fbuf[o + p + nj : o + p + nj + k],
+        fbuf[o + p + nj + k : o + p + nj + 2 * k],
+    )
+
+
+@numba.njit(cache=True)
+def _iviews(ibuf, k, nj):  # noqa: ANN001, ANN202
+    """iout (6, K), bins (L), cell (K) in the integer buffer."""
+    o = 6 * k
+    return ibuf[:o].reshape((6, k)), ibuf[o : o + nj], ibuf[o + nj : o + nj + k]
+
+
+def float_views(fbuf: np.ndarray, k: int, p: int, nj: int) -> tuple[np.ndarray, ...]:
+    o = 6 * k
+    return (
+        fbuf[:o].reshape(6, k),
+        fbuf[o : o + p],
+        fbuf[o + p : o + p + nj],
+        fbuf[o + p + nj : o + p + nj + k],
+        fbuf[o + p + nj + k :],
+    )
+
+
+def int_views(ibuf: np.ndarray, k: int, nj: int) -> tuple[np.ndarray, ...]:
+    o = 6 * k
+    return ibuf[:o].reshape(6, k), ibuf[o : o + nj], ibuf[o + nj :]
+
+
 @numba.njit(cache=True)
 def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # noqa: ANN001, ANN202
     """fits.seen for sensor k (same rules: own bin or both neighbours, and a near combination cell)."""
@@ -45,178 +86,6 @@ def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # 
         if cells[k, near[k, m]] >= min_seen:
             return True
     return False
-
-
-@numba.njit(cache=True)
-def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state passed flat
-    c,
-    q,
-    lo_rad,
-    span_rad,
-    exps,
-    degree,
-    tmask,
-    n_bins,
-    combo_bins,
-    n_cells,
-    cell_w,
-    joint_masks,
-    c_limit_pf,
-    beta_pf,
-    min_seen,
-    n_min,
-    c0_pf,
-    has_c0,
-    split,
-    gap,
-    score_old,
-    score_new,
-    score_draw,
-    theta_old,
-    old_n,
-    old_hist,
-    old_cells,
-    theta,
-    n,
-    hist,
-    cells,
-    hold_above_pf,
-    use_hold_above,
-    hold_candidate,
-    gamma,
-    phi,
-    u,
-    bins,
-    cell,
-    cc,
-    fout,
-    iout,
-    bout,
-):
-    """One frame's judgement for all sensors; updates c0 and the scores in place.
-
-    Writes phi, u, bins, cell (per sensor), cc (centred learnt value) and the step outputs (fout,
-    iout, bout rows, see F_/I_/B_). Returns (pose_ok, whether `_transitions` has anything to do).
-    """
-    k_n, nj = c.shape[0], q.shape[0]
-    p_n = phi.shape[0]
-    pose_ok = True
-    for j in range(nj):
-        if not np.isfinite(q[j]):
-            pose_ok = False
-    inside = np.zeros(nj, dtype=np.bool_)
-    cb = np.zeros(nj, dtype=np.int64)
-    step = np.zeros(nj, dtype=np.int64)
-    n_near = 1
-    near = np.zeros((k_n, nj + 1), dtype=np.int64)
-    if pose_ok:
-        n_near = nj + 1
-        table = np.empty((nj, degree + 1))
-        for j in range(nj):
-            x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
-            inside[j] = abs(x) <= 1.0
-            x = min(max(x, -1.0), 1.0)
-            u[j] = x
-            bins[j] = min(np.int64(0.5 * (x + 1.0) * n_bins), n_bins - 1)
-            xc = 0.5 * (x + 1.0) * combo_bins
-            cb[j] = min(np.int64(xc), combo_bins - 1)
-            frac = xc - cb[j]
-            s = 0
-            if frac < 0.25 and cb[j] > 0:
-                s = -1
-            if frac > 0.75 and cb[j] < combo_bins - 1:
-                s = 1
-            step[j] = s
-            table[j, 0] = 1.0
-            if degree >= 1:
-                table[j, 1] = x
-            for d in range(1, degree):
-                table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
-        for t in range(exps.shape[0]):
-            v = table[0, exps[t, 0]]
-            for j in range(1, nj):
-                v *= table[j, exps[t, j]]
-            phi[t] = v
-        for k in range(k_n):
-            own = 0
-            for j in range(nj):
-                own += cell_w[k, j] * cb[j]
-            own %= n_cells
-            near[k, 0] = own
-            for j in range(nj):
-                near[k, j + 1] = (own + cell_w[k, j] * step[j]) % n_cells
-            cell[k] = own
-    else:
-        for t in range(p_n):
-            phi[t] = 0.0
-        for j in range(nj):
-            u[j] = 0.0
-            bins[j] = 0
-        for k in range(k_n):
-            cell[k] = 0
-    busy = False
-    for k in range(k_n):
-        ck = c[k]
-        valid = pose_ok and np.isfinite(ck) and abs(ck) <= c_limit_pf
-        if valid and not has_c0[k]:
-            c0_pf[k] = ck
-            has_c0[k] = True
-        c0 = c0_pf[k]
-        cc[k] = ck - c0 if valid else 0.0
-        c_safe = ck if valid else c0
-        dot_g = 0.0
-        dot_o = 0.0
-        for t in range(p_n):
-            f = phi[t] * tmask[k, t]
-            dot_g += f * theta[k, t]
-            dot_o += f * theta_old[k, t]
-        pred_g = c0 + dot_g + 0.0
-        pred_o = c0 + dot_o
-        seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
-        sp = split[k]
-        seen_o = sp and _seen(old_hist, old_cells, k, bins, inside, joint_masks, min_seen, near, n_near)
-        ready_g = n[k] >= n_min
-        trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
-        above = False
-        if use_hold_above:
-            above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
-            above = above and (c_safe - pred_g > hold_above_pf[k])
-        growing = sp and gap[k] == 0 and n[k] >= 1
-        scoring = growing and valid and not hold_candidate[k]
-        d_old = abs(pred_o - c_safe)
-        d_new = abs(pred_g - c_safe)
-        if scoring:
-            inc_o = d_new > d_old and beta_pf > d_old
-            inc_n = d_old > d_new and beta_pf > d_new
-            if inc_o:
-                score_old[k] += 1
-            elif inc_n:
-                score_new[k] += 1
-            else:
-                score_draw[k] += 1
-        ref = pred_o if sp else pred_g
-        fout[F_REF, k] = ref
-        fout[F_CAND, k] = pred_g if growing else ref
-        fout[F_D_OLD, k] = d_old
-        fout[F_D_NEW, k] = d_new
-        fout[F_PRED_G, k] = pred_g
-        fout[F_PRED_O, k] = pred_o
-        bout[B_VALID, k] = valid
-        bout[B_READY, k] = (old_n[k] >= n_min) if sp else ready_g
-        bout[B_SEEN, k] = seen_o if sp else seen_g
-        bout[B_ARB, k] = sp
-        bout[B_ABOVE, k] = above
-        bout[B_TRIG, k] = trig
-        iout[I_N_FIT, k] = np.int64(old_n[k] if sp else n[k])
-        iout[I_N_CAND, k] = np.int64(n[k]) if (sp and gap[k] == 0) else 0
-        iout[I_SCORE_OLD, k] = score_old[k]
-        iout[I_SCORE_NEW, k] = score_new[k]
-        iout[I_SCORE_DRAW, k] = score_draw[k]
-        iout[I_EVENT, k] = 0
-        won = score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma
-        if trig or (sp and gap[k] > 0) or won:
-            busy = True
-    return pose_ok, busy
 
 
 @numba.njit(cache=True)
@@ -350,12 +219,207 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
 
 
 @numba.njit(cache=True)
-def spd_inverse(a, out):  # noqa: ANN001, ANN201
-    """out = a^-1 for a symmetric positive definite a, by Cholesky (a = L L^T, then L^-T L^-1).
+def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state passed flat
+    c,
+    q,
+    fpar,
+    ipar,
+    lo_rad,
+    span_rad,
+    exps,
+    tmask,
+    cell_w,
+    joint_masks,
+    c0_pf,
+    has_c0,
+    split,
+    gap,
+    score_old,
+    score_new,
+    score_draw,
+    theta_old,
+    old_n,
+    old_hist,
+    old_cells,
+    theta,
+    n,
+    hist,
+    cells,
+    hold_above_pf,
+    use_hold_above,
+    hold_candidate,
+    learn,
+    release,
+    g,
+    fbuf,
+    ibuf,
+    bout,
+    add_now,
+    ng,
+    gc,
+    gs,
+    gpinv,
+    gmask,
+    rc,
+    ring_phi,
+    ring_w,
+    ring_c,
+    ring_bin,
+    ring_cell,
+    ring_slot,
+    ring_wl,
+    ring_x,
+    ring_pos,
+):
+    """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    Returns False (out untouched) if a is not positive definite to working precision."""
+    fpar = (c_limit_pf, beta_pf), ipar = (degree, coverage bins, combo_bins, n_cells, min_seen,
+    n_min, gamma). Writes, laid out by `buffers`: phi, u, cc (centred learnt value), w into fbuf,
+    bins, cell (per sensor) into ibuf, and the step outputs (fout, iout, bout rows, see F_/I_/B_).
+    With nothing for `_transitions` to do and no group to split (and `add_now`: groups compact),
+    the frame is learnt here too (`add`). Returns (pose_ok, whether `_transitions` has anything to
+    do, `learn_weights`' two flags (valid only if not), the ring's next position if learnt here,
+    else -1).
+    """
+    k_n, nj = c.shape[0], q.shape[0]
+    p_n = tmask.shape[1]
+    c_limit_pf, beta_pf = fpar[0], fpar[1]
+    degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
+    min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
+    fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
+    iout, bins, cell = _iviews(ibuf, k_n, nj)
+    pose_ok = True
+    for j in range(nj):
+        if not np.isfinite(q[j]):
+            pose_ok = False
+    inside = np.zeros(nj, dtype=np.bool_)
+    cb = np.zeros(nj, dtype=np.int64)
+    step = np.zeros(nj, dtype=np.int64)
+    n_near = 1
+    near = np.zeros((k_n, nj + 1), dtype=np.int64)
+    if pose_ok:
+        n_near = nj + 1
+        table = np.empty((nj, degree + 1))
+        for j in range(nj):
+            x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
+            inside[j] = abs(x) <= 1.0
+            x = min(max(x, -1.0), 1.0)
+            u[j] = x
+            bins[j] = min(np.int64(0.5 * (x + 1.0) * n_bins), n_bins - 1)
+            xc = 0.5 * (x + 1.0) * combo_bins
+            cb[j] = min(np.int64(xc), combo_bins - 1)
+            frac = xc - cb[j]
+            s = 0
+            if frac < 0.25 and cb[j] > 0:
+                s = -1
+            if frac > 0.75 and cb[j] < combo_bins - 1:
+                s = 1
+            step[j] = s
+            table[j, 0] = 1.0
+            if degree >= 1:
+                table[j, 1] = x
+            for d in range(1, degree):
+                table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+        for t in range(exps.shape[0]):
+            v = table[0, exps[t, 0]]
+            for j in range(1, nj):
+                v *= table[j, exps[t, j]]
+            phi[t] = v
+        for k in range(k_n):
+            own = 0
+            for j in range(nj):
+                own += cell_w[k, j] * cb[j]
+            own %= n_cells
+            near[k, 0] = own
+            for j in range(nj):
+                near[k, j + 1] = (own + cell_w[k, j] * step[j]) % n_cells
+            cell[k] = own
+    else:
+        for t in range(p_n):
+            phi[t] = 0.0
+        for j in range(nj):
+            u[j] = 0.0
+            bins[j] = 0
+        for k in range(k_n):
+            cell[k] = 0
+    busy = False
+    for k in range(k_n):
+        ck = c[k]
+        valid = pose_ok and np.isfinite(ck) and abs(ck) <= c_limit_pf
+        if valid and not has_c0[k]:
+            c0_pf[k] = ck
+            has_c0[k] = True
+        c0 = c0_pf[k]
+        cc[k] = ck - c0 if valid else 0.0
+        c_safe = ck if valid else c0
+        dot_g = 0.0
+        dot_o = 0.0
+        for t in range(p_n):
+            f = phi[t] * tmask[k, t]
+            dot_g += f * theta[k, t]
+            dot_o += f * theta_old[k, t]
+        pred_g = c0 + dot_g + 0.0
+        pred_o = c0 + dot_o
+        seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        sp = split[k]
+        seen_o = sp and _seen(old_hist, old_cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        ready_g = n[k] >= n_min
+        trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
+        above = False
+        if use_hold_above:
+            above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
+            above = above and (c_safe - pred_g > hold_above_pf[k])
+        growing = sp and gap[k] == 0 and n[k] >= 1
+        scoring = growing and valid and not hold_candidate[k]
+        d_old = abs(pred_o - c_safe)
+        d_new = abs(pred_g - c_safe)
+        if scoring:
+            inc_o = d_new > d_old and beta_pf > d_old
+            inc_n = d_old > d_new and beta_pf > d_new
+            if inc_o:
+                score_old[k] += 1
+            elif inc_n:
+                score_new[k] += 1
+            else:
+                score_draw[k] += 1
+        ref = pred_o if sp else pred_g
+        fout[F_REF, k] = ref
+        fout[F_CAND, k] = pred_g if growing else ref
+        fout[F_D_OLD, k] = d_old
+        fout[F_D_NEW, k] = d_new
+        fout[F_PRED_G, k] = pred_g
+        fout[F_PRED_O, k] = pred_o
+        bout[B_VALID, k] = valid
+        bout[B_READY, k] = (old_n[k] >= n_min) if sp else ready_g
+        bout[B_SEEN, k] = seen_o if sp else seen_g
+        bout[B_ARB, k] = sp
+        bout[B_ABOVE, k] = above
+        bout[B_TRIG, k] = trig
+        iout[I_N_FIT, k] = np.int64(old_n[k] if sp else n[k])
+        iout[I_N_CAND, k] = np.int64(n[k]) if (sp and gap[k] == 0) else 0
+        iout[I_SCORE_OLD, k] = score_old[k]
+        iout[I_SCORE_NEW, k] = score_new[k]
+        iout[I_SCORE_DRAW, k] = score_draw[k]
+        iout[I_EVENT, k] = 0
+        won = score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma
+        if trig or (sp and gap[k] > 0) or won:
+            busy = True
+    if busy:
+        return pose_ok, busy, False, False, -1
+    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, g, w)
+    if mixed or not add_now:
+        return pose_ok, busy, anyw, mixed, -1
+    pos = add(
+        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells,
+        ring_phi, ring_w, ring_c, ring_bin, ring_cell, ring_slot, ring_wl, ring_x, ring_pos,
+    )  # fmt: skip
+    return pose_ok, busy, anyw, mixed, pos
+
+
+@numba.njit(cache=True)
+def _cholesky(a, low):  # noqa: ANN001, ANN202
+    """low = L with a = L L^T (lower half of a read); False if a is not positive definite."""
     p_n = a.shape[0]
-    low = np.zeros((p_n, p_n))
     for j in range(p_n):
         d = a[j, j]
         for m in range(j):
@@ -368,6 +432,19 @@ def spd_inverse(a, out):  # noqa: ANN001, ANN201
             for m in range(j):
                 v -= low[i, m] * low[j, m]
             low[i, j] = v / low[j, j]
+            low[j, i] = 0.0
+    return True
+
+
+@numba.njit(cache=True)
+def spd_inverse(a, out):  # noqa: ANN001, ANN201
+    """out = a^-1 for a symmetric positive definite a, by Cholesky (a = L L^T, then L^-T L^-1).
+
+    Returns False (out untouched) if a is not positive definite to working precision."""
+    p_n = a.shape[0]
+    low = np.zeros((p_n, p_n))
+    if not _cholesky(a, low):
+        return False
     inv_low = np.zeros((p_n, p_n))  # L^-1, lower triangular
     for j in range(p_n):
         inv_low[j, j] = 1.0 / low[j, j]
@@ -383,6 +460,97 @@ def spd_inverse(a, out):  # noqa: ANN001, ANN201
                 v += inv_low[m, i] * inv_low[m, j]
             out[i, j] = v
             out[j, i] = v
+    return True
+
+
+@numba.njit(cache=True)
+def spd_solve(a, r, low, out):  # noqa: ANN001, ANN201
+    """out = a^-1 r by Cholesky (low: scratch); False (out untouched) if a is not positive definite."""
+    p_n = a.shape[0]
+    if not _cholesky(a, low):
+        return False
+    y = np.empty(p_n)
+    for i in range(p_n):  # L y = r
+        v = r[i]
+        for m in range(i):
+            v -= low[i, m] * y[m]
+        y[i] = v / low[i, i]
+    for i in range(p_n - 1, -1, -1):  # L^T x = y
+        v = y[i]
+        for m in range(i + 1, p_n):
+            v -= low[m, i] * out[m]
+        out[i] = v / low[i, i]
+    return True
+
+
+@numba.njit(cache=True)
+def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
+    t,
+    g,
+    gc,
+    gs,
+    rc,
+    rs,
+    n,
+    hist,
+    cells,
+    tmask,
+    ridge,
+    ring_phi,
+    ring_w,
+    ring_c,
+    ring_bin,
+    ring_cell,
+    old_gd,
+    old_r,
+    old_n,
+    old_hist,
+    old_cells,
+    theta_old,
+):
+    """Eqs. (12)-(13) for the sensors t that trigger: the window without its last ring samples
+    (GrowingFits.split_off) becomes the frozen fit (old_*), and theta_old its exact ridge solution by
+    Cholesky. Returns False if a matrix is not positive definite (the caller redoes t in numpy)."""
+    p_n = tmask.shape[1]
+    r_n, nj = ring_w.shape[0], hist.shape[1]
+    a = np.empty((p_n, p_n))
+    r = np.empty(p_n)
+    low = np.empty((p_n, p_n))
+    out = np.empty(p_n)
+    for k in t:
+        gi = g[k]
+        for i in range(p_n):
+            for j in range(p_n):
+                a[i, j] = gc[i, j] - gs[gi, i, j]
+        for i in range(p_n):
+            r[i] = rc[k, i] - rs[k, i]
+        nk = n[k]
+        old_hist[k] = hist[k]
+        old_cells[k] = cells[k]
+        for m in range(r_n):
+            wm = ring_w[m, k]
+            if wm == 0.0:
+                continue
+            wc = wm * ring_c[m, k]
+            for i in range(p_n):
+                pi = wm * ring_phi[m, i]
+                for j in range(p_n):
+                    a[i, j] -= pi * ring_phi[m, j]
+                r[i] -= wc * ring_phi[m, i] * tmask[k, i]
+            nk -= wm
+            for j in range(nj):
+                old_hist[k, j, ring_bin[m, j]] -= wm
+            old_cells[k, ring_cell[m, k]] -= wm
+        old_gd[k] = a
+        old_r[k] = r
+        old_n[k] = nk
+        for i in range(p_n):
+            for j in range(p_n):
+                a[i, j] *= tmask[k, i] * tmask[k, j]
+            a[i, i] += ridge
+        if not spd_solve(a, r, low, out):
+            return False
+        theta_old[k] = out
     return True
 
 
