@@ -51,11 +51,44 @@ def pose(i: int) -> np.ndarray:
 
 
 def time_bank(bank: PoseModelBank, start: int, frames: int, rng: np.random.Generator) -> float:
+    """Seconds per `update`; samples and poses are made before the clock starts (only the bank is timed)."""
     c = 68 + rng.normal(0, 0.01, (frames, bank.n_sensors))
+    q = [pose(start + j) for j in range(frames)]
     t0 = time.perf_counter()
     for j in range(frames):
-        bank.update(c[j], pose(start + j))
+        bank.update(c[j], q[j])
     return (time.perf_counter() - t0) / frames
+
+
+def first_call_s() -> float:
+    """Seconds for a fresh bank's first frames through a trigger in this process: loading the
+    compiled kernels from numba's on-disk cache (compiling them if the cache is cold)."""
+    t0 = time.perf_counter()
+    bank = PoseModelBank(2, N_JOINTS, CFG)
+    for i in range(3 * bank.n_min):
+        bank.update([68.0, 68.0], pose(i))
+    bank.update([70.0, 70.0], pose(3 * bank.n_min))
+    bank.update([70.0, 70.0], pose(3 * bank.n_min + 1))
+    return time.perf_counter() - t0
+
+
+def before_after(rng: np.random.Generator, frames: int) -> dict[tuple[int, bool], tuple[float, float]]:
+    """us per frame of the numpy path (kernel="numpy", before issue 14's kernel) and the compiled
+    path, interleaved in blocks, at 1 and 1024 sensors, shared groups and one group each."""
+    out = {}
+    for k in (1, 1024):
+        for singletons in (False, True):
+            banks = [PoseModelBank(k, N_JOINTS, CFG, kernel=kern) for kern in ("numpy", "compiled")]
+            times: list[list[float]] = [[], []]
+            for b in banks:
+                if singletons:
+                    b.fits._regroup(np.arange(k), by_mask=False)
+                time_bank(b, 0, 100, rng)
+            for block in range(5):
+                for j, b in enumerate(banks):
+                    times[j].append(time_bank(b, 100 + block * frames, frames, rng))
+            out[(k, singletons)] = (float(np.median(times[0])), float(np.median(times[1])))
+    return out
 
 
 def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, tuple[float, float]]:
@@ -194,6 +227,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     t_start = time.perf_counter()
+    first = first_call_s()  # also warms the kernels, so no timed frame below pays their loading
     hist = history_sweep(int(args.max_history), rng)
     direct = {h: direct_cost(h, rng) for h in (1_000, 10_000)}
     lstsq = {h: lstsq_cost(h, rng) for h in hist if h <= 100_000}
@@ -264,6 +298,13 @@ def main() -> None:
         f" (target >= 1000): {met}"
     )
     print(f"all-trigger frame: {trig_x:.1f}x a normal frame (target <= 3x): {_met(trig_x <= 3)}")
+    ba = before_after(rng, 20 if args.quick else 60)
+    print("\nbefore/after: numpy path (kernel='numpy') vs compiled kernel (default), same run, interleaved")
+    print(f"{'sensors':>10} {'groups':>10} {'numpy us':>10} {'compiled us':>12} {'x':>7}")
+    for (k, singletons), (before, after) in ba.items():
+        label = "one each" if singletons else "shared"
+        print(f"{k:>10} {label:>10} {before * 1e6:10.1f} {after * 1e6:12.1f} {before / after:6.1f}x")
+    print(f"first frames of a fresh bank in a new process (kernels loaded from numba's cache): {first:.2f} s")
     print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
 
 
