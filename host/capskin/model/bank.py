@@ -150,7 +150,9 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.array([cfg.c_limit_pf, cfg.beta_pf])
+        self._fpar = np.concatenate([[cfg.c_limit_pf, cfg.beta_pf], self.basis.lo_rad, self.basis.span_rad])
+        self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
+        self._k_zero = np.zeros(k)
         degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
         ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma)
         self._ipar = np.array(ipar, dtype=np.int64)
@@ -301,15 +303,18 @@ class PoseModelBank:
         """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
         b, fits, k = self.basis, self.fits, self.n_sensors
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
-        fbuf, ibuf, bout = compiled.buffers(k, self.n_terms, self.n_joints)
+        p, nj = self.n_terms, self.n_joints  # the buffers of compiled.buffers, inlined (per frame)
+        fbuf, ibuf = np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64)
+        bout = np.empty((6, k), np.bool_)
         use_hold = hold_above_pf is not None
-        hold = self._per_sensor(0.0 if hold_above_pf is None else hold_above_pf, np.float64)
-        wait = self._per_sensor(False if hold_candidate is None else hold_candidate, np.bool_)
-        learn_k = self._per_sensor(learn, np.bool_)
-        release_k = self._per_sensor(True if release is None else release, np.bool_)
+        every, none = self._k_true, self._k_false
+        hold = self._k_zero if hold_above_pf is None else self._per_sensor(hold_above_pf, np.float64)
+        wait = none if hold_candidate is None else self._per_sensor(hold_candidate, np.bool_)
+        learn_k = every if learn is True else self._per_sensor(learn, np.bool_)
+        release_k = every if release is None else self._per_sensor(release, np.bool_)
         o = self.old
         pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
-            c, q, self._fpar, self._ipar, b.lo_rad, b.span_rad, self._exps, fits.tmask, b._cell_w,
+            c, q, self._fpar, self._ipar, self._exps, fits.tmask, b._cell_w,
             b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
             self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
             fits.n, fits.hist, fits.cells, hold, use_hold, wait, learn_k, release_k, fits.g, fbuf,

@@ -224,8 +224,6 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     q,
     fpar,
     ipar,
-    lo_rad,
-    span_rad,
     exps,
     tmask,
     cell_w,
@@ -273,17 +271,19 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
 ):
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    fpar = (c_limit_pf, beta_pf), ipar = (degree, coverage bins, combo_bins, n_cells, min_seen,
-    n_min, gamma). Writes, laid out by `buffers`: phi, u, cc (centred learnt value), w into fbuf,
-    bins, cell (per sensor) into ibuf, and the step outputs (fout, iout, bout rows, see F_/I_/B_).
-    With nothing for `_transitions` to do and no group to split (and `add_now`: groups compact),
-    the frame is learnt here too (`add`). Returns (pose_ok, whether `_transitions` has anything to
-    do, `learn_weights`' two flags (valid only if not), the ring's next position if learnt here,
-    else -1).
+    fpar = (c_limit_pf, beta_pf, lo_rad per joint, span_rad per joint); ipar = (degree, coverage
+    bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `buffers`: phi, u, cc
+    (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
+    fout, iout, bout (rows F_/I_/B_). With nothing for `_transitions` to do and no group to split
+    (and `add_now`: groups compact) the frame is learnt here too (`add`).
+
+    Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
+    only if not), the ring's next position if learnt here, else -1).
     """
     k_n, nj = c.shape[0], q.shape[0]
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
+    lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
     min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
     fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
