@@ -464,12 +464,11 @@ def spd_inverse(a, out):  # noqa: ANN001, ANN201
 
 
 @numba.njit(cache=True)
-def spd_solve(a, r, low, out):  # noqa: ANN001, ANN201
-    """out = a^-1 r by Cholesky (low: scratch); False (out untouched) if a is not positive definite."""
+def spd_solve(a, r, low, y, out):  # noqa: ANN001, ANN201
+    """out = a^-1 r by Cholesky (low, y: scratch); False (out untouched) if a is not positive definite."""
     p_n = a.shape[0]
     if not _cholesky(a, low):
         return False
-    y = np.empty(p_n)
     for i in range(p_n):  # L y = r
         v = r[i]
         for m in range(i):
@@ -516,12 +515,18 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
     a = np.empty((p_n, p_n))
     r = np.empty(p_n)
     low = np.empty((p_n, p_n))
+    y = np.empty(p_n)
     out = np.empty(p_n)
+    ring_all = np.zeros((p_n, p_n))  # the ring's sum phi phi^T at weight 1 (the pose is shared)
+    for m in range(r_n):
+        for i in range(p_n):
+            for j in range(i + 1):
+                ring_all[i, j] += ring_phi[m, i] * ring_phi[m, j]
     for k in t:
         gi = g[k]
-        for i in range(p_n):
-            for j in range(p_n):
-                a[i, j] = gc[i, j] - gs[gi, i, j]
+        for i in range(p_n):  # lower half; mirrored into old_gd below
+            for j in range(i + 1):
+                a[i, j] = gc[i, j] - gs[gi, i, j] - ring_all[i, j]
         for i in range(p_n):
             r[i] = rc[k, i] - rs[k, i]
         nk = n[k]
@@ -529,26 +534,30 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
         old_cells[k] = cells[k]
         for m in range(r_n):
             wm = ring_w[m, k]
+            if wm != 1.0:  # this sample entered with another weight (0: not learnt)
+                back = 1.0 - wm
+                for i in range(p_n):
+                    bi = back * ring_phi[m, i]
+                    for j in range(i + 1):
+                        a[i, j] += bi * ring_phi[m, j]
             if wm == 0.0:
                 continue
             wc = wm * ring_c[m, k]
             for i in range(p_n):
-                pi = wm * ring_phi[m, i]
-                for j in range(p_n):
-                    a[i, j] -= pi * ring_phi[m, j]
                 r[i] -= wc * ring_phi[m, i] * tmask[k, i]
             nk -= wm
             for j in range(nj):
                 old_hist[k, j, ring_bin[m, j]] -= wm
             old_cells[k, ring_cell[m, k]] -= wm
-        old_gd[k] = a
-        old_r[k] = r
-        old_n[k] = nk
         for i in range(p_n):
-            for j in range(p_n):
+            for j in range(i + 1):
+                old_gd[k, i, j] = a[i, j]
+                old_gd[k, j, i] = a[i, j]
                 a[i, j] *= tmask[k, i] * tmask[k, j]
             a[i, i] += ridge
-        if not spd_solve(a, r, low, out):
+        old_r[k] = r
+        old_n[k] = nk
+        if not spd_solve(a, r, low, y, out):
             return False
         theta_old[k] = out
     return True

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.bank import EVENT_ADOPTED, EVENT_DRAW, EVENT_KEPT, EVENT_TRIGGER, ModelStep
-from capskin.model.kernel import spd_inverse
+from capskin.model.kernel import spd_inverse, spd_solve
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -124,9 +124,15 @@ def test_spd_inverse_matches_numpy(seed, p, ridge):
     assert spd_inverse(a, out)
     np.testing.assert_allclose(out @ a, np.eye(p), atol=1e-8 * np.linalg.cond(a))
     assert np.array_equal(out, out.T)
+    r = np.random.default_rng(seed + 1).normal(size=p)
+    theta = np.empty(p)
+    assert spd_solve(a, r, np.empty((p, p)), np.empty(p), theta)
+    np.testing.assert_allclose(a @ theta, r, atol=1e-8 * np.linalg.cond(a) * max(1.0, np.abs(r).max()))
 
 
 def test_spd_inverse_refuses_an_indefinite_matrix():
     out = np.full((2, 2), 7.0)
-    assert not spd_inverse(np.array([[1.0, 2.0], [2.0, 1.0]]), out)
+    bad = np.array([[1.0, 2.0], [2.0, 1.0]])
+    assert not spd_inverse(bad, out)
+    assert not spd_solve(bad, np.ones(2), np.empty((2, 2)), np.empty(2), out[0])
     assert np.all(out == 7.0)
