@@ -107,10 +107,10 @@ def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, tuple
             bank.update(c[done % 4096 : done % 4096 + 1], pose(done))
             done += 1
         long_t, base_t = [], []
-        for _ in range(7):
-            long_t.append(time_bank(bank, done, 50, rng))
-            base_t.append(time_bank(base, done_base, 50, rng))
-            done, done_base = done + 50, done_base + 50
+        for _ in range(15):  # 15 blocks of 100: a load spike on the shared machine moves one block
+            long_t.append(time_bank(bank, done, 100, rng))
+            base_t.append(time_bank(base, done_base, 100, rng))
+            done, done_base = done + 100, done_base + 100
         out[h] = (float(np.median(long_t)), float(np.median(base_t)))
     return out
 
@@ -137,7 +137,7 @@ def _features(bank: PoseModelBank, start: int, n: int) -> np.ndarray:
     return np.array([bank.basis.features(bank.basis.scale(pose(start + i))[0]) for i in range(n)])
 
 
-def lstsq_cost(history: int, rng: np.random.Generator, frames: int = 20) -> float:
+def lstsq_cost(history: int, rng: np.random.Generator, frames: int = 40) -> float:
     """Refit by numpy lstsq over the whole history (features precomputed, vectorised) each frame."""
     bank = PoseModelBank(1, N_JOINTS, CFG)
     phi = _features(bank, 0, history + frames)
