@@ -342,7 +342,10 @@ class PoseModelBank:
         )
         if ring_pos >= 0:  # learnt by `evaluate` already
             fits._ring_pos = ring_pos
-            fits._refresh_some(compiled=True)
+            if fits._tick == 15:  # _refresh_some's own 1-in-16 count, without the call on the others
+                fits._refresh_some(compiled=True)
+            else:
+                fits._tick += 1
             self.i += 1
             return step
         _, phi, u, cc, w = compiled.float_views(fbuf, k, self.n_terms, self.n_joints)

@@ -94,8 +94,8 @@ def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN0
 
     Returns (any sensor learns, some group has members that learn and members that do not)."""
     k_n = valid.shape[0]
-    size = np.zeros(k_n, dtype=np.int64)
-    wsum = np.zeros(k_n)
+    sums = np.zeros(2 * k_n)  # per group id: members, then their summed weight (one allocation)
+    size, wsum = sums[:k_n], sums[k_n:]
     anyw = False
     for k in range(k_n):
         ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
@@ -152,12 +152,12 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
         for a in range(p_n):
             for b in range(p_n):
                 gc[a, b] += phi[a] * phi[b]
-        wg = np.zeros(ng)
+        scratch = np.zeros(ng * (p_n + 2) + p_n)  # wg, scale, u per group, phi_g: one allocation
+        wg, scale = scratch[:ng], scratch[ng : 2 * ng]
+        ug = scratch[2 * ng : ng * (p_n + 2)].reshape((ng, p_n))
+        ph = scratch[ng * (p_n + 2) :]
         for k in range(k_n):
             wg[g[k]] = w[k]
-        ug = np.zeros((ng, p_n))
-        scale = np.zeros(ng)
-        ph = np.empty(p_n)
         for i in range(ng):
             if wg[i] == 0.0:  # excluded samples stay out of G = gc - gs
                 for a in range(p_n):
@@ -293,10 +293,10 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         if not np.isfinite(q[j]):
             pose_ok = False
     inside = np.zeros(nj, dtype=np.bool_)
-    cb = np.zeros(nj, dtype=np.int64)
-    step = np.zeros(nj, dtype=np.int64)
+    scratch = np.zeros(2 * nj + k_n * (nj + 1), dtype=np.int64)  # cb, step, near: one allocation
+    cb, step = scratch[:nj], scratch[nj : 2 * nj]
+    near = scratch[2 * nj :].reshape((k_n, nj + 1))
     n_near = 1
-    near = np.zeros((k_n, nj + 1), dtype=np.int64)
     if pose_ok:
         n_near = nj + 1
         table = np.empty((nj, degree + 1))
