@@ -11,7 +11,7 @@ import subprocess
 import pytest
 from capskin.protocol import ReferenceUpdate, decode, encode
 from capskin.record.mcap_reader import read_recording
-from support.daemon_process import CLI, frame_records, read_lines
+from support.daemon_process import CLI, frame_records, read_lines, stop
 from support.fake_board import FakeBoard
 
 LINES_TIMEOUT_S = 40.0
@@ -56,16 +56,9 @@ def test_two_chip_board_reference_updates_and_chip_ids(tmp_path):
             live = read_lines(p, 80, LINES_TIMEOUT_S)
             sent = fb.move_reference(5, 20.3)
             live += read_lines(p, 80, LINES_TIMEOUT_S)
-            p.send_signal(signal.SIGTERM)
-            p.wait(timeout=20)
         finally:
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
-        live += p.stdout.read().splitlines()
-        err = p.stderr.read()
-        p.stdout.close()
-        p.stderr.close()
+            out, err = stop(p, signal.SIGTERM)  # drains the pipes while it waits
+        live += out.splitlines()
     assert p.returncode == 0, err
     decisions = frame_records(live)
     assert len(decisions) >= 150  # 160 lines read, a few of them "unknown" records before the hello

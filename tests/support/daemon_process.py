@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 import time
 
 CLI = [sys.executable, "-m", "capskin"]
@@ -27,18 +28,32 @@ def read_lines(p: subprocess.Popen, n: int, timeout_s: float) -> list[str]:
 
 
 def stop(p: subprocess.Popen, sig: int) -> tuple[str, str]:
-    """Send `sig`, wait (kill after 20 s), and return the rest of stdout and stderr."""
+    """Send `sig`, wait (kill after 20 s), and return the rest of stdout and stderr.
+
+    Both pipes are drained while it waits: a daemon catching up on a backlog can write more than
+    a pipe holds after the reader stopped, and would then block in that write and never get to
+    its exit (seen once on a loaded CI machine). `read()` on the file objects also returns what
+    an earlier `readline()` buffered.
+    """
+    got: dict[str, str] = {}
+    readers = [
+        threading.Thread(target=lambda name=name, f=f: got.__setitem__(name, f.read()), daemon=True)
+        for name, f in (("out", p.stdout), ("err", p.stderr))
+    ]
+    for r in readers:
+        r.start()
     p.send_signal(sig)
     try:
-        p.wait(timeout=20)  # logs on stderr are a few lines: the pipe cannot fill
+        p.wait(timeout=20)
     finally:
         if p.poll() is None:
             p.kill()
             p.wait(timeout=10)
-    out, err = p.stdout.read(), p.stderr.read()  # read() also returns what readline() buffered
+        for r in readers:
+            r.join(timeout=10)
     p.stdout.close()
     p.stderr.close()
-    return out, err
+    return got.get("out", ""), got.get("err", "")
 
 
 def frame_records(lines: list[str]) -> list[dict]:

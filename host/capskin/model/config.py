@@ -139,6 +139,9 @@ class FusionConfig:
     # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce`,
     # `debounce_us` and `hysteresis_ff` (hello / standstill parameters, see `with_device_params`),
     # else 20 ms (at least 2 samples) and 0.15 pF
+    # "learning": proximity and contact also against the reading's own minimum over this long (a
+    # touch is a step; fusion.py); 0: against the best guess alone
+    learning_floor_s: float = 0.0
     prox_debounce: int = 2  # proximity level = min of the last this many samples (1: none); contact.py
     debounce: int | None = None  # samples above touch before contact (exact; overrides the time)
     debounce_ms: float | None = None  # contact must persist this long (>= the device's floor, 2 samples)
@@ -157,6 +160,8 @@ class FusionConfig:
         _non_negative("recal_max_proximity", self.recal_max_proximity)
         _non_negative("follow_pf_s", self.follow_pf_s)
         _int_in("prox_debounce", self.prox_debounce, 1, MAX_DEBOUNCE)
+        _non_negative("learning_floor_s", self.learning_floor_s)
+        _at_most("learning_floor_s", self.learning_floor_s, MAX_TIME_S)
         if self.debounce is not None:
             _int_in("debounce", self.debounce, 1, MAX_DEBOUNCE)
         if self.debounce_ms is not None:

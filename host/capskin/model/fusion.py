@@ -45,6 +45,7 @@ Eqs. (1)-(4) with (23)-(24) give proximity and contact on the host.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,7 @@ from capskin.protocol.keys import RefReason
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
 
 MODE_STILL, MODE_MOVING, MODE_LEARNING = "still", "moving", "learning"
+FLOOR_RING = 128  # samples kept for the learning floor (at 10 ms: 1.28 s, more than its window)
 # reference_update reasons the device justified: its new reference is the environment at this pose
 JUSTIFIED_REASONS = (RefReason.ABSORB, RefReason.RECALIBRATE)
 
@@ -164,6 +166,10 @@ class Fusion:
         self._justified = np.zeros(n_sensors, dtype=bool)  # a justified device update not yet applied
         self._last_t_s = math.nan
         self._knew_pose = np.zeros(n_sensors, dtype=bool)  # the fit in charge was trusted last frame
+        # recent samples for the "learning" floor (see step): times and values, a ring
+        self._recent_t = np.full(FLOOR_RING, -math.inf)
+        self._recent_c = np.full((FLOOR_RING, n_sensors), np.nan)
+        self._recent_pos = 0
 
     def reset(self) -> None:
         """As built: a fresh pose model (learning), no motion, no debounce history."""
@@ -198,6 +204,26 @@ class Fusion:
         self._offset = np.where(jump, gap, self._offset + np.clip(gap - self._offset, -step, step))
         self._justified &= ~both
         return self._offset
+
+    def _floor(self, t_s: float) -> np.ndarray:
+        """Per sensor, the minimum valid sample of the last learning_floor_s (NaN: none)."""
+        recent = self._recent_t >= t_s - self.config.learning_floor_s
+        if not recent.any():
+            return np.full(self.n_sensors, np.nan)
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: no floor
+            return np.nanmin(self._recent_c[recent], axis=0)
+
+    def _remember(self, t_s: float, c: np.ndarray, contact: np.ndarray) -> None:
+        """Keep this frame's samples for the floor, except where the reading is above touch (frozen
+        there: the value before it is repeated)."""
+        if not math.isfinite(t_s):
+            return
+        j = self._recent_pos
+        prev = self._recent_c[j - 1] if self._recent_t[j - 1] > -math.inf else np.full(self.n_sensors, np.nan)
+        self._recent_c[j] = np.where(contact, prev, c)  # a held contact repeats the value before it
+        self._recent_t[j] = t_s
+        self._recent_pos = (j + 1) % FLOOR_RING
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
         cfg, k = self.config, self.n_sensors
@@ -252,8 +278,19 @@ class Fusion:
         base = np.where(np.isfinite(base), base, self._last_base)
         self._last_base = base
         c_eval = np.where(ms.valid, c, base)
-        _, prox = proximity_contact(c_eval, base, cfg)
-        contact = self._contact.update(c_eval, base, ms.valid)  # eq. (3), debounced as on the device
+        judge = base
+        learning = ~use_dev & ~use_model
+        if cfg.learning_floor_s > 0 and learning.any():
+            # "learning": the guess (a fit extrapolating to a pose it has not seen) can be far low, and
+            # a contact against it alone is then a false alarm. A touch is a step: the reading also
+            # has to stand above its own minimum over the last learning_floor_s (frozen while a
+            # contact is held, so the contact lasts as long as the touch)
+            judge = np.where(learning, np.fmax(base, self._floor(float(t_s))), base)
+        _, prox = proximity_contact(c_eval, judge, cfg)
+        contact = self._contact.update(c_eval, judge, ms.valid)  # eq. (3), debounced as on the device
+        with np.errstate(invalid="ignore"):  # above touch, debounced or not yet: the floor holds
+            above_touch = contact | (c_eval > judge + cfg.touch_offset_pf)
+        self._remember(float(t_s), np.where(ms.valid, c, np.nan), above_touch)
         prox = np.where(contact, 1.0, prox)
         disagree = np.zeros(k, dtype=bool)
         both = use_dev & model_ok

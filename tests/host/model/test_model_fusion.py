@@ -294,3 +294,30 @@ def test_a_hand_resting_on_the_moving_link_stays_a_contact():
         elif t[i] > 24.5:
             assert not d.contact[0] and d.proximity[0] < 0.2, t[i]  # the old fit is back in charge
     assert all(contact[5:]), f"contact lost after {contact.index(False, 5) * PERIOD_S:.2f} s"
+
+
+def _learning_ramp_then_step(floor_s: float):
+    """Always "learning" (the fit never trusted, a rise never learnt): a 1 pF/s ramp from 2 s to
+    6 s leaves the guess 4 pF behind, then a 2 pF touch from 8 s to 11 s."""
+    from capskin.model import ModelConfig
+    from capskin.model.config import FusionConfig
+    from capskin.model.fusion import Fusion
+
+    fu = Fusion(1, 1, ModelConfig(min_samples=10**6, gamma=10**5), FusionConfig(learning_floor_s=floor_s))
+    t = np.arange(0, 12, 0.01)
+    c = 60 + np.clip(t - 2, 0, 4) * 1.0 + np.where((t >= 8) & (t < 11), 2.0, 0.0)
+    out = [fu.step(float(ti), [ci], [0.5 * np.sin(ti)]) for ti, ci in zip(t, c, strict=True)]
+    assert all(d.mode == ("learning",) for d in out[1:])
+    contact = np.array([d.contact[0] for d in out])
+    return t, contact
+
+
+def test_learning_floor_keeps_a_slow_rise_from_reading_as_contact_and_still_sees_a_touch():
+    t, contact = _learning_ramp_then_step(0.0)
+    assert contact[(t > 2) & (t < 8)].any()  # against the guess alone the ramp reads as contact
+    assert contact[t > 11.5].all()  # ... and stays one
+    t, contact = _learning_ramp_then_step(0.5)
+    assert not contact[(t > 2) & (t < 8)].any()
+    touch = (t >= 8) & (t < 11)
+    assert contact[touch].mean() > 0.95  # the step is seen, and held while it lasts
+    assert not contact[t > 11.5].any()
