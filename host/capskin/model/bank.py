@@ -66,7 +66,12 @@ class ModelStep:
 
 
 class PoseModelBank:
-    """Pose-dependent reference for K sensors on an arm with L joints; `update` once per frame."""
+    """Pose-dependent reference for K sensors on an arm with L joints; `update` once per frame.
+
+    `kernel`: "compiled" (default) runs the per-frame path in model/kernel.py (numba) where the
+    config allows (not with local cells, velocity or direction terms); "numpy" is the reference
+    path it is tested against (tests/host/model/test_model_kernel.py).
+    """
 
     def __init__(
         self,
@@ -303,7 +308,7 @@ class PoseModelBank:
         """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
         b, fits, k = self.basis, self.fits, self.n_sensors
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
-        p, nj = self.n_terms, self.n_joints  # the buffers of compiled.buffers, inlined (per frame)
+        p, nj = self.n_terms, self.n_joints  # buffers as compiled.float_views / int_views read them
         fbuf, ibuf = np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64)
         bout = np.empty((6, k), np.bool_)
         use_hold = hold_above_pf is not None

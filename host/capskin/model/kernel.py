@@ -27,11 +27,6 @@ I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
 B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG = range(6)
 
 
-def buffers(k: int, p: int, nj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One frame's fresh output buffers for `evaluate`: floats, integers, flags."""
-    return np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64), np.empty((6, k), np.bool_)
-
-
 @numba.njit(cache=True)
 def _fviews(fbuf, k, p, nj):  # noqa: ANN001, ANN202
     """fout (6, K), phi (P), u (L), cc (K), w (K) in the float buffer (also `float_views`)."""
@@ -272,7 +267,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
     fpar = (c_limit_pf, beta_pf, lo_rad per joint, span_rad per joint); ipar = (degree, coverage
-    bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `buffers`: phi, u, cc
+    bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `float_views` and
+    `int_views` read them (fbuf 8K + P + L floats, ibuf 7K + L integers): phi, u, cc
     (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
     fout, iout, bout (rows F_/I_/B_). With nothing for `_transitions` to do and no group to split
     (and `add_now`: groups compact) the frame is learnt here too (`add`).

@@ -52,7 +52,7 @@ def run_pair(seed: int, k: int, nj: int, n: int, cfg: ModelConfig, masks: np.nda
         if rng.random() < 0.3:
             kw["learn"] = rng.random(k) < 0.9
         if rng.random() < 0.5:
-            kw["hold_above_pf"] = 0.2
+            kw["hold_above_pf"] = 0.2 if rng.random() < 0.5 else rng.uniform(0.05, 0.5, k)
             kw["release"] = rng.random(k) < 0.5
         if rng.random() < 0.2:
             kw["hold_candidate"] = rng.random(k) < 0.3
@@ -102,6 +102,18 @@ def test_compiled_state_restores_into_a_numpy_bank():
         q = np.array([np.sin(0.02 * i), np.cos(0.01 * i)])
         c = 68 + rng.normal(0, 0.01, 3)
         same_step(fast.update(c, q), slow.update(c, q), f"frame {i}")
+
+
+def test_strided_and_read_only_inputs_step_alike():
+    """Inputs the caller holds as column views or read-only arrays: the same steps on both paths."""
+    rng = np.random.default_rng(3)
+    c_all = 68 + rng.normal(0, 0.01, (300, 8))[:, ::2]  # (300, 4), rows strided
+    q_all = np.stack([np.sin(0.02 * np.arange(300)), np.cos(0.03 * np.arange(300))], axis=1)
+    q_all.setflags(write=False)
+    banks = [PoseModelBank(4, 2, ModelConfig(degree=2), kernel=kern) for kern in ("compiled", "numpy")]
+    for i in range(300):
+        steps = [b.update(c_all[i], q_all[i], learn=c_all[i] > 0) for b in banks]
+        same_step(steps[0], steps[1], f"frame {i}")
 
 
 @pytest.mark.parametrize("opt", [{"local_cell_rad": 0.2}, {"direction_terms": True}])
