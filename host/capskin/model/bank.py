@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from capskin.model import kernel as compiled
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
@@ -65,7 +66,12 @@ class ModelStep:
 
 
 class PoseModelBank:
-    """Pose-dependent reference for K sensors on an arm with L joints; `update` once per frame."""
+    """Pose-dependent reference for K sensors on an arm with L joints; `update` once per frame.
+
+    `kernel`: "compiled" (default) runs the per-frame path in model/kernel.py (numba) where the
+    config allows (not with local cells, velocity or direction terms); "numpy" is the reference
+    path it is tested against (tests/host/model/test_model_kernel.py).
+    """
 
     def __init__(
         self,
@@ -77,7 +83,10 @@ class PoseModelBank:
         sensor_links: Sequence[int] | None = None,
         joint_range_rad: np.ndarray | None = None,
         period_s: float | None = None,
+        kernel: str = "compiled",
     ) -> None:
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
         if n_sensors < 1 or n_joints < 1:
             raise ValueError(f"need >= 1 sensor and >= 1 joint, got {n_sensors} sensors, {n_joints} joints")
         cfg = config or ModelConfig()
@@ -141,6 +150,18 @@ class PoseModelBank:
         self._prev_t: float | None = None
         self.direction = np.zeros(nj)  # play-type direction state per joint (direction_terms)
         self._dir_q = np.full(nj, np.nan)  # the pose the direction state was last moved from
+        # the compiled per-frame path (model/kernel.py) covers the defaults; the opt-in local cells,
+        # velocity and direction terms run on the numpy path
+        opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
+        self._compiled = kernel == "compiled" and not opt_in
+        self._exps = np.ascontiguousarray(self.basis.exps)
+        self._fpar = np.concatenate([[cfg.c_limit_pf, cfg.beta_pf], self.basis.lo_rad, self.basis.span_rad])
+        self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
+        self._k_zero = np.zeros(k)
+        degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
+        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma)
+        self._ipar = np.array(ipar, dtype=np.int64)
+        self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
 
     def update(
         self,
@@ -176,6 +197,8 @@ class PoseModelBank:
             raise ValueError(f"angles_rad has shape {q.shape}, expected ({self.n_joints},)")
         if cfg.velocity_terms and t_s is None:
             raise ValueError("velocity_terms needs t_s on every update")
+        if self._compiled:
+            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
@@ -273,6 +296,96 @@ class PoseModelBank:
         self.i += 1
         return step
 
+    def _update_compiled(
+        self,
+        c: np.ndarray,
+        q: np.ndarray,
+        learn: bool | np.ndarray,
+        hold_above_pf: float | np.ndarray | None,
+        release: np.ndarray | None,
+        hold_candidate: np.ndarray | None,
+    ) -> ModelStep:
+        """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
+        b, fits, k = self.basis, self.fits, self.n_sensors
+        c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
+        p, nj = self.n_terms, self.n_joints  # buffers as compiled.float_views / int_views read them
+        fbuf, ibuf = np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64)
+        bout = np.empty((6, k), np.bool_)
+        use_hold = hold_above_pf is not None
+        every, none = self._k_true, self._k_false
+        hold = self._k_zero if hold_above_pf is None else self._per_sensor(hold_above_pf, np.float64)
+        wait = none if hold_candidate is None else self._per_sensor(hold_candidate, np.bool_)
+        learn_k = every if learn is True else self._per_sensor(learn, np.bool_)
+        release_k = every if release is None else self._per_sensor(release, np.bool_)
+        o = self.old
+        pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
+            c, q, self._fpar, self._ipar, self._exps, fits.tmask, b._cell_w,
+            b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
+            self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
+            fits.n, fits.hist, fits.cells, hold, use_hold, wait, learn_k, release_k, fits.g, fbuf,
+            ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs, fits.gpinv, fits.gmask, fits.rc,
+            fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell,
+            fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
+        )  # fmt: skip
+        fout = fbuf[: 6 * k].reshape(6, k)
+        iout = ibuf[: 6 * k].reshape(6, k)
+        step = _step(
+            ref_pf=fout[compiled.F_REF],
+            candidate_pf=fout[compiled.F_CAND],
+            valid=bout[compiled.B_VALID],
+            ready=bout[compiled.B_READY],
+            seen=bout[compiled.B_SEEN],
+            arbitrating=bout[compiled.B_ARB],
+            n_fit=iout[compiled.I_N_FIT],
+            n_candidate=iout[compiled.I_N_CAND],
+            score_old=iout[compiled.I_SCORE_OLD],
+            score_new=iout[compiled.I_SCORE_NEW],
+            score_draw=iout[compiled.I_SCORE_DRAW],
+            event=np.zeros(k, dtype=np.int8),
+            pose_ok=bool(pose_ok),
+            above=bout[compiled.B_ABOVE],
+        )
+        if ring_pos >= 0:  # learnt by `evaluate` already
+            fits._ring_pos = ring_pos
+            if fits._tick == 15:  # _refresh_some's own 1-in-16 count, without the call on the others
+                fits._refresh_some(compiled=True)
+            else:
+                fits._tick += 1
+            self.i += 1
+            return step
+        _, phi, u, cc, w = compiled.float_views(fbuf, k, self.n_terms, self.n_joints)
+        _, bins, cell = compiled.int_views(ibuf, k, self.n_joints)
+        if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
+            self._transitions(bout[compiled.B_TRIG], step.event)
+            anyw, mixed = compiled.learn_weights(
+                step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w
+            )
+        if mixed:
+            fits._split_mixed(w)
+        ng = fits._index() if anyw else 0
+        fits._ring_pos = compiled.add(
+            phi, fits.tmask, bins, cell, cc, w, anyw, u, ng, fits.g, fits.gc, fits.gs, fits.gpinv,
+            fits.gmask, fits.rc, fits.theta, fits.n, fits.hist, fits.cells, fits._ring_phi, fits._ring_w,
+            fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x,
+            fits._ring_pos,
+        )  # fmt: skip
+        fits._refresh_some(compiled=True)
+        self.i += 1
+        return step
+
+    def _per_sensor(self, value: object, dtype: type) -> np.ndarray:
+        """`_per_sensor` for the kernels; a plain scalar's (k,) array is made once and reused
+        (the kernels only read these)."""
+        if not isinstance(value, bool | int | float):
+            return _per_sensor(value, self.n_sensors, dtype)
+        key = (value, np.dtype(dtype).char)
+        got = self._scalar_arrays.get(key)
+        if got is None:
+            if len(self._scalar_arrays) > 16:
+                self._scalar_arrays.clear()
+            got = self._scalar_arrays[key] = np.full(self.n_sensors, value, dtype=dtype)
+        return got
+
     def _local(
         self,
         lc_n: np.ndarray,
@@ -333,11 +446,12 @@ class PoseModelBank:
         fits.reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
         t = np.flatnonzero(trig)
         if t.size:  # eqs. (12)-(13): freeze f_{k;i_s,i_e^-}, open the split
-            st = fits.split_off(t)
-            self.theta_old[t], _ = fits.solve(t, st)
-            self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
-            self.old.cells[t] = st.cells
-            self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
+            if not (self._compiled and self._split_off_compiled(t)):
+                st = fits.split_off(t)
+                self.theta_old[t], _ = fits.solve(t, st)
+                self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
+                self.old.cells[t] = st.cells
+                self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -376,6 +490,15 @@ class PoseModelBank:
             self._clear_scores(draw)
             event[draw] = EVENT_DRAW
 
+    def _split_off_compiled(self, t: np.ndarray) -> bool:
+        """The frozen fits of sensors t by the compiled kernel (Cholesky solve); False: not done."""
+        f, o = self.fits, self.old
+        return compiled.split_off_solve(
+            t, f.g, f.gc, f.gs, f.rc, f.rs, f.n, f.hist, f.cells, f.tmask, f.ridge, f._ring_phi,
+            f._ring_w, f._ring_c, f._ring_bin, f._ring_cell, o.gd, o.r, o.n, o.hist, o.cells,
+            self.theta_old,
+        )  # fmt: skip
+
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0
         self.score_new[idx] = 0
@@ -411,4 +534,28 @@ class PoseModelBank:
         self.basis.rebuild_local_index()
 
 
-_NOT_STATE = ("config", "basis._local_groups", "basis._local_index")
+_NOT_STATE = (
+    "config",
+    "basis._local_groups",
+    "basis._local_index",
+    "_compiled",
+    "_exps",
+    "_scalar_arrays",
+    "_fpar",
+    "_ipar",
+)
+KERNELS = ("compiled", "numpy")
+
+
+def _step(**fields: object) -> ModelStep:
+    """A ModelStep without the frozen dataclass' per-field object.__setattr__ (a few us per frame,
+    a third of the compiled path at one sensor); the same fields, all given."""
+    step = object.__new__(ModelStep)
+    step.__dict__.update(fields)
+    return step
+
+
+def _per_sensor(value: object, k: int, dtype: type) -> np.ndarray:
+    """A flag or value for all sensors or one per sensor, as a contiguous (k,) array."""
+    a = np.asarray(value, dtype=dtype)
+    return a if a.shape == (k,) and a.flags.c_contiguous else np.ascontiguousarray(np.broadcast_to(a, (k,)))
