@@ -13,6 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# A sample stamped with the frame's own time can come back a fraction of a microsecond later: a
+# ROS 2 header keeps (sec, nanosec) and a float64 at today's epoch resolves ~0.24 us, so the
+# round trip of a `--profile ros2` recording moved the first frame's joints "after" the frame.
+STAMP_TOL_S = 1e-6
+
 
 @dataclass(frozen=True)
 class JointState:
@@ -59,8 +64,9 @@ class JointBuffer:
         if t_s >= ts[-1]:
             age = t_s - ts[-1]
             return JointState(self._q[-1], age, age > self.max_age_s)
-        if t_s < ts[0]:
-            return JointState(self._q[0], ts[0] - t_s, True)
+        if t_s < ts[0]:  # before the first sample: stale, unless by no more than a stamp's rounding
+            early = ts[0] - t_s
+            return JointState(self._q[0], early, early > STAMP_TOL_S)
         i = bisect.bisect_right(ts, t_s)  # ts[i-1] <= t_s < ts[i]
         t0, t1 = ts[i - 1], ts[i]
         w = (t_s - t0) / (t1 - t0)

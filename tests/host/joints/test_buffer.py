@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from capskin.joints import JointBuffer
+from capskin.joints.buffer import STAMP_TOL_S
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -34,7 +35,7 @@ def test_interpolation_stays_between_neighbours_and_staleness_is_by_age(ts, vals
         buf.push(t, [v])
     s = buf.at(t_q)
     if t_q < ts[0]:
-        assert s.stale
+        assert s.stale == (ts[0] - t_q > STAMP_TOL_S)  # before the first: stale past a stamp's rounding
     elif t_q >= ts[-1]:
         assert s.angles_rad[0] == vals[len(ts) - 1]  # held, not extrapolated
         assert s.stale == (t_q - ts[-1] > max_age)
@@ -55,3 +56,20 @@ def test_empty_is_stale_and_out_of_order_is_counted():
         buf.push(2.0, [0.0, 1.0])
     with pytest.raises(ValueError, match="non-finite"):
         buf.push(2.0, [float("nan")])
+
+
+def test_a_first_sample_a_stamp_rounding_after_the_frame_is_fresh_but_not_a_later_one():
+    """ROS 2 stamps (sec, nanosec) at epoch times come back up to ~0.5 us off the float they were
+    made from: a recording's first joint sample must still cover the frame stamped with it."""
+    from capskin.joints.buffer import JointBuffer
+    from capskin.ros2 import cdr
+
+    t = 1797453280.5379043
+    st = cdr.stamp(t)
+    back = st.sec + st.nanosec * 1e-9
+    buf = JointBuffer(1, 0.1)
+    buf.push(max(back, t + 4e-7), [0.5])  # at least as late as the worst rounding seen
+    assert not buf.at(t).stale
+    late = JointBuffer(1, 0.1)
+    late.push(t + 1e-3, [0.5])
+    assert late.at(t).stale  # a millisecond later is not the same sample: before the first, stale
