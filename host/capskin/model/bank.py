@@ -202,10 +202,8 @@ class PoseModelBank:
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            extra = b.extra(self._velocity(q, t_s), self._direction(q))
-            phi = b.features(u, None, None)
-            phi[b.n_poly :] = extra
-            x = np.concatenate([u, extra])
+            phi = b.features(u, self._velocity(q, t_s), self._direction(q))
+            x = np.concatenate([u, phi[b.n_poly :]])  # the basis inputs, for the local cells' centroids
             bins = b.bin_of(u)
             cell = b.cell_of(u)
             near = b.near_cells(u)
