@@ -141,6 +141,7 @@ class PoseModelBank:
             np.zeros((k, nl), np.float32),
             np.zeros((k, nl, nx), np.float32),
         )
+        self.old_box = self.fits.box.copy()  # the frozen fit's box of learnt poses (GrowingFits.box)
         self.i = 0  # index of the next frame
         self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
         self.i_e_minus = np.full(k, -1, dtype=np.int64)
@@ -155,7 +156,8 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.concatenate([[cfg.c_limit_pf, cfg.beta_pf], self.basis.lo_rad, self.basis.span_rad])
+        self._fpar = np.zeros(2 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
+        self._set_fpar()
         self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
         self._k_zero = np.zeros(k)
         degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
@@ -197,19 +199,23 @@ class PoseModelBank:
             raise ValueError(f"angles_rad has shape {q.shape}, expected ({self.n_joints},)")
         if cfg.velocity_terms and t_s is None:
             raise ValueError("velocity_terms needs t_s on every update")
+        if compiled.leaves_fit_range(q, self._fpar):  # the fit range grows first (basis.py)
+            self._rebase(b.observe(q))
         if self._compiled:
             return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            phi = b.features(u, self._velocity(q, t_s), self._direction(q))
-            x = np.concatenate([u, phi[b.n_poly :]])  # the basis inputs, for the local cells' centroids
+            uf = b.fit_u(q)
+            phi = b.features(uf, self._velocity(q, t_s), self._direction(q))
+            x = np.concatenate([uf, phi[b.n_poly :]])  # the basis inputs, for the local cells' centroids
             bins = b.bin_of(u)
             cell = b.cell_of(u)
             near = b.near_cells(u)
             slot = b.local_slots(q)
         else:
             phi, inside = np.zeros(self.n_terms), np.zeros(self.n_joints, dtype=bool)
+            uf = None
             x = np.zeros(self.n_joints + b.n_extra)
             bins = np.zeros(self.n_joints, dtype=np.int64)
             cell = np.zeros(self.n_sensors, dtype=np.int64)
@@ -226,8 +232,13 @@ class PoseModelBank:
 
         split, fits = self.split, self.fits
         local_g = self._local(fits.lc_n, fits.lc_c, fits.lc_x, fits.theta, slot)
-        pred_g = self.c0_pf + fits.predict(phik) + local_g
-        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik, self.theta_old)
+        # a priori, each fit at the pose clipped to the box of poses it has learnt
+        phik_g = phik if uf is None else self._rows_in_box(phik, uf, phi, fits.box)
+        phik_o = (
+            phik if uf is None or not split.any() else self._rows_in_box(phik, uf, phi, self.old_box, split)
+        )
+        pred_g = self.c0_pf + fits.predict(phik_g) + local_g
+        pred_o = self.c0_pf + np.einsum("kp,kp->k", phik_o, self.theta_old)
         if split.any():
             pred_o += self._local(self.old.lc_n, self.old.lc_c, self.old.lc_x, self.theta_old, slot, split)
         seen_g = seen(fits.hist, bins, b.joint_masks, inside, cfg.min_seen, fits.cells, near)
@@ -290,7 +301,7 @@ class PoseModelBank:
             with np.errstate(invalid="ignore"):  # only where the cell itself already reads the level
                 high = ready_g & seen_g & (slot >= 0) & own & (c_safe - pred_g > cfg.local_above_pf)
             w_local = np.where(high, wf * cfg.local_above_weight, wf)
-        fits.add(phi, phik, bins, cell, cc, wf, slot, x, w_local)
+        fits.add(phi, phik, bins, cell, cc, wf, slot, x, w_local, uf)
         self.i += 1
         return step
 
@@ -320,8 +331,9 @@ class PoseModelBank:
             c, q, self._fpar, self._ipar, self._exps, fits.tmask, b._cell_w,
             b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
             self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
-            fits.n, fits.hist, fits.cells, hold, use_hold, wait, learn_k, release_k, fits.g, fbuf,
-            ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs, fits.gpinv, fits.gmask, fits.rc,
+            fits.n, fits.hist, fits.cells, fits.box, self.old_box, hold, use_hold, wait, learn_k,
+            release_k, fits.g, fbuf, ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs,
+            fits.gpinv, fits.gmask, fits.rc,
             fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell,
             fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
         )  # fmt: skip
@@ -363,13 +375,80 @@ class PoseModelBank:
         ng = fits._index() if anyw else 0
         fits._ring_pos = compiled.add(
             phi, fits.tmask, bins, cell, cc, w, anyw, u, ng, fits.g, fits.gc, fits.gs, fits.gpinv,
-            fits.gmask, fits.rc, fits.theta, fits.n, fits.hist, fits.cells, fits._ring_phi, fits._ring_w,
-            fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x,
+            fits.gmask, fits.rc, fits.theta, fits.n, fits.hist, fits.cells, fits.box, fits._ring_phi,
+            fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl,
+            fits._ring_x,
             fits._ring_pos,
         )  # fmt: skip
         fits._refresh_some(compiled=True)
         self.i += 1
         return step
+
+    def _rows_in_box(
+        self,
+        phik: np.ndarray,
+        uf: np.ndarray,
+        phi: np.ndarray,
+        box: np.ndarray,
+        among: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """phi_k at the pose clipped to each sensor's box (kernel._outside / _dot_in_box): a pose
+        past the data reads the fit at the data's edge, not a degree-4 extrapolation. Rows of
+        sensors whose box holds the pose (on their joints), or that have learnt nothing, are phik's."""
+        lo, hi = box[0], box[1]
+        learnt = np.all(lo <= hi, axis=1)
+        out = learnt & np.any(((uf < lo) | (uf > hi)) & self.basis.joint_masks, axis=1)
+        if among is not None:
+            out &= among
+        if not out.any():
+            return phik
+        rows = phik.copy()
+        b = self.basis
+        for k in np.flatnonzero(out):
+            row = b.features(np.clip(uf, lo[k], hi[k]))
+            row[b.n_poly :] = phi[b.n_poly :]  # the velocity and direction inputs are the frame's
+            rows[k] = row * self.fits.tmask[k]
+        return rows
+
+    def _set_fpar(self) -> None:
+        """c_limit_pf, beta_pf, the grid and the fit range, as `compiled.evaluate` reads them."""
+        b = self.basis
+        fpar = [
+            [self.config.c_limit_pf, self.config.beta_pf],
+            b.lo_rad,
+            b.span_rad,
+            b.fit_lo_rad,
+            b.fit_span_rad,
+        ]
+        self._fpar[:] = np.concatenate(fpar)
+
+    def _rebase(self, growth: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
+        """The fit range grew (phi_new = A phi_old, u_new = a u + b): carry the growing and the
+        frozen fits over exactly and re-solve them (ridge in the new basis; basis.py). None: the
+        range was just set."""
+        if growth is not None:
+            a, ua, ub = growth
+            nj = self.n_joints
+            self.fits.rebase(a, (ua, ub))
+            at = a.T
+            self.old.gd = a @ self.old.gd @ at
+            self.old.r = (self.old.r @ at) * self.fits.tmask
+            if self.basis.local_cells:
+                x = self.old.lc_x[:, :, :nj].astype(np.float64)
+                self.old.lc_x[:, :, :nj] = x * ua + self.old.lc_n[:, :, None].astype(np.float64) * ub
+            self.old_box = self.old_box * ua + ub
+            frozen = np.flatnonzero(self.split)
+            if frozen.size:
+                self.theta_old[frozen], _ = self.fits.solve(frozen, self._old_stats(frozen))
+        self._set_fpar()
+
+    def _old_stats(self, idx: np.ndarray) -> FitStats:
+        """The frozen fits' statistics of sensors idx (copies of the per-cell counts)."""
+        o = self.old
+        return FitStats(
+            o.gd[idx], o.r[idx], o.n[idx], o.hist[idx].copy(), o.cells[idx].copy(),
+            o.lc_n[idx].copy(), o.lc_c[idx].copy(), o.lc_x[idx].copy(),
+        )  # fmt: skip
 
     def _per_sensor(self, value: object, dtype: type) -> np.ndarray:
         """`_per_sensor` for the kernels; a plain scalar's (k,) array is made once and reused
@@ -450,6 +529,7 @@ class PoseModelBank:
                 self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
                 self.old.cells[t] = st.cells
                 self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
+            self.old_box[:, t] = fits.box[:, t]  # the box then (with the ring's last eps - 1 poses)
             self.split[t] = True
             self.gap[t] = cfg.epsilon
             self._clear_scores(t)
@@ -466,18 +546,9 @@ class PoseModelBank:
             self._clear_scores(won_new)
             event[won_new] = EVENT_ADOPTED
         if won_old.size:  # old fit kept; samples after i_e^- are ignored, learning resumes now
-            st = FitStats(
-                self.old.gd[won_old],
-                self.old.r[won_old],
-                self.old.n[won_old],
-                self.old.hist[won_old].copy(),
-                self.old.cells[won_old].copy(),
-                self.old.lc_n[won_old].copy(),
-                self.old.lc_c[won_old].copy(),
-                self.old.lc_x[won_old].copy(),
-            )
+            st = self._old_stats(won_old)
             theta, inv = fits.solve(won_old, st)
-            fits.restore(won_old, st, theta, inv)
+            fits.restore(won_old, st, theta, inv, self.old_box[:, won_old])
             self.split[won_old] = False
             self.i_resume[won_old] = i
             self._clear_scores(won_old)
@@ -530,6 +601,7 @@ class PoseModelBank:
         """Restore a `state()` of a bank built alike; checked whole first (ValueError), then assigned."""
         load_object_state(self, state, skip=_NOT_STATE)
         self.basis.rebuild_local_index()
+        self._set_fpar()
 
 
 _NOT_STATE = (

@@ -1,23 +1,28 @@
-"""The fitted function's basis: Legendre products of joint angles scaled to their range.
+"""The fitted function's basis: Legendre products of joint angles scaled to the poses seen so far.
 
 The paper fits a 4th-order polynomial of the pose (Table I, section IV.A). Raw monomials of angles
-in radians are badly conditioned at degree 4; here each angle is mapped to u in [-1, 1] over its
-configured range and the terms are products of Legendre polynomials P_n(u), which are bounded by 1
-and near-orthogonal for poses spread over the range.
+in radians are badly conditioned at degree 4 (and worse away from 0), so each angle is mapped to
+u in [-1, 1] over a *fit range* and the terms are products of Legendre polynomials P_n(u), bounded
+by 1 and near-orthogonal for poses spread over that range.
 
-Why the configured joint range and not the observed one (issue 5 allows "or equal"): re-scaling to
-a growing observed range is a linear map T of the basis (G -> T^T G T, r -> T^T r), but
-* the ridge penalty (eq. 10 as regularised here) is ridge * |theta|^2 in the current basis; after
-  a change of scale it would be ridge * |T theta|^2, so a fit would no longer equal a batch ridge fit
-  of any one problem (the oracle tests) unless the penalty is carried along as a matrix;
-* the coverage histograms and the combination grid bin in u; re-binning counts when the range
-  grows is lossy, and "seen" must never become more generous by accident;
-* the first seconds of motion (the paper's learning assumption) cover a small range, so the scale
-  would change most exactly when the model is being learnt and arbitrated.
-What observed-range scaling buys is conditioning when the data covers a small part of the range;
-the ridge term bounds that (a direction the data does not excite stays at 0) and the coverage check
-keeps the reference from being used outside the data. So the scale is fixed at the configured joint
-limits (default -pi..pi); give `joint_range_rad` the arm's real limits for the best conditioning.
+The fit range follows the poses the model has actually seen (`observe`, issue 12 item 1): it
+starts a little around the first pose and, when a pose leaves it, grows to cover it plus a quarter
+of the new span, so it changes a few times during the first sweep and then stays. Growing it is an
+exact change of basis: per joint P_n(u_new) is a combination of P_0..P_n(u_old)
+(`affine_legendre`), so the whole basis maps by one matrix, phi_new = A phi_old, and the
+sufficient statistics follow exactly (G -> A G A^T, r -> A r; `GrowingFits.rebase`). A +-0.05 rad
+swing at 3 rad and a +-pi swing are conditioned alike; `[joints] range_rad` is only a hint.
+
+The ridge (ModelConfig.ridge) is the same penalty in whatever basis is current, so after a growth
+the fits are re-solved and equal a batch ridge fit in the new basis. In this basis a direction the
+data excites carries of the order of n / (2 d + 1) per sample count n; the ridge is far below that
+after a few dozen samples, and it keeps a direction the data has not excited (a joint that has not
+moved, two joints never moved together) at 0 instead of extrapolating noise.
+
+Coverage never uses the fit range: `scale` maps onto a fixed grid (the configured
+`joint_range_rad`, default -pi..pi) on which the coverage bins and combination cells count, so
+"seen" can never become more generous when the fit range grows; a pose off the grid is never seen
+and is fitted at the grid's edge.
 """
 
 from __future__ import annotations
@@ -29,6 +34,8 @@ from collections.abc import Sequence
 import numpy as np
 
 NEAR_CELL = 0.25  # combination bins: a pose this close to a cell boundary may use the cell across
+FIT_GROWTH = 0.25  # a pose outside the fit range: the range grows to it plus this fraction of the new span
+INITIAL_SPAN = 1 / 64  # the first fit range: the first pose +- half this fraction of the grid span
 
 
 def exponents(n_joints: int, degree: int, max_interaction: int | None = None) -> np.ndarray:
@@ -52,6 +59,19 @@ def legendre_table(u: np.ndarray, degree: int) -> np.ndarray:
     for n in range(1, degree):
         table[:, n + 1] = ((2 * n + 1) * u * table[:, n] - n * table[:, n - 1]) / (n + 1)
     return table
+
+
+def affine_legendre(a: float, b: float, degree: int) -> np.ndarray:
+    """M with P_n(a u + b) = sum_m M[n, m] P_m(u) for n, m = 0..degree (lower triangular)."""
+    leg = np.polynomial.legendre
+    out = np.zeros((degree + 1, degree + 1))
+    inner = np.polynomial.Polynomial([b, a])
+    for n in range(degree + 1):
+        unit = np.zeros(n + 1)
+        unit[n] = 1.0
+        coef = leg.poly2leg(np.polynomial.Polynomial(leg.leg2poly(unit))(inner).coef)
+        out[n, : coef.size] = coef
+    return out
 
 
 def default_masks(n_sensors: int, n_joints: int, sensor_links: Sequence[int] | None) -> np.ndarray:
@@ -97,7 +117,10 @@ class PoseBasis:
         self.n_terms = self.n_poly + self.n_extra
         self.velocity_scale_rad_s = velocity_scale_rad_s
         self.bins = coverage_bins
-        self.lo_rad, self.span_rad = _ranges(joint_range_rad, self.n_joints)
+        self.lo_rad, self.span_rad = _ranges(joint_range_rad, self.n_joints)  # the fixed grid
+        self.fit_lo_rad = np.full(self.n_joints, np.nan)  # the fit range: NaN until the first pose
+        self.fit_span_rad = np.full(self.n_joints, np.nan)
+        self.n_rebases = 0
         uses = np.zeros((self.n_terms, self.n_joints), dtype=bool)
         uses[: self.n_poly] = self.exps > 0
         for e in range(int(velocity_terms) + int(direction_terms)):  # one term per joint each
@@ -124,11 +147,55 @@ class PoseBasis:
         self._local_index: list[dict[tuple[int, ...], int]] = [{} for _ in self._local_groups]
 
     def scale(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """u in [-1, 1] per joint (clipped) and whether each joint was inside its range."""
+        """Position on the fixed coverage grid, u in [-1, 1] per joint (clipped), and whether each
+        joint was inside the grid. Coverage and cells use it, never the fit (`fit_u`)."""
         with np.errstate(over="ignore", invalid="ignore"):  # absurd angles: clipped, marked outside
             u = 2.0 * (angles_rad - self.lo_rad) / self.span_rad - 1.0
         inside = np.abs(u) <= 1.0
         return np.clip(u, -1.0, 1.0), inside
+
+    def observe(self, angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """A finite pose: if it leaves the fit range, grow the range and return (A, a, b): A (P, P)
+        with phi_new = A phi_old at every pose, and per joint u_new = a u_old + b (else None)."""
+        q = self.on_grid(angles_rad)
+        if np.isnan(self.fit_lo_rad[0]):
+            half = 0.5 * INITIAL_SPAN * self.span_rad
+            self.fit_lo_rad, self.fit_span_rad = q - half, 2.0 * half
+            return None
+        lo, hi = self.fit_lo_rad, self.fit_lo_rad + self.fit_span_rad
+        if np.all((q >= lo) & (q <= hi)):
+            return None
+        new_lo, new_hi = np.minimum(lo, q), np.maximum(hi, q)
+        grow = FIT_GROWTH * (new_hi - new_lo)
+        grid_lo, grid_hi = self.lo_rad, self.lo_rad + self.span_rad
+        new_lo = np.where(q < lo, np.maximum(new_lo - grow, grid_lo), lo)
+        new_hi = np.where(q > hi, np.minimum(new_hi + grow, grid_hi), hi)
+        a = self.fit_span_rad / (new_hi - new_lo)  # u_new = a u_old + b per joint
+        b = 2.0 * (lo - new_lo) / (new_hi - new_lo) + a - 1.0
+        self.fit_lo_rad, self.fit_span_rad = new_lo, new_hi - new_lo
+        self.n_rebases += 1
+        return self._basis_map(a, b), a, b
+
+    def _basis_map(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A[j, i] = prod over joints of M_l[e_jl, e_il]: term i's weight in new term j (the extra
+        velocity and direction terms do not depend on the range)."""
+        mats = [affine_legendre(float(a[j]), float(b[j]), self.degree) for j in range(self.n_joints)]
+        big = np.ones((self.n_poly, self.n_poly))
+        for j, m in enumerate(mats):
+            big *= m[self.exps[:, j][:, None], self.exps[:, j][None, :]]
+        out = np.eye(self.n_terms)
+        out[: self.n_poly, : self.n_poly] = big
+        return out
+
+    def on_grid(self, angles_rad: np.ndarray) -> np.ndarray:
+        """The angles clipped into the grid: a pose off it is fitted at the grid's edge."""
+        with np.errstate(invalid="ignore"):
+            return np.clip(angles_rad, self.lo_rad, self.lo_rad + self.span_rad)
+
+    def fit_u(self, angles_rad: np.ndarray) -> np.ndarray:
+        """u over the fit range (on the grid, clipped to [-1, 1]), for `features`."""
+        u = 2.0 * (self.on_grid(angles_rad) - self.fit_lo_rad) / self.fit_span_rad - 1.0
+        return np.clip(u, -1.0, 1.0)
 
     def features(
         self, u: np.ndarray, velocity_rad_s: np.ndarray | None = None, direction: np.ndarray | None = None

@@ -81,6 +81,8 @@ class GrowingFits:
         self.lc_c = np.zeros((k, n_local), dtype=np.float32)
         self.lc_x = np.zeros((k, n_local, n_inputs), dtype=np.float32)
         self._rows = np.arange(k)
+        # the box of the poses each fit has learnt, in the fit's u: [0] lo, [1] hi (empty: inf > -inf)
+        self.box = np.stack([np.full((k, n_joints), np.inf), np.full((k, n_joints), -np.inf)])
         # groups: sensor k uses offset gs[g[k]] (window G = gc - gs) and inverse gpinv[g[k]]
         masks, first = np.unique(self.tmask, axis=0, return_inverse=True)
         self.g = first.reshape(k).astype(np.int64)
@@ -157,10 +159,12 @@ class GrowingFits:
         slot: np.ndarray | None = None,
         x: np.ndarray | None = None,
         w_local: np.ndarray | None = None,
+        pose_u: np.ndarray | None = None,
     ) -> None:
         """Add one frame's sample (centred c `cc`, pose bins, combination cell per sensor) with weight
         w (1 learn, 0 skip); `slot` (K,) is each sensor's local cell (-1: none) and `x` the basis
-        inputs (u, extra) of the pose, summed per local cell for its centroid."""
+        inputs (u, extra) of the pose, summed per local cell for its centroid; `pose_u` (the pose in
+        the fit's u) widens the learning sensors' boxes."""
         if slot is None or not self.n_local:
             slot = np.full(self.k, -1, dtype=np.int64)
         if x is None:
@@ -198,6 +202,10 @@ class GrowingFits:
             np.einsum("gp,gq->gpq", u * scale[:, None], u, out=buf)  # faster than a broadcast multiply
             pinv -= buf
             self.n += w
+            if pose_u is not None:
+                learnt = np.broadcast_to((w > 0)[:, None], self.box[0].shape)
+                np.minimum(self.box[0], pose_u, out=self.box[0], where=learnt)
+                np.maximum(self.box[1], pose_u, out=self.box[1], where=learnt)
             self.hist[:, self._cols, bins] += w[:, None]
             self.cells[self._rows, cell] += w
         if self.ring_len:
@@ -292,11 +300,15 @@ class GrowingFits:
         self.lc_n[idx] = 0.0
         self.lc_c[idx] = 0.0
         self.lc_x[idx] = 0.0
+        self.box[0, idx], self.box[1, idx] = np.inf, -np.inf
         self._ring_w[:, idx] = 0.0
         self._ring_wl[:, idx] = 0.0
 
-    def restore(self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray) -> None:
-        """Make the given statistics the growing fits of sensors idx (the kept fit resumes)."""
+    def restore(
+        self, idx: np.ndarray, st: FitStats, theta: np.ndarray, inv: np.ndarray, box: np.ndarray
+    ) -> None:
+        """Make the given statistics (and box (2, m, L)) the growing fits of sensors idx (the kept
+        fit resumes)."""
         if not idx.size:
             return
         new = self._regroup(idx, by_mask=False)
@@ -310,8 +322,34 @@ class GrowingFits:
         self.lc_n[idx] = st.lc_n
         self.lc_c[idx] = st.lc_c
         self.lc_x[idx] = st.lc_x
+        self.box[:, idx] = box
         self._ring_w[:, idx] = 0.0
         self._ring_wl[:, idx] = 0.0
+
+    def rebase(self, a: np.ndarray, u_map: tuple[np.ndarray, np.ndarray]) -> None:
+        """The basis changed to phi_new = A phi_old (`PoseBasis.observe`): carry the statistics over
+        exactly (G -> A G A^T, r_k -> mask_k (A r_k): A maps a term only to terms on its own joints,
+        so a sensor's masked terms stay its own), then re-solve every fit from them. `u_map` = (a, b)
+        per joint, u_new = a u_old + b, for the local cells' summed inputs."""
+        at = a.T
+        self.gc = a @ self.gc @ at
+        self.gs = a @ self.gs @ at
+        self.rc = (self.rc @ at) * self.tmask
+        self.rs = (self.rs @ at) * self.tmask
+        self._ring_phi = self._ring_phi @ at
+        nj = self.n_joints
+        if self.n_local:
+            ua, ub = u_map
+            x = self.lc_x[:, :, :nj].astype(np.float64)
+            self.lc_x[:, :, :nj] = x * ua + self.lc_n[:, :, None].astype(np.float64) * ub
+        if self._ring_x.shape[1]:
+            self._ring_x[:, :nj] = self._ring_x[:, :nj] * u_map[0] + u_map[1]
+        self.box = self.box * u_map[0] + u_map[1]  # a > 0: the map keeps the order (inf stays inf)
+        ng = self._index()
+        rep = np.unique(self.g, return_index=True)[1]  # one member per group (groups are 0..ng-1)
+        _, inv = self.solve(rep, self.window(rep))
+        self.gpinv[:ng] = inv
+        self.theta = np.einsum("kpq,kq->kp", self.gpinv[self.g], self.rc - self.rs)
 
     def _refresh_some(self, compiled: bool = False) -> None:
         """Re-solve a few sensors exactly from the statistics (bounds drift of the recursion).

@@ -84,6 +84,39 @@ def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # 
 
 
 @numba.njit(cache=True)
+def _outside(u, box, k, joint_masks):  # noqa: ANN001, ANN202
+    """Sensor k's fit has learnt poses (box[0] <= box[1]) and u leaves its box on a masked joint."""
+    out = False
+    for j in range(u.shape[0]):
+        lo, hi = box[0, k, j], box[1, k, j]
+        if lo > hi:
+            return False  # nothing learnt yet: the fit (all zeros) reads c0 anywhere
+        if joint_masks[k, j] and (u[j] < lo or u[j] > hi):
+            out = True
+    return out
+
+
+@numba.njit(cache=True)
+def _dot_in_box(u, box, k, exps, degree, tmask, theta, table):  # noqa: ANN001, ANN202, PLR0913
+    """phi_k(u clipped to sensor k's box) . theta_k (table: (L, degree + 1) scratch)."""
+    nj = u.shape[0]
+    for j in range(nj):
+        x = min(max(u[j], box[0, k, j]), box[1, k, j])
+        table[j, 0] = 1.0
+        if degree >= 1:
+            table[j, 1] = x
+        for d in range(1, degree):
+            table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+    dot = 0.0
+    for t in range(exps.shape[0]):
+        v = table[0, exps[t, 0]]
+        for j in range(1, nj):
+            v *= table[j, exps[t, j]]
+        dot += v * tmask[k, t] * theta[k, t]
+    return dot
+
+
+@numba.njit(cache=True)
 def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN001, ANN201
     """w = valid & not waiting for i_e^+ & learn & not (above & not release), as 0/1 floats.
 
@@ -126,6 +159,7 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
     n,
     hist,
     cells,
+    box,
     ring_phi,
     ring_w,
     ring_c,
@@ -191,6 +225,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
                 for a in range(p_n):
                     theta[k, a] += ug[gi, a] * se
             n[k] += wk
+            if wk > 0.0:  # the box of the poses learnt, in the fit's u
+                for j in range(u.shape[0]):
+                    box[0, k, j] = min(box[0, k, j], u[j])
+                    box[1, k, j] = max(box[1, k, j], u[j])
             for j in range(bins.shape[0]):
                 hist[k, j, bins[j]] += wk
             cells[k, cell[k]] += wk
@@ -238,6 +276,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     n,
     hist,
     cells,
+    box,
+    old_box,
     hold_above_pf,
     use_hold_above,
     hold_candidate,
@@ -266,7 +306,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
 ):
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    fpar = (c_limit_pf, beta_pf, lo_rad per joint, span_rad per joint); ipar = (degree, coverage
+    fpar = (c_limit_pf, beta_pf, then per joint: the grid's lo_rad and span_rad, the fit range's lo
+    and span); ipar = (degree, coverage
     bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `float_views` and
     `int_views` read them (fbuf 8K + P + L floats, ibuf 7K + L integers): phi, u, cc
     (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
@@ -280,6 +321,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
+    fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
     degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
     min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
     fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
@@ -293,14 +335,18 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     cb, step = scratch[:nj], scratch[nj : 2 * nj]
     near = scratch[2 * nj :].reshape((k_n, nj + 1))
     n_near = 1
+    table = np.empty((nj, degree + 1))
     if pose_ok:
         n_near = nj + 1
-        table = np.empty((nj, degree + 1))
         for j in range(nj):
             x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
             inside[j] = abs(x) <= 1.0
             x = min(max(x, -1.0), 1.0)
-            u[j] = x
+            # the fit's u over its own range (basis.py), at the pose clipped to the grid
+            qc = min(max(q[j], lo_rad[j]), lo_rad[j] + span_rad[j])
+            xf = 2.0 * (qc - fit_lo[j]) / fit_span[j] - 1.0
+            xf = min(max(xf, -1.0), 1.0)
+            u[j] = xf
             bins[j] = min(np.int64(0.5 * (x + 1.0) * n_bins), n_bins - 1)
             xc = 0.5 * (x + 1.0) * combo_bins
             cb[j] = min(np.int64(xc), combo_bins - 1)
@@ -313,9 +359,9 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             step[j] = s
             table[j, 0] = 1.0
             if degree >= 1:
-                table[j, 1] = x
+                table[j, 1] = xf
             for d in range(1, degree):
-                table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+                table[j, d + 1] = ((2 * d + 1) * xf * table[j, d] - d * table[j, d - 1]) / (d + 1)
         for t in range(exps.shape[0]):
             v = table[0, exps[t, 0]]
             for j in range(1, nj):
@@ -354,6 +400,11 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             f = phi[t] * tmask[k, t]
             dot_g += f * theta[k, t]
             dot_o += f * theta_old[k, t]
+        if pose_ok:  # a priori at the pose clipped to the box of poses each fit has learnt
+            if _outside(u, box, k, joint_masks):
+                dot_g = _dot_in_box(u, box, k, exps, degree, tmask, theta, table)
+            if split[k] and _outside(u, old_box, k, joint_masks):
+                dot_o = _dot_in_box(u, old_box, k, exps, degree, tmask, theta_old, table)
         pred_g = c0 + dot_g + 0.0
         pred_o = c0 + dot_o
         seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
@@ -406,7 +457,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
     pos = add(
-        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells,
+        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells, box,
         ring_phi, ring_w, ring_c, ring_bin, ring_cell, ring_slot, ring_wl, ring_x, ring_pos,
     )  # fmt: skip
     return pose_ok, busy, anyw, mixed, pos
@@ -557,6 +608,22 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
             return False
         theta_old[k] = out
     return True
+
+
+@numba.njit(cache=True)
+def leaves_fit_range(q, fpar):  # noqa: ANN001, ANN201
+    """True if a finite pose (clipped to the grid) is outside the fit range (or it is not set yet)."""
+    nj = q.shape[0]
+    out = False
+    for j in range(nj):
+        if not np.isfinite(q[j]):
+            return False
+        lo, span = fpar[2 + j], fpar[2 + nj + j]
+        x = min(max(q[j], lo), lo + span)
+        f_lo, f_span = fpar[2 + 2 * nj + j], fpar[2 + 3 * nj + j]
+        if not (x >= f_lo and x <= f_lo + f_span):  # NaN range: not set yet
+            out = True
+    return out
 
 
 @numba.njit(cache=True)

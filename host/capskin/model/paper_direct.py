@@ -1,9 +1,10 @@
 """The paper's method implemented directly: keep all raw samples, refit every window every sample.
 
 This is what eqs. (10)-(22) say read literally, with the same conventions as `PoseModelBank`
-(a priori evaluation, ridge, coverage, validity). It exists for two reasons: it is the oracle the
-incremental bank is tested against (same decisions, same references), and the baseline the
-benchmark compares with. Memory and time per sample grow with history; do not use it live.
+(a priori evaluation inside the box of the poses learnt, ridge in the current fit range's basis,
+coverage, validity). It exists for two reasons: it is the oracle the incremental bank is tested
+against (same decisions, same references), and the baseline the benchmark compares with. Memory
+and time per sample grow with history; do not use it live.
 """
 
 from __future__ import annotations
@@ -24,12 +25,17 @@ class DirectPaperModel:
         self.config, self.basis, self.n_min = probe.config, probe.basis, probe.n_min
         self.k, self.p = n_sensors, probe.n_terms
         self.tmask = probe.fits.tmask
+        self.q: list[np.ndarray | None] = []  # poses (phi is re-evaluated when the fit range grows)
         self.phi: list[np.ndarray] = []
         self.bins: list[np.ndarray] = []
         self.cells: list[np.ndarray] = []  # joint-combination cell per sensor per frame
         self.cc: list[np.ndarray] = []  # centred c per frame
         self.c0 = np.zeros(n_sensors)
         self.has_c0 = np.zeros(n_sensors, dtype=bool)
+        # boxes of the poses learnt (on the grid, radians), as the bank keeps them: the growing fit's,
+        # and the frozen fit's (the growing box when it was frozen; a kept fit resumes with it)
+        self.box: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n_sensors
+        self.old_box: list[tuple[np.ndarray, np.ndarray] | None] = [None] * n_sensors
         self.win: list[list[int]] = [[] for _ in range(n_sensors)]  # growing window
         self.old: list[list[int]] = [[] for _ in range(n_sensors)]
         self.split = [False] * n_sensors
@@ -44,6 +50,17 @@ class DirectPaperModel:
         y = np.array([self.cc[j][k] for j in window])
         a = np.vstack([rows, np.sqrt(lam) * np.eye(self.p)])
         return np.linalg.lstsq(a, np.concatenate([y, np.zeros(self.p)]), rcond=None)[0]
+
+    def _at(
+        self, uf: np.ndarray | None, box: tuple[np.ndarray, np.ndarray] | None, phi: np.ndarray, k: int
+    ) -> np.ndarray:
+        """phi_k at the pose clipped to the box (phi_k if the box holds it on k's joints, or is None)."""
+        if uf is None or box is None:
+            return phi * self.tmask[k]
+        lo, hi = self.basis.fit_u(box[0]), self.basis.fit_u(box[1])
+        if not np.any(((uf < lo) | (uf > hi)) & self.basis.joint_masks[k]):
+            return phi * self.tmask[k]
+        return self.basis.features(np.clip(uf, lo, hi)) * self.tmask[k]
 
     def _seen(
         self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, near: np.ndarray
@@ -72,9 +89,14 @@ class DirectPaperModel:
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
-            phi, bins, cell, near = b.features(u), b.bin_of(u), b.cell_of(u), b.near_cells(u)
+            bins, cell, near = b.bin_of(u), b.cell_of(u), b.near_cells(u)
+            if b.observe(q) is not None:  # the fit range grew: every stored pose in the new basis
+                self.phi = [np.zeros(self.p) if qj is None else b.features(b.fit_u(qj)) for qj in self.q]
+            uf = b.fit_u(q)
+            phi = b.features(uf)
         else:
             phi, bins, inside = np.zeros(self.p), np.zeros(b.n_joints, np.int64), np.zeros(b.n_joints, bool)
+            uf = None
             cell = np.zeros(self.k, np.int64)
             near = cell[:, None]
         with np.errstate(invalid="ignore"):
@@ -90,10 +112,10 @@ class DirectPaperModel:
         learn_k = np.broadcast_to(np.asarray(learn, dtype=bool), (self.k,))
         for k in range(self.k):
             ck = c[k] if valid[k] else self.c0[k]
-            phik = phi * self.tmask[k]
-            g = self.c0[k] + phik @ self.fit(k, self.win[k])  # eq. (10), refitted from raw samples
+            # eq. (10), refitted from raw samples, a priori at the pose clipped to the fit's box
+            g = self.c0[k] + self._at(uf, self.box[k], phi, k) @ self.fit(k, self.win[k])
             split = self.split[k]
-            o = self.c0[k] + phik @ self.fit(k, self.old[k]) if split else g
+            o = self.c0[k] + self._at(uf, self.old_box[k], phi, k) @ self.fit(k, self.old[k]) if split else g
             ref_win = self.old[k] if split else self.win[k]
             out["ref"][k] = o if split else g
             out["cand"][k] = g if (split and self.gap[k] == 0 and self.win[k]) else out["ref"][k]
@@ -115,7 +137,7 @@ class DirectPaperModel:
             if split and self.gap[k] > 0:
                 self.gap[k] -= 1
                 if self.gap[k] == 0:
-                    self.win[k] = []
+                    self.win[k], self.box[k] = [], None
             trig = (
                 not split
                 and valid[k]
@@ -125,18 +147,24 @@ class DirectPaperModel:
             )
             if trig:  # eqs. (12)-(13)
                 self.old[k] = [j for j in self.win[k] if j <= i - cfg.epsilon]
+                self.old_box[k] = self.box[k]
                 self.split[k], self.gap[k], self.scores[k] = True, cfg.epsilon, [0, 0, 0]
                 event[k] = EVENT_TRIGGER
             elif sc[1] > cfg.gamma:
                 self.split[k], self.scores[k], event[k] = False, [0, 0, 0], EVENT_ADOPTED
             elif sc[0] > cfg.gamma:
                 self.win[k], self.split[k], self.scores[k] = list(self.old[k]), False, [0, 0, 0]
+                self.box[k] = self.old_box[k]
                 event[k] = EVENT_KEPT
             elif sc[2] > cfg.gamma:
-                self.win[k], self.scores[k], event[k] = [], [0, 0, 0], EVENT_DRAW
+                self.win[k], self.box[k], self.scores[k], event[k] = [], None, [0, 0, 0], EVENT_DRAW
             learnt[k] = learn_k[k] and valid[k] and not (self.split[k] and self.gap[k] > 0)
         for k in np.flatnonzero(learnt):
             self.win[k].append(i)
+            qg = b.on_grid(q)
+            box = self.box[k]
+            self.box[k] = (qg, qg) if box is None else (np.minimum(box[0], qg), np.maximum(box[1], qg))
+        self.q.append(q.copy() if pose_ok else None)
         self.phi.append(phi)
         self.bins.append(bins)
         self.cells.append(cell)

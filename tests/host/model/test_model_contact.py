@@ -78,11 +78,11 @@ def _spikes_run(spikes, width, height_pf, learning_contact_ok):
                 assert d.proximity[0] > 0.5 and not d.all_clear[0]
 
 
-@pytest.mark.xfail(strict=True, reason="a local candidate adopted after spikes extrapolates to contact")
 def test_spikes_that_let_a_local_candidate_win_give_no_contact_while_learning():
-    """Known (found by hypothesis): spikes at 14.8/16/16.7/17.1 s; the one at 16 s splits the fit, a
-    local candidate wins at 17.06 s, and 0.5 s later, at poses it has not seen, its extrapolation is
-    1 pF low: "learning" reports a contact for ~10 samples until the next candidate wins."""
+    """Found by hypothesis: spikes at 14.8/16/16.7/17.1 s; the one at 16 s splits the fit, a local
+    candidate wins at 17.06 s, and 0.5 s later it is read at poses it has not seen. Its degree-4
+    extrapolation there was 1 pF low ("learning" reported a contact for ~10 samples, a strict xfail
+    until the fits were read inside the box of the poses they learnt: basis.py, bank.py)."""
     _spikes_run([148, 160, 167, 171], 1, 3.0, learning_contact_ok=False)
 
 

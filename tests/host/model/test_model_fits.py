@@ -31,7 +31,7 @@ def feature_rows(bank: PoseModelBank, angles: np.ndarray, t_s: np.ndarray | None
         v = None
         if b.velocity_terms:
             v = np.zeros(b.n_joints) if j == 0 else (q - angles[j - 1]) / (t_s[j] - t_s[j - 1])
-        rows.append(b.features(b.scale(q)[0], v))
+        rows.append(b.features(b.fit_u(q), v))  # in the final fit range's basis
     return np.array(rows)
 
 

@@ -202,7 +202,9 @@ def test_a_level_that_stays_while_learning_is_learnt_after_gamma_a_contact_never
         else:
             back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step
             assert not any(contact[:back]) and min(prox[on : on + gamma - 5]) > 0.5  # held out: proximity
-            assert max(prox[on + gamma + 20 : back]) < 0.2  # then learnt
+            # then learnt: no longer proximity (a degree-4 fit of this 0.8 pF step in the pose reads up
+            # to 0.1 pF off near it during the first sweep, proximity 0.2)
+            assert max(prox[on + gamma + 20 : back]) < 0.25
 
 
 def _settled_fusion(follow_pf_s: float | None = None) -> tuple[Fusion, np.ndarray]:

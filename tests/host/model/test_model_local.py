@@ -37,12 +37,12 @@ def test_local_cell_sums_equal_a_naive_loop(run, cell_rad, direction):
     cfg = ModelConfig(degree=run["degree"], local_cell_rad=cell_rad, direction_terms=direction, **NO_TRIGGER)
     n_sensors = run["c"].shape[1]
     bank = PoseModelBank(n_sensors, run["angles"].shape[1], cfg, sensor_links=run["links"])
-    xs = []
+    states = []
     for q, c in zip(run["angles"], run["c"], strict=True):
         bank.update(c, q)
-        u = bank.basis.scale(q)[0]
-        xs.append(np.concatenate([u, bank.direction if direction else np.zeros(0)]))
-    b = bank.basis
+        states.append(bank.direction.copy() if direction else np.zeros(0))
+    b = bank.basis  # the cells' summed inputs are in the final fit range's basis (carried over exactly)
+    xs = [np.concatenate([b.fit_u(q), s]) for q, s in zip(run["angles"], states, strict=True)]
     for k in range(n_sensors):
         want = naive_cells(bank, run["angles"], run["c"], xs, k)
         g = next(i for i, (m, sensors) in enumerate(b._local_groups) if k in sensors)
@@ -128,7 +128,7 @@ def test_direction_terms_fit_equals_lstsq_with_the_play_operator(run, relax):
     np.testing.assert_allclose(np.array(states), want_states, atol=1e-12)
     b = bank.basis
     pairs = zip(run["angles"], want_states, strict=True)
-    rows = np.array([b.features(b.scale(q)[0], None, s) for q, s in pairs])
+    rows = np.array([b.features(b.fit_u(q), None, s) for q, s in pairs])
     theta = bank.active_coefficients()
     for k in range(n_sensors):
         sel = np.isfinite(run["c"][:, k])
