@@ -142,6 +142,7 @@ class PoseModelBank:
             np.zeros((k, nl, nx), np.float32),
         )
         self.old_box = self.fits.box.copy()  # the frozen fit's box of learnt poses (GrowingFits.box)
+        self.old_chol = np.zeros((k, p, p))  # the frozen fit's Cholesky factor of G + ridge I (leverage)
         self.i = 0  # index of the next frame
         self.i_s = np.zeros(k, dtype=np.int64)  # window starts, for reports and tests
         self.i_e_minus = np.full(k, -1, dtype=np.int64)
@@ -156,7 +157,7 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.zeros(2 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
+        self._fpar = np.zeros(3 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
         self._set_fpar()
         self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
         self._k_zero = np.zeros(k)
@@ -246,6 +247,15 @@ class PoseModelBank:
             seen_o = seen(self.old.hist, bins, b.joint_masks, inside, cfg.min_seen, self.old.cells, near)
         else:
             seen_o = split
+        if cfg.leverage_max > 0 and pose_ok:  # seen also by the pose's leverage in each fit (basis.py)
+            n_terms = np.maximum(fits.tmask.sum(axis=1), 1.0)
+            h_g = np.einsum("kp,kpq,kq->k", phik, fits.gpinv[fits.g], phik)
+            seen_g = seen_g & (fits.n * h_g <= cfg.leverage_max * n_terms)
+            if split.any():
+                y = np.linalg.solve(self.old_chol[split], phik[split][:, :, None])[:, :, 0]
+                h_o = np.zeros(self.n_sensors)
+                h_o[split] = np.sum(y * y, axis=1)
+                seen_o = seen_o & (self.old.n * h_o <= cfg.leverage_max * n_terms)
         ready_g = fits.n >= self.n_min
         # eq. (11): the fit in charge misses the new sample by more than beta
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
@@ -331,7 +341,8 @@ class PoseModelBank:
             c, q, self._fpar, self._ipar, self._exps, fits.tmask, b._cell_w,
             b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
             self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
-            fits.n, fits.hist, fits.cells, fits.box, self.old_box, hold, use_hold, wait, learn_k,
+            fits.n, fits.hist, fits.cells, fits.box, self.old_box, self.old_chol, hold, use_hold, wait,
+            learn_k,
             release_k, fits.g, fbuf, ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs,
             fits.gpinv, fits.gmask, fits.rc,
             fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell,
@@ -411,14 +422,16 @@ class PoseModelBank:
         return rows
 
     def _set_fpar(self) -> None:
-        """c_limit_pf, beta_pf, the grid and the fit range, as `compiled.evaluate` reads them."""
+        """c_limit_pf, beta_pf, the grid, the fit range and leverage_max (`compiled.evaluate`)."""
         b = self.basis
+        cfg = self.config
         fpar = [
-            [self.config.c_limit_pf, self.config.beta_pf],
+            [cfg.c_limit_pf, cfg.beta_pf],
             b.lo_rad,
             b.span_rad,
             b.fit_lo_rad,
             b.fit_span_rad,
+            [cfg.leverage_max],
         ]
         self._fpar[:] = np.concatenate(fpar)
 
@@ -439,7 +452,9 @@ class PoseModelBank:
             self.old_box = self.old_box * ua + ub
             frozen = np.flatnonzero(self.split)
             if frozen.size:
-                self.theta_old[frozen], _ = self.fits.solve(frozen, self._old_stats(frozen))
+                st = self._old_stats(frozen)
+                self.theta_old[frozen], _ = self.fits.solve(frozen, st)
+                self.old_chol[frozen] = self.fits.cholesky(frozen, st)
         self._set_fpar()
 
     def _old_stats(self, idx: np.ndarray) -> FitStats:
@@ -526,6 +541,7 @@ class PoseModelBank:
             if not (self._compiled and self._split_off_compiled(t)):
                 st = fits.split_off(t)
                 self.theta_old[t], _ = fits.solve(t, st)
+                self.old_chol[t] = fits.cholesky(t, st)
                 self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
                 self.old.cells[t] = st.cells
                 self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
@@ -565,7 +581,7 @@ class PoseModelBank:
         return compiled.split_off_solve(
             t, f.g, f.gc, f.gs, f.rc, f.rs, f.n, f.hist, f.cells, f.tmask, f.ridge, f._ring_phi,
             f._ring_w, f._ring_c, f._ring_bin, f._ring_cell, o.gd, o.r, o.n, o.hist, o.cells,
-            self.theta_old,
+            self.theta_old, self.old_chol,
         )  # fmt: skip
 
     def _clear_scores(self, idx: np.ndarray) -> None:

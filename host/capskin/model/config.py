@@ -74,6 +74,7 @@ class ModelConfig:
     c_limit_pf: float = 1e4  # |c| above this is not a capacitance this system measures
     refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
     learn_while_still: bool = True  # the bank keeps learning while the arm stands still
+    leverage_max: float = 0.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)

@@ -285,6 +285,11 @@ class GrowingFits:
         inv = np.linalg.inv(g)
         return np.einsum("mpq,mq->mp", inv, st.r), inv
 
+    def cholesky(self, idx: np.ndarray, st: FitStats) -> np.ndarray:
+        """Lower Cholesky factors of the masked G + ridge I of sensors idx (as `solve` builds it)."""
+        tm = self.tmask[idx]
+        return np.linalg.cholesky(st.gd * tm[:, :, None] * tm[:, None, :] + self.ridge * self.eye)
+
     def reset(self, idx: np.ndarray) -> None:
         """Start empty fits for sensors idx at this frame (the next `add` is their first sample)."""
         if not idx.size:

@@ -84,6 +84,44 @@ def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # 
 
 
 @numba.njit(cache=True)
+def _n_terms(tmask, k):  # noqa: ANN001, ANN202
+    """The number of terms in sensor k's mask (at least 1)."""
+    m = 0.0
+    for t in range(tmask.shape[1]):
+        m += tmask[k, t]
+    return max(m, 1.0)
+
+
+@numba.njit(cache=True)
+def _leverage_inv(phi, tmask, k, inv):  # noqa: ANN001, ANN202
+    """phi_k^T inv phi_k (inv symmetric: the upper half read twice)."""
+    p_n = tmask.shape[1]
+    h = 0.0
+    for a in range(p_n):
+        fa = phi[a] * tmask[k, a]
+        if fa == 0.0:
+            continue
+        h += fa * fa * inv[a, a]
+        for b in range(a + 1, p_n):
+            h += 2.0 * fa * phi[b] * tmask[k, b] * inv[a, b]
+    return h
+
+
+@numba.njit(cache=True)
+def _leverage_chol(phi, tmask, k, low, y):  # noqa: ANN001, ANN202
+    """phi_k^T (L L^T)^-1 phi_k = |L^-1 phi_k|^2 (y: scratch)."""
+    p_n = tmask.shape[1]
+    h = 0.0
+    for i in range(p_n):
+        v = phi[i] * tmask[k, i]
+        for m in range(i):
+            v -= low[i, m] * y[m]
+        y[i] = v / low[i, i]
+        h += y[i] * y[i]
+    return h
+
+
+@numba.njit(cache=True)
 def _outside(u, box, k, joint_masks):  # noqa: ANN001, ANN202
     """Sensor k's fit has learnt poses (box[0] <= box[1]) and u leaves its box on a masked joint."""
     out = False
@@ -278,6 +316,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     cells,
     box,
     old_box,
+    old_chol,
     hold_above_pf,
     use_hold_above,
     hold_candidate,
@@ -322,6 +361,9 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
+    leverage_max = fpar[2 + 4 * nj]
+    lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
+    lev_y = np.empty(tmask.shape[1])
     degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
     min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
     fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
@@ -410,6 +452,15 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
         sp = split[k]
         seen_o = sp and _seen(old_hist, old_cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        if leverage_max > 0.0:
+            if seen_g:
+                gi = g[k]
+                if lev_group[gi] < 0.0:
+                    lev_group[gi] = _leverage_inv(phi, tmask, k, gpinv[gi])
+                seen_g = n[k] * lev_group[gi] <= leverage_max * _n_terms(tmask, k)
+            if seen_o:
+                h = _leverage_chol(phi, tmask, k, old_chol[k], lev_y)
+                seen_o = old_n[k] * h <= leverage_max * _n_terms(tmask, k)
         ready_g = n[k] >= n_min
         trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
         above = False
@@ -553,10 +604,12 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
     old_hist,
     old_cells,
     theta_old,
+    old_chol,
 ):
     """Eqs. (12)-(13) for the sensors t that trigger: the window without its last ring samples
     (GrowingFits.split_off) becomes the frozen fit (old_*), and theta_old its exact ridge solution by
-    Cholesky. Returns False if a matrix is not positive definite (the caller redoes t in numpy)."""
+    Cholesky (its factor kept in old_chol). Returns False if a matrix is not positive definite (the
+    caller redoes t in numpy)."""
     p_n = tmask.shape[1]
     r_n, nj = ring_w.shape[0], hist.shape[1]
     a = np.empty((p_n, p_n))
@@ -607,6 +660,7 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
         if not spd_solve(a, r, low, y, out):
             return False
         theta_old[k] = out
+        old_chol[k] = low  # the frozen fit's factor, for its leverage
     return True
 
 

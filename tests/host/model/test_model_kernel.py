@@ -71,9 +71,12 @@ def run_pair(seed: int, k: int, nj: int, n: int, cfg: ModelConfig, masks: np.nda
     epsilon=st.integers(1, 6),
     gamma=st.integers(1, 30),
     masked=st.booleans(),
+    leverage_max=st.sampled_from([0.0, 2.0, 10.0]),
 )
-def test_compiled_path_steps_like_the_numpy_path(seed, k, nj, degree, epsilon, gamma, masked):
-    cfg = ModelConfig(degree=degree, epsilon=epsilon, gamma=gamma, min_samples=8, beta_pf=0.5)
+def test_compiled_path_steps_like_the_numpy_path(seed, k, nj, degree, epsilon, gamma, masked, leverage_max):
+    cfg = ModelConfig(
+        degree=degree, epsilon=epsilon, gamma=gamma, min_samples=8, beta_pf=0.5, leverage_max=leverage_max
+    )
     masks = None
     if masked:
         masks = np.random.default_rng(seed).random((k, nj)) < 0.6
