@@ -157,12 +157,12 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.zeros(3 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
+        self._fpar = np.zeros(4 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
         self._set_fpar()
         self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
         self._k_zero = np.zeros(k)
         degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
-        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma)
+        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma, cfg.rise_every, 0)
         self._ipar = np.array(ipar, dtype=np.int64)
         self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
 
@@ -264,6 +264,12 @@ class PoseModelBank:
             with np.errstate(invalid="ignore"):
                 rise = c_safe - pred_g > hold_above_pf
             above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
+        # a rise above the trusted fit by more than rise_band_pf (a hand hovering below beta, which the
+        # paper learns) is learnt on every rise_every-th frame only: rises slowly, drops at once
+        slow = np.zeros(self.n_sensors, dtype=bool)
+        if cfg.rise_band_pf > 0 and cfg.rise_every > 1 and self.i % cfg.rise_every:
+            with np.errstate(invalid="ignore"):
+                slow = ~split & valid & ready_g & seen_g & (c_safe - pred_g > cfg.rise_band_pf)
         # eqs. (14)-(22): score old fit, candidate, or draw
         scoring = split & (self.gap == 0) & (fits.n >= 1) & valid
         if hold_candidate is not None:  # the arbitration waits: no points for old, candidate or draw
@@ -300,6 +306,7 @@ class PoseModelBank:
             & ~(self.split & (self.gap > 0))
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
             & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
+            & ~slow
         )
         wf = w.astype(np.float64)
         w_local = wf
@@ -329,7 +336,8 @@ class PoseModelBank:
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
         p, nj = self.n_terms, self.n_joints  # buffers as compiled.float_views / int_views read them
         fbuf, ibuf = np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64)
-        bout = np.empty((6, k), np.bool_)
+        bout = np.empty((7, k), np.bool_)
+        self._ipar[8] = self.i  # the frame index (rise_every)
         use_hold = hold_above_pf is not None
         every, none = self._k_true, self._k_false
         hold = self._k_zero if hold_above_pf is None else self._per_sensor(hold_above_pf, np.float64)
@@ -379,7 +387,15 @@ class PoseModelBank:
         if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
             self._transitions(bout[compiled.B_TRIG], step.event)
             anyw, mixed = compiled.learn_weights(
-                step.valid, self.split, self.gap, learn_k, step.above, release_k, fits.g, w
+                step.valid,
+                self.split,
+                self.gap,
+                learn_k,
+                step.above,
+                release_k,
+                bout[compiled.B_SLOW],
+                fits.g,
+                w,
             )
         if mixed:
             fits._split_mixed(w)
@@ -431,7 +447,7 @@ class PoseModelBank:
             b.span_rad,
             b.fit_lo_rad,
             b.fit_span_rad,
-            [cfg.leverage_max],
+            [cfg.leverage_max, cfg.rise_band_pf],
         ]
         self._fpar[:] = np.concatenate(fpar)
 

@@ -75,6 +75,8 @@ class ModelConfig:
     refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
     learn_while_still: bool = True  # the bank keeps learning while the arm stands still
     leverage_max: float = 0.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
+    rise_band_pf: float = 0.0  # a sample this far above the trusted fit ... (0: off)
+    rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)
@@ -105,6 +107,11 @@ class ModelConfig:
         _int_at_least("min_samples", self.min_samples, 0)
         _positive("c_limit_pf", self.c_limit_pf)
         _int_in("refresh_per_frame", self.refresh_per_frame, 0, MAX_REFRESH)
+        for name in ("leverage_max", "rise_band_pf"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and >= 0 (0: off), got {value!r}")
+        _int_in("rise_every", self.rise_every, 1, MAX_GAMMA)
 
     @property
     def in_seconds(self) -> bool:

@@ -24,7 +24,7 @@ import numpy as np
 # Column indices of the float and integer step outputs (one (6, K) and one (6, K) array per frame)
 F_REF, F_CAND, F_D_OLD, F_D_NEW, F_PRED_G, F_PRED_O = range(6)
 I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
-B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG = range(6)
+B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG, B_SLOW = range(7)
 
 
 @numba.njit(cache=True)
@@ -155,8 +155,8 @@ def _dot_in_box(u, box, k, exps, degree, tmask, theta, table):  # noqa: ANN001, 
 
 
 @numba.njit(cache=True)
-def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN001, ANN201
-    """w = valid & not waiting for i_e^+ & learn & not (above & not release), as 0/1 floats.
+def learn_weights(valid, split, gap, learn, above, release, slow, g, w):  # noqa: ANN001, ANN201
+    """w = valid & not waiting for i_e^+ & learn & not (above & not release) & not slow, as 0/1 floats.
 
     Returns (any sensor learns, some group has members that learn and members that do not)."""
     k_n = valid.shape[0]
@@ -165,6 +165,7 @@ def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN0
     anyw = False
     for k in range(k_n):
         ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
+        ok = ok and not slow[k]
         w[k] = 1.0 if ok else 0.0
         anyw = anyw or ok
         size[g[k]] += 1
@@ -361,7 +362,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
-    leverage_max = fpar[2 + 4 * nj]
+    leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
+    rise_skip = ipar[7] > 1 and ipar[8] % ipar[7] != 0  # a rise above the trusted fit is not learnt now
     lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
     lev_y = np.empty(tmask.shape[1])
     degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
@@ -463,6 +465,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
                 seen_o = old_n[k] * h <= leverage_max * _n_terms(tmask, k)
         ready_g = n[k] >= n_min
         trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
+        slow = rise_skip and rise_band_pf > 0.0 and (not sp) and valid and ready_g and seen_g
+        slow = slow and c_safe - pred_g > rise_band_pf
         above = False
         if use_hold_above:
             above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
@@ -493,6 +497,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         bout[B_ARB, k] = sp
         bout[B_ABOVE, k] = above
         bout[B_TRIG, k] = trig
+        bout[B_SLOW, k] = slow
         iout[I_N_FIT, k] = np.int64(old_n[k] if sp else n[k])
         iout[I_N_CAND, k] = np.int64(n[k]) if (sp and gap[k] == 0) else 0
         iout[I_SCORE_OLD, k] = score_old[k]
@@ -504,7 +509,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             busy = True
     if busy:
         return pose_ok, busy, False, False, -1
-    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, g, w)
+    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w)
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
     pos = add(

@@ -62,6 +62,15 @@ class DirectPaperModel:
             return phi * self.tmask[k]
         return self.basis.features(np.clip(uf, lo, hi)) * self.tmask[k]
 
+    def _low_leverage(self, k: int, window: list[int], phik: np.ndarray) -> bool:
+        """n phi_k^T (G + ridge I)^-1 phi_k <= leverage_max * P_k over the window (off: True)."""
+        cfg = self.config
+        if cfg.leverage_max <= 0 or not window:
+            return True
+        rows = np.array([self.phi[j] for j in window]).reshape(len(window), self.p) * self.tmask[k]
+        h = phik @ np.linalg.solve(rows.T @ rows + cfg.ridge * np.eye(self.p), phik)
+        return bool(len(window) * h <= cfg.leverage_max * max(self.tmask[k].sum(), 1.0))
+
     def _seen(
         self, k: int, window: list[int], bins: np.ndarray, inside: np.ndarray, near: np.ndarray
     ) -> bool:
@@ -120,7 +129,10 @@ class DirectPaperModel:
             out["ref"][k] = o if split else g
             out["cand"][k] = g if (split and self.gap[k] == 0 and self.win[k]) else out["ref"][k]
             flags["ready"][k] = len(ref_win) >= self.n_min
-            flags["seen"][k] = self._seen(k, ref_win, bins, inside, near)
+            phik = phi * self.tmask[k]
+            flags["seen"][k] = self._seen(k, ref_win, bins, inside, near) and self._low_leverage(
+                k, ref_win, phik
+            )
             flags["arb"][k] = split
             ints["n_fit"][k] = len(ref_win)
             ints["n_cand"][k] = len(self.win[k]) if split and self.gap[k] == 0 else 0
@@ -143,6 +155,7 @@ class DirectPaperModel:
                 and valid[k]
                 and len(self.win[k]) >= self.n_min
                 and self._seen(k, self.win[k], bins, inside, near)
+                and self._low_leverage(k, self.win[k], phi * self.tmask[k])
                 and abs(ck - g) > cfg.beta_pf  # eq. (11)
             )
             if trig:  # eqs. (12)-(13)
@@ -158,7 +171,18 @@ class DirectPaperModel:
                 event[k] = EVENT_KEPT
             elif sc[2] > cfg.gamma:
                 self.win[k], self.box[k], self.scores[k], event[k] = [], None, [0, 0, 0], EVENT_DRAW
-            learnt[k] = learn_k[k] and valid[k] and not (self.split[k] and self.gap[k] > 0)
+            # a rise above the trusted fit is learnt on every rise_every-th frame only (bank.py)
+            slow = (
+                cfg.rise_band_pf > 0
+                and cfg.rise_every > 1
+                and i % cfg.rise_every != 0
+                and not split
+                and valid[k]
+                and flags["ready"][k]
+                and flags["seen"][k]
+                and ck - g > cfg.rise_band_pf
+            )
+            learnt[k] = learn_k[k] and valid[k] and not (self.split[k] and self.gap[k] > 0) and not slow
         for k in np.flatnonzero(learnt):
             self.win[k].append(i)
             qg = b.on_grid(q)

@@ -101,6 +101,9 @@ def scenario(draw):
         min_samples=draw(st.integers(1, 12)),
         min_seen=draw(st.integers(0, 3)),
         coverage_bins=draw(st.integers(1, 16)),
+        leverage_max=draw(st.sampled_from([0.0, 3.0, 10.0])),
+        rise_band_pf=draw(st.sampled_from([0.0, 0.1])),
+        rise_every=draw(st.integers(1, 5)),
     )
     n = draw(st.integers(20, 160))
     rng = np.random.default_rng(seed)

@@ -72,10 +72,20 @@ def run_pair(seed: int, k: int, nj: int, n: int, cfg: ModelConfig, masks: np.nda
     gamma=st.integers(1, 30),
     masked=st.booleans(),
     leverage_max=st.sampled_from([0.0, 2.0, 10.0]),
+    rise_band_pf=st.sampled_from([0.0, 0.02]),
 )
-def test_compiled_path_steps_like_the_numpy_path(seed, k, nj, degree, epsilon, gamma, masked, leverage_max):
+def test_compiled_path_steps_like_the_numpy_path(  # noqa: PLR0913
+    seed, k, nj, degree, epsilon, gamma, masked, leverage_max, rise_band_pf
+):
     cfg = ModelConfig(
-        degree=degree, epsilon=epsilon, gamma=gamma, min_samples=8, beta_pf=0.5, leverage_max=leverage_max
+        degree=degree,
+        epsilon=epsilon,
+        gamma=gamma,
+        min_samples=8,
+        beta_pf=0.5,
+        leverage_max=leverage_max,
+        rise_band_pf=rise_band_pf,
+        rise_every=4,
     )
     masks = None
     if masked:
