@@ -74,8 +74,8 @@ class ModelConfig:
     c_limit_pf: float = 1e4  # |c| above this is not a capacitance this system measures
     refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
     learn_while_still: bool = True  # the bank keeps learning while the arm stands still
-    leverage_max: float = 0.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
-    rise_band_pf: float = 0.0  # a sample this far above the trusted fit ... (0: off)
+    leverage_max: float = 10.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
+    rise_band_pf: float = 0.1  # a sample this far above the trusted fit ... (0: off)
     rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
 
     def __post_init__(self) -> None:
@@ -147,9 +147,9 @@ class FusionConfig:
     # host contact where the host decides (firmware/DESIGN.md (b)); None: the device's `debounce`,
     # `debounce_us` and `hysteresis_ff` (hello / standstill parameters, see `with_device_params`),
     # else 20 ms (at least 2 samples) and 0.15 pF
-    # "learning": proximity and contact also against the reading's own minimum over this long (a
-    # touch is a step; fusion.py); 0: against the best guess alone
-    learning_floor_s: float = 0.0
+    # "learning": contact also against the reading's own minimum over this long (a touch is a step,
+    # a hover is not: proximity is judged against the best guess; fusion.py); 0: the best guess alone
+    learning_floor_s: float = 0.5
     prox_debounce: int = 2  # proximity level = min of the last this many samples (1: none); contact.py
     debounce: int | None = None  # samples above touch before contact (exact; overrides the time)
     debounce_ms: float | None = None  # contact must persist this long (>= the device's floor, 2 samples)

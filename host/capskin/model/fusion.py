@@ -281,12 +281,13 @@ class Fusion:
         judge = base
         learning = ~use_dev & ~use_model
         if cfg.learning_floor_s > 0 and learning.any():
-            # "learning": the guess (a fit extrapolating to a pose it has not seen) can be far low, and
-            # a contact against it alone is then a false alarm. A touch is a step: the reading also
-            # has to stand above its own minimum over the last learning_floor_s (frozen while a
-            # contact is held, so the contact lasts as long as the touch)
+            # "learning": the guess (a fit at a pose it does not know) can be far low, and a contact
+            # against it alone is then a false alarm. A touch is a step: the reading also has to
+            # stand above its own minimum over the last learning_floor_s (frozen while a contact is
+            # held, so the contact lasts as long as the touch). A hover is no step: proximity is
+            # judged against the guess alone (measured: the floor cost proximity recall, README)
             judge = np.where(learning, np.fmax(base, self._floor(float(t_s))), base)
-        _, prox = proximity_contact(c_eval, judge, cfg)
+        _, prox = proximity_contact(c_eval, base, cfg)
         contact = self._contact.update(c_eval, judge, ms.valid)  # eq. (3), debounced as on the device
         with np.errstate(invalid="ignore"):  # above touch, debounced or not yet: the floor holds
             above_touch = contact | (c_eval > judge + cfg.touch_offset_pf)
