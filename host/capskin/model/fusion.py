@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from capskin.model import fusion_kernel as compiled
 from capskin.model.bank import ModelStep, PoseModelBank
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
@@ -58,6 +59,9 @@ from capskin.protocol.keys import RefReason
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
 
 MODE_STILL, MODE_MOVING, MODE_LEARNING = "still", "moving", "learning"
+MODE_OF_CODE = (MODE_STILL, MODE_MOVING, MODE_LEARNING)  # fusion_kernel.CODE_* -> mode
+FUSION_KERNELS = ("compiled", "numpy")
+MODE_CACHE = 256  # mode tuples kept per Fusion (3**K combinations; a few are ever seen)
 FLOOR_RING = 128  # samples kept for the learning floor (at 10 ms: 1.28 s, more than its window)
 # reference_update reasons the device justified: its new reference is the environment at this pose
 JUSTIFIED_REASONS = (RefReason.ABSORB, RefReason.RECALIBRATE)
@@ -76,8 +80,8 @@ class DeviceResult:
 
     @property
     def trusted(self) -> np.ndarray:
-        stuck = self.ref_degraded if self.ref_degraded is not None else False
-        return np.isfinite(self.base_pf) & ~self.degraded & ~stuck
+        trusted = np.isfinite(self.base_pf) & ~self.degraded
+        return trusted if self.ref_degraded is None else trusted & ~self.ref_degraded
 
 
 @dataclass(frozen=True)
@@ -138,7 +142,13 @@ class MotionDetector:
 
 
 class Fusion:
-    """Runs the pose model bank and combines it with the device's result, one frame per `step`."""
+    """Runs the pose model bank and combines it with the device's result, one frame per `step`.
+
+    `fusion_kernel`: "compiled" (default) runs the per-frame logic around the bank in
+    model/fusion_kernel.py (numba); "numpy" is the reference path it is tested against
+    (tests/host/model/test_model_fusion_kernel.py). Both give the same Decisions. The bank's own
+    `kernel` is a separate choice (`**bank_kw`).
+    """
 
     def __init__(
         self,
@@ -146,9 +156,15 @@ class Fusion:
         n_joints: int,
         model: ModelConfig | None = None,
         config: FusionConfig | None = None,
+        *,
+        fusion_kernel: str = "compiled",
         **bank_kw,
     ) -> None:
-        self._built_with = (n_sensors, n_joints, model, config, bank_kw)  # for reset()
+        if fusion_kernel not in FUSION_KERNELS:
+            raise ValueError(
+                f"fusion_kernel must be one of {', '.join(FUSION_KERNELS)}, got {fusion_kernel!r}"
+            )
+        self._built_with = (n_sensors, n_joints, model, config, fusion_kernel, bank_kw)  # for reset()
         self.config = config or FusionConfig()
         self.bank = PoseModelBank(n_sensors, n_joints, model, **bank_kw)
         self.motion = MotionDetector(self.config)
@@ -170,11 +186,44 @@ class Fusion:
         self._recent_t = np.full(FLOOR_RING, -math.inf)
         self._recent_c = np.full((FLOOR_RING, n_sensors), np.nan)
         self._recent_pos = 0
+        self._compiled = fusion_kernel == "compiled"
+        if self._compiled:
+            self._init_compiled()
 
     def reset(self) -> None:
         """As built: a fresh pose model (learning), no motion, no debounce history."""
-        n_sensors, n_joints, model, config, bank_kw = self._built_with
-        self.__init__(n_sensors, n_joints, model, config, **bank_kw)  # type: ignore[misc]
+        n_sensors, n_joints, model, config, fusion_kernel, bank_kw = self._built_with
+        self.__init__(n_sensors, n_joints, model, config, fusion_kernel=fusion_kernel, **bank_kw)  # type: ignore[misc]
+
+    def _init_compiled(self) -> None:
+        """The compiled path's parameters and the state it keeps outside the numpy path's attributes
+        (the motion detector's, the scalars, the bank's flags); the arrays both paths name are shared."""
+        cfg, k, c = self.config, self.n_sensors, self._contact
+        fpar = np.zeros(compiled.N_FPAR)
+        fpar[compiled.P_MOTION] = cfg.motion_threshold_rad_s
+        fpar[compiled.P_STILL_HOLD] = cfg.still_hold_s
+        fpar[compiled.P_SETTLE] = cfg.settle_s
+        fpar[compiled.P_TOUCH] = c.touch_pf
+        fpar[compiled.P_CLEAR] = c.clear_pf
+        fpar[compiled.P_MAX_OFFSET] = cfg.max_offset_pf
+        fpar[compiled.P_FLOOR_S] = cfg.learning_floor_s
+        fpar[compiled.P_FOLLOW] = cfg.follow_pf_s
+        fpar[compiled.P_RECAL_MAX] = cfg.recal_max_proximity
+        fpar[compiled.P_DISAGREE] = cfg.disagree_proximity
+        self._fpar = fpar
+        ipar = np.zeros(compiled.N_IPAR, dtype=np.int64)
+        ipar[compiled.Q_GAMMA] = self.bank.config.gamma
+        ipar[compiled.Q_DEBOUNCE] = c.debounce
+        ipar[compiled.Q_LEARN_STILL] = self.bank.config.learn_while_still
+        self._ipar = ipar
+        self._motion_state = np.array([0.0, -math.inf, -math.inf, math.nan, 0.0])  # compiled.M_*
+        self._prev_q = np.zeros(self.bank.n_joints)
+        self._scalars = np.array([1.0, math.nan, 0.0, 0.0])  # compiled.S_*: as the numpy path starts
+        self._learn = np.zeros(k, dtype=bool)  # the bank's flags, written by the kernel each frame
+        self._release = np.zeros(k, dtype=bool)
+        self._hold = np.zeros(k, dtype=bool)
+        self._no_device = (np.full(k, np.nan), np.zeros(k), np.zeros(k, dtype=bool))  # base, prox, flags
+        self._modes: dict[bytes, tuple[str, ...]] = {}
 
     def _follow(
         self,
@@ -226,6 +275,86 @@ class Fusion:
         self._recent_pos = (j + 1) % FLOOR_RING
 
     def step(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None = None) -> Decisions:
+        """One frame: capacitance per sensor (pF), joint angles (rad), the device's result if any."""
+        if self._compiled:
+            return self._step_compiled(t_s, c_pf, angles_rad, device)
+        return self._step_numpy(t_s, c_pf, angles_rad, device)
+
+    def _step_compiled(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None) -> Decisions:
+        """`step` by the kernels in model/fusion_kernel.py (same arithmetic and decisions as numpy)."""
+        k = self.n_sensors
+        c = np.ascontiguousarray(c_pf, dtype=np.float64)
+        q = np.ascontiguousarray(angles_rad, dtype=np.float64)
+        if c.shape != (k,) or q.shape != (self.bank.n_joints,):
+            return self._step_numpy(t_s, c, q, device)  # the bank raises, naming the shape
+        t = float(t_s)
+        if device is None:
+            base_d, prox_d, no = self._no_device
+            contact_d = degraded_d = stuck_d = justified_d = no
+        else:
+            base_d = _sensor_array(device.base_pf, k, np.float64)
+            prox_d = _sensor_array(device.proximity, k, np.float64)
+            contact_d = _sensor_array(device.contact, k, np.bool_)
+            degraded_d = _sensor_array(device.degraded, k, np.bool_)
+            stuck_d = (
+                self._no_device[2]
+                if device.ref_degraded is None
+                else _sensor_array(device.ref_degraded, k, np.bool_)
+            )
+            justified_d = (
+                self._no_device[2]
+                if device.justified is None
+                else _sensor_array(device.justified, k, np.bool_)
+            )
+        has_device = device is not None
+        moving, settled = compiled.before_bank(
+            t, q, self._fpar, self._ipar, self._motion_state, self._prev_q, has_device, contact_d,
+            prox_d, self._contact.state, self._learning, self._held_run, self._knew_pose, self._learn,
+            self._release, self._hold,
+        )  # fmt: skip
+        ms = self.bank.update(
+            c,
+            q,
+            t_s,
+            learn=self._learn,
+            hold_above_pf=self.bank.config.beta_pf,
+            release=self._release,
+            hold_candidate=self._hold,
+        )
+        above = ms.above if ms.above is not None else self._no_device[2]
+        fout = np.empty((compiled.N_FOUT, k))
+        bout = np.empty((compiled.N_BOUT, k), dtype=np.bool_)
+        codes = np.empty(k, dtype=np.int8)
+        compiled.after_bank(
+            t, settled, c, has_device, base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d,
+            ms.ref_pf, ms.valid, ms.ready, ms.seen, ms.n_fit, above, self._fpar, self._ipar,
+            self._scalars, self._knew_pose, self._held_run, self._fresh, self._base_at_settle,
+            self._last_base, self._learning, self._offset, self._justified, self._recent_t,
+            self._recent_c, self._contact.run, self._contact.state, self._m_contact.run,
+            self._m_contact.state, self._prox._last, fout, bout, codes,
+        )  # fmt: skip
+        mode = self._modes.get(key := codes.tobytes())
+        if mode is None:
+            if len(self._modes) >= MODE_CACHE:
+                self._modes.clear()
+            mode = self._modes[key] = tuple(MODE_OF_CODE[m] for m in codes.tolist())
+        d = object.__new__(Decisions)  # the frozen dataclass' fields without its per-field __setattr__
+        d.__dict__.update(
+            t_s=t,
+            moving=bool(moving),
+            base_pf=fout[compiled.F_BASE],
+            base_valid=bout[compiled.B_BASE_VALID],
+            proximity=fout[compiled.F_PROX],
+            contact=bout[compiled.B_CONTACT],
+            mode=mode,
+            degraded=bout[compiled.B_DEGRADED],
+            disagree=bout[compiled.B_DISAGREE],
+            recalibrate=bout[compiled.B_RECAL],
+            model=ms,
+        )
+        return d
+
+    def _step_numpy(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None) -> Decisions:
         cfg, k = self.config, self.n_sensors
         c = np.asarray(c_pf, dtype=np.float64)
         q = np.asarray(angles_rad, dtype=np.float64)
@@ -338,3 +467,15 @@ class Fusion:
             recalibrate=recal,
             model=ms,
         )
+
+
+def _sensor_array(value: object, k: int, dtype: type) -> np.ndarray:
+    """A device field as the kernels read it: a contiguous (k,) array of `dtype` (as given if it is one)."""
+    if (
+        isinstance(value, np.ndarray)
+        and value.dtype == dtype
+        and value.shape == (k,)
+        and value.flags.c_contiguous
+    ):
+        return value
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=dtype), (k,)))

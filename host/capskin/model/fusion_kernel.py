@@ -1,0 +1,307 @@
+"""Fusion.step's per-frame logic around the pose-model bank, compiled (numba), per sensor in one pass.
+
+`Fusion.step` on numpy costs ~100 small numpy calls per frame (plus the debouncers' and the motion
+detector's), almost all of it call overhead at a few sensors. These two kernels do the same
+arithmetic over Fusion's preallocated state, in the same order, with numpy's NaN rules (a NaN
+through np.maximum/np.clip stays NaN, np.fmax/np.nanmin skip it):
+
+* `before_bank`: MotionDetector.update and settled, then the bank's per-sensor `learn`, `release`
+  and `hold_candidate` flags;
+* `after_bank`: the mode choice (device fresh and settled / pose model trusted / learning), the
+  fallback reference, the learning floor, eqs. (1)-(4) with (23)-(24) and the contact debounce on
+  the reference in use, the second opinion's follow offset and its own debounce, disagree and
+  recalibrate, the proximity entry debounce, degraded; results into one float and one bool block.
+
+`error_model="numpy"`: a float division by zero gives inf/NaN as numpy does, never an exception.
+Compiled on first call and cached on disk (`cache=True`, as model/kernel.py).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+# float parameters (`fpar`), from FusionConfig and the contact debouncer
+P_MOTION, P_STILL_HOLD, P_SETTLE, P_TOUCH, P_CLEAR, P_MAX_OFFSET = range(6)
+P_FLOOR_S, P_FOLLOW, P_RECAL_MAX, P_DISAGREE = range(6, 10)
+N_FPAR = 10
+# integer parameters (`ipar`)
+Q_GAMMA, Q_DEBOUNCE, Q_LEARN_STILL = range(3)
+N_IPAR = 3
+# the motion detector's state (float64): moving (0/1), t_stop_s, last fast sample, previous t, has one
+M_MOVING, M_T_STOP, M_LAST_FAST, M_PREV_T, M_HAS_PREV = range(5)
+N_MOTION = 5
+# Fusion's scalar state (float64): settled last frame (0/1), last finite t, ring positions
+S_WAS_SETTLED, S_LAST_T, S_RECENT_POS, S_PROX_POS = range(4)
+N_SCALARS = 4
+# rows of the per-frame output blocks
+F_BASE, F_PROX = range(2)
+N_FOUT = 2
+B_BASE_VALID, B_CONTACT, B_DEGRADED, B_DISAGREE, B_RECAL = range(5)
+N_BOUT = 5
+# mode codes (Fusion maps them to MODE_STILL, MODE_MOVING, MODE_LEARNING)
+CODE_STILL, CODE_MOVING, CODE_LEARNING = 0, 1, 2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _maximum(a, b):  # noqa: ANN001, ANN202
+    """np.maximum: NaN if either is NaN."""
+    if a != a or b != b:
+        return np.nan
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _minimum(a, b):  # noqa: ANN001, ANN202
+    """np.minimum: NaN if either is NaN."""
+    if a != a or b != b:
+        return np.nan
+    return a if a <= b else b
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _level(c, base, max_offset, touch):  # noqa: ANN001, ANN202
+    """contact.proximity_contact's proximity for one sensor: clip((c - base) / max, 0, 1), NaN 0,
+    1 above touch."""
+    if c > base + touch:
+        return 1.0
+    p = (c - base) / max_offset
+    if p < 0.0:
+        p = 0.0
+    elif p > 1.0:
+        p = 1.0
+    return p if p == p else 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _debounce(run, state, i, c, base, usable, touch, clear, debounce):  # noqa: ANN001, ANN202
+    """ContactDebouncer.update for sensor i (run and state in place); the contact after it."""
+    dc = c - base
+    usable = usable and np.isfinite(dc)
+    above = usable and dc > touch
+    cleared = usable and not (dc > touch) and not (dc > clear)
+    if above:
+        run[i] = min(run[i] + 1, debounce)
+    elif usable:
+        run[i] = 0
+    state[i] = (state[i] or (above and run[i] >= debounce)) and not cleared
+    return state[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
+    t_s,
+    q,
+    fpar,
+    ipar,
+    motion,
+    prev_q,
+    has_device,
+    dev_contact,
+    dev_prox,
+    contact_state,
+    learning,
+    held_run,
+    knew_pose,
+    learn,
+    release,
+    hold,
+):
+    """MotionDetector.update, then the bank's flags; returns (moving, settled)."""
+    finite = np.isfinite(t_s)
+    for j in range(q.shape[0]):
+        finite = finite and np.isfinite(q[j])
+    if finite:  # unknown angles or time keep the last decision (the frame is degraded anyway)
+        has_prev = motion[M_HAS_PREV] != 0.0
+        if has_prev and t_s > motion[M_PREV_T]:
+            fastest = 0.0
+            for j in range(q.shape[0]):
+                d = abs(q[j] - prev_q[j])  # absurd angles (1e300): inf is "fast"
+                if j == 0 or d > fastest:
+                    fastest = d
+            speed = fastest / (t_s - motion[M_PREV_T])
+            if speed > fpar[P_MOTION]:
+                motion[M_LAST_FAST] = t_s
+                motion[M_MOVING] = 1.0
+            elif motion[M_MOVING] != 0.0 and t_s - motion[M_LAST_FAST] >= fpar[P_STILL_HOLD]:
+                motion[M_MOVING] = 0.0
+                motion[M_T_STOP] = t_s
+        if not has_prev or t_s > motion[M_PREV_T]:
+            motion[M_PREV_T] = t_s
+            motion[M_HAS_PREV] = 1.0
+            prev_q[:] = q
+    moving = motion[M_MOVING] != 0.0
+    settled = not moving and t_s - motion[M_T_STOP] >= fpar[P_SETTLE]
+    gamma, learn_still = ipar[Q_GAMMA], ipar[Q_LEARN_STILL] != 0
+    for i in range(learn.shape[0]):
+        ok = True
+        if not moving:  # do not learn what the device sees as an object (cf. its freeze)
+            ok = learn_still and not (has_device and (dev_contact[i] or dev_prox[i] > 0))
+        free = held_run[i] >= gamma and not contact_state[i]
+        learn[i] = ok and not (contact_state[i] and learning[i] and not free)
+        release[i] = free
+        hold[i] = contact_state[i] and knew_pose[i]
+    return moving, settled
+
+
+@numba.njit(cache=True, error_model="numpy")
+def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state passed flat
+    t_s,
+    settled,
+    c,
+    has_device,
+    dev_base,
+    dev_prox,
+    dev_contact,
+    dev_degraded,
+    dev_stuck,
+    dev_justified,
+    ref,
+    valid,
+    ready,
+    seen,
+    n_fit,
+    above,
+    fpar,
+    ipar,
+    scalars,
+    knew_pose,
+    held_run,
+    fresh,
+    base_at_settle,
+    last_base,
+    learning,
+    offset,
+    justified,
+    recent_t,
+    recent_c,
+    c_run,
+    c_state,
+    m_run,
+    m_state,
+    prox_last,
+    fout,
+    bout,
+    mode,
+):
+    """Fusion.step after bank.update, every sensor in one pass (see the module docstring)."""
+    k = c.shape[0]
+    gamma, debounce = ipar[Q_GAMMA], ipar[Q_DEBOUNCE]
+    touch, clear, max_offset = fpar[P_TOUCH], fpar[P_CLEAR], fpar[P_MAX_OFFSET]
+    floor_s = fpar[P_FLOOR_S]
+    if settled and scalars[S_WAS_SETTLED] == 0.0:  # the window has refilled since the stop
+        base_at_settle[:] = dev_base
+        fresh[:] = False
+    scalars[S_WAS_SETTLED] = 1.0 if settled else 0.0
+    # the second opinion's follow step (Fusion._follow): the time since the last finite frame
+    last_t = scalars[S_LAST_T]
+    t_finite = np.isfinite(t_s)
+    dt = t_s - last_t if t_finite and t_s > last_t else 0.0
+    if t_finite:
+        scalars[S_LAST_T] = t_s
+    step = fpar[P_FOLLOW] * dt
+    ring = recent_t.shape[0]
+    pos = int(scalars[S_RECENT_POS])
+    before = (pos - 1) % ring
+    have_before = recent_t[before] > -np.inf
+    n_last = prox_last.shape[0]
+    ppos = int(scalars[S_PROX_POS])
+    for i in range(k):
+        ok = valid[i] and ready[i] and seen[i]  # ModelStep.ok: the pose model may be used
+        knew_pose[i] = ok
+        held = valid[i] and (above[i] or (c_state[i] and learning[i]))
+        held_run[i] = min(held_run[i] + 1, gamma) if held else 0
+        db = dev_base[i]
+        if np.isfinite(db) and db != base_at_settle[i]:
+            fresh[i] = True
+        dev_ok = has_device and np.isfinite(db) and not dev_degraded[i] and not dev_stuck[i]
+        use_dev = dev_ok and settled and fresh[i]
+        use_model = not use_dev and ok
+        # best finite value for a learning sensor: the model's fit, the device's, the sample, the last
+        fb = ref[i] if valid[i] and n_fit[i] > 0 else db
+        if not np.isfinite(fb):
+            fb = c[i] if valid[i] else last_base[i]
+        b = db if use_dev else (ref[i] if use_model else fb)
+        if not np.isfinite(b):
+            b = last_base[i]
+        last_base[i] = b
+        ce = c[i] if valid[i] else b
+        in_learning = not use_dev and not use_model
+        judge = b
+        if floor_s > 0 and in_learning:  # the reading's own minimum over learning_floor_s
+            since = t_s - floor_s
+            low = np.nan
+            for r in range(ring):
+                if recent_t[r] >= since:
+                    v = recent_c[r, i]
+                    if v == v and (low != low or v < low):
+                        low = v
+            if low == low and low > b:
+                judge = low
+        prox = _level(ce, judge, max_offset, touch)
+        contact = _debounce(c_run, c_state, i, ce, judge, valid[i], touch, clear, debounce)
+        if t_finite:  # the floor's ring; a reading above touch repeats the value before it
+            if contact or ce > judge + touch:
+                recent_c[pos, i] = recent_c[before, i] if have_before else np.nan
+            else:
+                recent_c[pos, i] = c[i] if valid[i] else np.nan
+        if contact:
+            prox = 1.0
+        # the second opinion: the model's reference plus the offset that follows the device's here
+        both = use_dev and ok
+        if has_device:
+            justified[i] = justified[i] or dev_justified[i]
+        if not settled:  # the arm moves or re-settles: the offset belonged to the last pose
+            offset[i] = 0.0
+            justified[i] = False
+        else:
+            gap = db - ref[i] if both else offset[i]
+            if not np.isfinite(gap):
+                gap = offset[i]
+            if both and justified[i]:
+                offset[i] = gap
+            else:
+                offset[i] = offset[i] + _minimum(_maximum(gap - offset[i], -step), step)
+            justified[i] = justified[i] and not both
+        second = ref[i] + offset[i]
+        m_prox = _level(ce, second, max_offset, touch)
+        m_contact = _debounce(m_run, m_state, i, ce, second, valid[i] and ok, touch, clear, debounce)
+        if m_contact:
+            m_prox = 1.0
+        recal = False
+        disagree = False
+        if has_device:
+            quiet = ok and not m_contact and m_prox <= fpar[P_RECAL_MAX]
+            recal = settled and not fresh[i] and not dev_degraded[i] and quiet  # also frees a stuck one
+            differ = m_contact != dev_contact[i] or abs(m_prox - dev_prox[i]) > fpar[P_DISAGREE]
+            disagree = both and differ
+            if use_dev:  # the device's debounced answer wins, or ours on its base, or the model's
+                contact = dev_contact[i] or contact or (both and m_contact)
+                prox = _maximum(_maximum(dev_prox[i], prox), m_prox if both else 0.0)
+        # entry debounce of the reported level (ProximityDebouncer): not finite reads as 1
+        unknown = not np.isfinite(prox)
+        level = 1.0 if unknown else min(max(prox, 0.0), 1.0)
+        out = level
+        if n_last:
+            for r in range(n_last):
+                out = min(out, prox_last[r, i])
+            prox_last[ppos, i] = level
+            if unknown:
+                out = 1.0
+        learning[i] = in_learning
+        degraded = not valid[i]
+        if has_device:
+            degraded = degraded or dev_degraded[i] or (dev_stuck[i] and settled and not use_model)
+        fout[F_BASE, i] = b
+        fout[F_PROX, i] = 1.0 if contact else out
+        bout[B_BASE_VALID, i] = use_dev or use_model
+        bout[B_CONTACT, i] = contact
+        bout[B_DEGRADED, i] = degraded
+        bout[B_DISAGREE, i] = disagree
+        bout[B_RECAL, i] = recal
+        mode[i] = CODE_STILL if use_dev else (CODE_MOVING if use_model else CODE_LEARNING)
+    if t_finite:
+        recent_t[pos] = t_s
+        scalars[S_RECENT_POS] = (pos + 1) % ring
+    if n_last:
+        scalars[S_PROX_POS] = (ppos + 1) % n_last

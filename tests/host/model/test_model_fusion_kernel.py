@@ -1,0 +1,166 @@
+"""The compiled Fusion step (model/fusion_kernel.py) decides exactly as the numpy path, on random runs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from capskin.model import ModelConfig
+from capskin.model.bank import ModelStep
+from capskin.model.config import FusionConfig
+from capskin.model.fusion import Decisions, DeviceResult, Fusion
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+SMALL = ModelConfig(gamma=8, epsilon=3, degree=2, coverage_bins=8, combo_bins=4, min_seen=2)
+FLOAT_FIELDS = ("base_pf", "proximity")
+BOOL_FIELDS = ("base_valid", "contact", "degraded", "disagree", "recalibrate")
+
+
+def _run(seed: int, k: int, nj: int, n: int, with_device: bool, optional_fields: bool):
+    """Frames (t, c, q, device): segments still and moving, touches, NaN and absurd values."""
+    rng = np.random.default_rng(seed)
+    t = 0.0
+    q = rng.uniform(-1, 1, nj)
+    env = 20.0 + rng.uniform(0, 5, k)
+    dev_base = env.copy()
+    moving, left = False, int(rng.integers(5, 60))
+    touch = np.zeros(k)
+    out = []
+    for _ in range(n):
+        left -= 1
+        if left <= 0:
+            moving, left = not moving, int(rng.integers(5, 80))
+        t += 0.01 if rng.random() > 0.03 else float(rng.choice([0.0, -0.01, 0.5]))  # repeats, steps back
+        if moving:
+            q = q + rng.normal(0, 0.05, nj)
+        c = env + 0.3 * np.sin(q).sum() + rng.normal(0, 0.01, k)
+        if rng.random() < 0.03:  # a hand arrives or leaves (some below touch, some far above)
+            j = rng.integers(0, k)
+            touch[j] = 0.0 if touch[j] else float(rng.choice([0.3, 0.8, 1.5, 4.0]))
+        c = c + touch
+        qq, tt = q.copy(), t
+        r = rng.random()
+        if r < 0.02:
+            qq[rng.integers(0, nj)] = np.nan
+        elif r < 0.03:
+            qq[rng.integers(0, nj)] = float(rng.choice([1e300, -1e300, np.inf]))
+        elif r < 0.035:
+            tt = math.nan
+        bad = rng.random(k) < 0.03
+        c[bad] = rng.choice([np.nan, np.inf, 1e6, -5.0], size=int(bad.sum()))
+        device = None
+        if with_device and rng.random() > 0.02:
+            if not moving and rng.random() < 0.05:  # the device takes a new reference
+                dev_base = env + touch * rng.random(k) + rng.normal(0, 0.05, k)
+            base = np.where(rng.random(k) < 0.05, np.nan, dev_base)
+            with np.errstate(invalid="ignore"):
+                prox = np.clip(np.nan_to_num(c - base) / 0.5, 0.0, 1.0)
+            prox[rng.random(k) < 0.01] = np.nan
+            contact = (prox >= 1.0) & (rng.random(k) > 0.2)
+            degraded = rng.random(k) < 0.03
+            stuck = rng.random(k) < 0.05 if optional_fields else None
+            justified = rng.random(k) < 0.05 if optional_fields else None
+            device = DeviceResult(base, prox, contact, degraded, stuck, justified)
+        out.append((tt, c, qq, device))
+    return out
+
+
+def _same(a: Decisions, b: Decisions, i: int) -> None:
+    assert (a.t_s == b.t_s) or (math.isnan(a.t_s) and math.isnan(b.t_s)), i
+    assert a.moving == b.moving, (i, "moving")
+    assert a.mode == b.mode, (i, "mode", a.mode, b.mode)
+    for name in FLOAT_FIELDS:
+        u, v = getattr(a, name), getattr(b, name)
+        assert u.shape == v.shape and np.allclose(u, v, rtol=1e-9, atol=0, equal_nan=True), (i, name, u, v)
+    for name in BOOL_FIELDS:
+        u, v = getattr(a, name), getattr(b, name)
+        assert u.dtype == v.dtype == np.bool_ and np.array_equal(u, v), (i, name, u, v)
+    for name in ModelStep.__dataclass_fields__:
+        u, v = getattr(a.model, name), getattr(b.model, name)
+        assert np.array_equal(np.asarray(u), np.asarray(v), equal_nan=True), (i, "model." + name, u, v)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    k=st.integers(1, 5),
+    nj=st.integers(1, 3),
+    with_device=st.booleans(),
+    optional_fields=st.booleans(),
+    floor_s=st.sampled_from([0.0, 0.2]),
+    prox_debounce=st.integers(1, 3),
+    debounce=st.integers(1, 4),
+    learn_while_still=st.booleans(),
+)
+def test_compiled_fusion_decides_as_the_numpy_path(
+    seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still
+):
+    model = ModelConfig(**{**SMALL.__dict__, "learn_while_still": learn_while_still})
+    cfg = FusionConfig(
+        settle_s=0.3,
+        still_hold_s=0.1,
+        learning_floor_s=floor_s,
+        prox_debounce=prox_debounce,
+        debounce=debounce,
+    )
+    fast, slow = (Fusion(k, nj, model, cfg, fusion_kernel=kern) for kern in ("compiled", "numpy"))
+    modes = set()
+    for i, (t, c, q, device) in enumerate(_run(seed, k, nj, 400, with_device, optional_fields)):
+        a, b = fast.step(t, c, q, device), slow.step(t, c, q, device)
+        _same(a, b, i)
+        modes.update(b.mode)
+    assert "learning" in modes
+
+
+def test_the_random_runs_reach_every_mode_and_outcome():
+    """The equivalence runs above cover still, moving and learning, contact, disagree, recalibrate."""
+    seen: dict[str, int] = {}
+    for seed in range(6):
+        f = Fusion(3, 2, SMALL, FusionConfig(settle_s=0.3, still_hold_s=0.1, learning_floor_s=0.2))
+        for t, c, q, device in _run(seed, 3, 2, 600, True, True):
+            d = f.step(t, c, q, device)
+            for m in d.mode:
+                seen[m] = seen.get(m, 0) + 1
+            for name in ("contact", "disagree", "recalibrate", "degraded"):
+                seen[name] = seen.get(name, 0) + int(np.sum(getattr(d, name)))
+            seen["moving_frames"] = seen.get("moving_frames", 0) + int(d.moving)
+    outcomes = ("contact", "disagree", "recalibrate", "degraded", "moving_frames")
+    for what in ("still", "moving", "learning", *outcomes):
+        assert seen.get(what, 0) > 0, (what, seen)
+
+
+def test_decisions_of_earlier_frames_are_not_overwritten():
+    """Each frame's arrays are its own: a caller keeping Decisions sees them unchanged later."""
+    f = Fusion(2, 1, SMALL)
+    first = f.step(0.0, [20.0, 21.0], [0.0])
+    kept = {n: np.copy(getattr(first, n)) for n in FLOAT_FIELDS + BOOL_FIELDS}
+    for i in range(1, 50):
+        f.step(0.01 * i, [20.0 + 0.1 * i, 21.0], [0.01 * i])
+    for n, v in kept.items():
+        assert np.array_equal(getattr(first, n), v), n
+
+
+def test_reset_of_the_compiled_fusion_behaves_as_new():
+    frames = _run(3, 2, 2, 200, True, True)
+    used, new = Fusion(2, 2, SMALL), Fusion(2, 2, SMALL)
+    for t, c, q, dev in frames:
+        used.step(t, c, q, dev)
+    used.reset()
+    for i, (t, c, q, dev) in enumerate(frames):
+        _same(used.step(t, c, q, dev), new.step(t, c, q, dev), i)
+
+
+def test_unknown_fusion_kernel_is_named():
+    with pytest.raises(ValueError, match="fusion_kernel must be one of compiled, numpy"):
+        Fusion(1, 1, fusion_kernel="fast")
+
+
+def test_wrong_shapes_raise_as_on_the_numpy_path():
+    for kern in ("compiled", "numpy"):
+        f = Fusion(2, 2, SMALL, fusion_kernel=kern)
+        with pytest.raises(ValueError, match="c_pf has shape"):
+            f.step(0.0, [1.0, 2.0, 3.0], [0.0, 0.0])
+        with pytest.raises(ValueError, match="angles_rad has shape"):
+            f.step(0.0, [1.0, 2.0], [0.0])
