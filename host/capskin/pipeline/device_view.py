@@ -29,6 +29,20 @@ class _ChannelArrays:
     fin_sel: np.ndarray
 
 
+def channel_arrays(channels: Sequence[ChannelConfig]) -> ChannelConfig:
+    """The channels' constants as one array each, which counts_to_pf and pf_to_counts take in place
+    of one channel (duck-typed: they read only these four attributes, elementwise)."""
+    return cast(
+        ChannelConfig,
+        _ChannelArrays(
+            l_nh=np.array([c.l_nh for c in channels], dtype=np.int64),
+            c_tank_ff=np.array([c.c_tank_ff for c in channels], dtype=np.int64),
+            f_ref_hz=np.array([c.f_ref_hz for c in channels], dtype=np.int64),
+            fin_sel=np.array([c.fin_sel for c in channels], dtype=np.int64),
+        ),
+    )
+
+
 class DeviceView:
     """Per configured sensor, from one frame: c_pf, base_pf (nan if none yet), prox 0..1 and flags."""
 
@@ -39,16 +53,7 @@ class DeviceView:
         if self.need > len(hello.channels):
             n = len(hello.channels)
             raise ValueError(f"the board has {n} channels, sensors need channel {self.need - 1}")
-        chans = [hello.channels[i] for i in self.idx]
-        self._consts = cast(
-            ChannelConfig,  # duck-typed: counts_to_pf uses only these four attributes, elementwise
-            _ChannelArrays(
-                l_nh=np.array([c.l_nh for c in chans], dtype=np.int64),
-                c_tank_ff=np.array([c.c_tank_ff for c in chans], dtype=np.int64),
-                f_ref_hz=np.array([c.f_ref_hz for c in chans], dtype=np.int64),
-                fin_sel=np.array([c.fin_sel for c in chans], dtype=np.int64),
-            ),
-        )
+        self._consts = channel_arrays([hello.channels[i] for i in self.idx])
 
     def __call__(self, sample: Sample) -> dict[str, np.ndarray]:
         if self.need > len(sample.raw):

@@ -23,10 +23,11 @@ import numpy as np
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.fusion import JUSTIFIED_REASONS, Decisions
 from capskin.paths import import_firmware_module
+from capskin.pipeline import counts_kernel
+from capskin.pipeline.device_view import channel_arrays
 from capskin.pipeline.policy import RECAL_MIN_INTERVAL_S, BoardPolicy, device_result
 from capskin.protocol.keys import TANK_DEFAULTS, MotionMode
 from capskin.protocol.messages import ChannelConfig
-from capskin.protocol.units import counts_to_pf, pf_to_counts
 
 __all__ = ["RECAL_MIN_INTERVAL_S", "OfflinePipeline"]
 
@@ -81,6 +82,9 @@ class OfflinePipeline:
         if self.policy.problem:
             raise ValueError(self.policy.problem)
         self._raw = np.zeros(k, dtype=np.int64)
+        self._consts = channel_arrays(self.channels)  # pf_to_counts/counts_to_pf for all channels at once
+        self._fresh = np.zeros(k, dtype=bool)  # a conversion this period, per channel
+        self._no_event = np.zeros(k, dtype=bool)  # read only: no reference_update this frame
         self.commands_sent: dict[str, int] = {}  # command name -> count, as the daemon's Pipeline
 
     @property
@@ -91,33 +95,38 @@ class OfflinePipeline:
     def step(self, t_s: float, c_pf, angles_rad) -> Decisions:
         """One sample period: every channel's tracker, then the host fusion."""
         c = np.asarray(c_pf, dtype=np.float64)
-        if c.shape != (len(self.trackers),):
-            raise ValueError(f"c_pf has shape {c.shape}, expected ({len(self.trackers)},)")
-        k = c.size
-        seen_pf = np.full(k, np.nan)
-        base_pf = np.full(k, np.nan)
-        prox = np.zeros(k)
-        flags = np.zeros(k, dtype=np.int64)
-        justified = np.zeros(k, dtype=bool)
+        k = len(self.trackers)
+        if c.shape != (k,):
+            raise ValueError(f"c_pf has shape {c.shape}, expected ({k},)")
+        # a capacitance that is not finite, or not above -c_tank, is no conversion this period: the
+        # count is repeated and flagged STALE; the others as the chip would count them (all at once)
+        fresh, ch = self._fresh, self._consts
+        if not counts_kernel.to_counts(c, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, self._raw, fresh):
+            raise ValueError("pf_to_counts: electrode + tank capacitance must be positive")
+        raws, fresh_l = self._raw.tolist(), fresh.tolist()
         ss = self.ss
-        for j, (tracker, channel) in enumerate(zip(self.trackers, self.channels, strict=True)):
-            in_flags = 0
-            if np.isfinite(c[j]) and c[j] + channel.c_tank_ff * 1e-3 > 0:
-                self._raw[j] = pf_to_counts(float(c[j]), channel)
-            else:
-                in_flags = ss.STALE  # no conversion this period: the count is repeated and flagged
-            raw = int(self._raw[j])
-            tracker.step(raw, in_flags)
-            flags[j] = tracker.flags
-            if not in_flags and raw > 0:
-                seen_pf[j] = counts_to_pf(raw, channel)
-            if tracker.flags & ss.BASE_VALID and tracker.base > 0:
-                base_pf[j] = counts_to_pf(int(tracker.base), channel)
-            prox[j] = tracker.prox / ss.PROX_SCALE
+        stale, valid_bit = ss.STALE, ss.BASE_VALID
+        flags, bases, prox = [0] * k, [0] * k, [0] * k
+        justified = None
+        for j, tracker in enumerate(self.trackers):
+            f = flags[j] = tracker.step(raws[j], 0 if fresh_l[j] else stale)
+            if f & valid_bit and tracker.base > 0:
+                bases[j] = int(tracker.base)
+            prox[j] = tracker.prox
             if tracker.event:  # main.py sends it as a reference_update frame and clears it
+                if justified is None:
+                    justified = np.zeros(k, dtype=bool)
                 justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
                 tracker.event = 0
-        device = device_result(flags, base_pf, prox, justified)  # the flags as the daemon reads them
+        seen_pf, base_pf = np.empty(k), np.empty(k)
+        counts_kernel.to_pf(
+            self._raw, np.array(bases, dtype=np.int64), fresh, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz,
+            ch.fin_sel, seen_pf, base_pf,
+        )  # fmt: skip
+        prox_01 = np.array(prox, dtype=np.int64) / ss.PROX_SCALE
+        if justified is None:
+            justified = self._no_event
+        device = device_result(np.array(flags, dtype=np.int64), base_pf, prox_01, justified)
         d = self.fusion.step(t_s, seen_pf, angles_rad, device)
         self._act(t_s, d, angles_rad)
         return d
@@ -125,7 +134,7 @@ class OfflinePipeline:
     def _act(self, t_s: float, d: Decisions, angles_rad) -> None:
         """The policy's requests (as the daemon sends them to a board), applied to the trackers."""
         q = np.asarray(angles_rad, dtype=np.float64)
-        known = q.shape == (len(self.joint_names),) and bool(np.all(np.isfinite(q)))
+        known = q.shape == (len(self.joint_names),) and bool(np.isfinite(q).all())
         req = self.policy.requests(t_s, d, joints_known=known)
         if req.motion is not None:
             for tracker in self.trackers:  # firmware/commands.py: moving only for MOVING

@@ -30,21 +30,25 @@ HARDWARE_FAULTS = int(Flag.ERR_WD | Flag.ERR_AW | Flag.STALE | Flag.SATURATED)  
 UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)  # device-only path: not clear
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 BASE_VALID, CONTACT, STUCK = int(Flag.BASE_VALID), int(Flag.CONTACT), int(Flag.DEGRADED)
+# device_result's bits, one row each: base valid, contact, a hardware fault, a stuck reference
+_RESULT_BITS = np.array([BASE_VALID, CONTACT, HARDWARE_FAULTS, STUCK], dtype=np.int64)[:, None]
 
 
 def device_result(
     flags: np.ndarray, base_pf: np.ndarray, prox: np.ndarray, justified: np.ndarray | None = None
 ) -> DeviceResult:
     """The device's standstill answer in host terms, from its flag bits (CONTRACTS.md flags table)."""
-    flags = np.asarray(flags, dtype=np.int64)
-    return DeviceResult(
-        base_pf=np.where((flags & BASE_VALID) != 0, base_pf, np.nan),
+    bits = (np.asarray(flags, dtype=np.int64) & _RESULT_BITS) != 0  # (4, K): one operation per frame
+    result = object.__new__(DeviceResult)  # the frozen dataclass' fields without its per-field __setattr__
+    result.__dict__.update(
+        base_pf=np.where(bits[0], base_pf, np.nan),
         proximity=np.asarray(prox, dtype=float),
-        contact=(flags & CONTACT) != 0,
-        degraded=(flags & HARDWARE_FAULTS) != 0,
-        ref_degraded=(flags & STUCK) != 0,  # stuck reference: matters only where the device is in charge
+        contact=bits[1],
+        degraded=bits[2],
+        ref_degraded=bits[3],  # stuck reference: matters only where the device is in charge
         justified=justified,
     )
+    return result
 
 
 @dataclass(frozen=True)
@@ -154,8 +158,8 @@ class BoardPolicy:
         if d is None:
             return Requests(self.motion_request(MotionMode.UNKNOWN), ())
         mode = (MotionMode.MOVING if d.moving else MotionMode.STILL) if joints_known else MotionMode.UNKNOWN
-        recal = []
-        for i in np.flatnonzero(d.recalibrate):
+        recal: list[int] = []
+        for i in np.flatnonzero(d.recalibrate) if d.recalibrate.any() else ():
             if t_s - self._recal_sent_s[i] < self.recal_min_interval_s:
                 continue
             self._recal_sent_s[i] = t_s

@@ -1,0 +1,57 @@
+"""pF <-> counts for all of a board's channels in one compiled call (numba), for OfflinePipeline's rows.
+
+`protocol.units.pf_to_counts` / `counts_to_pf` on arrays cost ~10 µs a frame each at 4 channels
+(about ten numpy calls, `np.clip` alone ~3 µs); OfflinePipeline calls both every row. These kernels
+are the same IEEE operations in the same order (no fast-math: LLVM fuses nothing), so the counts
+and capacitances are the numpy functions' bit for bit (tests/host/pipeline/test_counts_kernel.py).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from capskin.protocol.units import RAW_FULL_SCALE
+
+_TWO_28 = float(1 << 28)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def to_counts(c_pf, l_nh, c_tank_ff, f_ref_hz, fin_sel, raw, fresh):  # noqa: ANN001, ANN201
+    """Per channel: `fresh` where c_pf is finite and above -c_tank (a conversion this period), and
+    there raw = pf_to_counts(c_pf); elsewhere raw keeps its last count. Returns False if a fresh
+    capacitance gives no positive total (pf_to_counts raises then; the caller does)."""
+    ok = True
+    for j in range(c_pf.shape[0]):
+        c = c_pf[j]
+        fresh[j] = np.isfinite(c) and c + c_tank_ff[j] * 1e-3 > 0
+        if not fresh[j]:
+            continue
+        c_total_f = (c + c_tank_ff[j] * 1e-3) * 1e-12
+        if c_total_f <= 0:
+            ok = False
+            continue
+        l_h = l_nh[j] * 1e-9
+        f_hz = 1.0 / (2.0 * np.pi * np.sqrt(l_h * c_total_f))
+        r = np.rint(f_hz * _TWO_28 / float(fin_sel[j] * f_ref_hz[j]))
+        raw[j] = int(min(max(r, 0.0), float(RAW_FULL_SCALE)))
+    return ok
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pf(count, l_nh, c_tank_ff, f_ref_hz, fin_sel):  # noqa: ANN001, ANN202
+    """counts_to_pf of one count > 0 (its array path, one element)."""
+    w = 2.0 * np.pi * (float(fin_sel * f_ref_hz) * float(count) / _TWO_28)
+    return 1e12 / (l_nh * 1e-9 * w * w) - c_tank_ff * 1e-3
+
+
+@numba.njit(cache=True, error_model="numpy")
+def to_pf(raw, base, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, base_pf):  # noqa: ANN001, ANN201
+    """seen_pf = counts_to_pf(raw) where fresh and raw > 0, base_pf = counts_to_pf(base) where
+    base > 0; NaN elsewhere (no conversion, no reference)."""
+    for j in range(raw.shape[0]):
+        seen_pf[j] = base_pf[j] = np.nan
+        if fresh[j] and raw[j] > 0:
+            seen_pf[j] = _pf(raw[j], l_nh[j], c_tank_ff[j], f_ref_hz[j], fin_sel[j])
+        if base[j] > 0:
+            base_pf[j] = _pf(base[j], l_nh[j], c_tank_ff[j], f_ref_hz[j], fin_sel[j])
