@@ -20,7 +20,7 @@ from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.model.store import MODEL_STATE_METADATA
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
-from capskin.pipeline.decisions import decision_record, fused_sensors
+from capskin.pipeline.decisions import FusedJson, decision_record, fused_sensors
 from capskin.pipeline.live import BAD_FRAME, Pipeline
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
@@ -31,6 +31,8 @@ from capskin.record.mcap_writer import Recorder
 log = logging.getLogger(__name__)
 # Hands one decision to the caller (stdout in the CLI); False = its reader is gone, stop.
 Emit = Callable[[dict[str, Any]], bool]
+# The same as JSON text (pipeline.decisions.FusedJson: CSV and bag replay write it from the arrays)
+EmitLine = Callable[[str], bool]
 
 
 class _Collect:
@@ -199,8 +201,10 @@ def replay_csv_file(
     stop_on_error: bool,
     progress: bool,
     on_bad_row: Callable[[CsvError], None] | None = None,
+    emit_line: EmitLine | None = None,
 ) -> int:
     """CSV capacitances (+ joints) through OfflinePipeline; returns the number of malformed rows.
+    Decisions go to `emit_line` as JSON text if given, else to `emit` as dicts.
 
     With `stop_on_error` the first malformed row raises CsvError (naming file and line); otherwise
     each goes to `on_bad_row` (default: a warning in the log) and the replay goes on.
@@ -221,16 +225,22 @@ def replay_csv_file(
         )
     bar = ProgressBar(_count_lines(path), f"replay {os.path.basename(path)}", "lines") if progress else None
     rows = read_csv(path, stop_on_error=stop_on_error, on_error=report)
-    replay_rows(rows, plan.cfg, plan.period_s, emit, bar)
+    replay_rows(rows, plan.cfg, plan.period_s, emit, bar, emit_line)
     return len(errors)
 
 
 def replay_rows(
-    rows: Iterable[CsvRow], cfg: Config, period_s: float, emit: Emit | None, bar: ProgressBar | None = None
+    rows: Iterable[CsvRow],
+    cfg: Config,
+    period_s: float,
+    emit: Emit | None,
+    bar: ProgressBar | None = None,
+    emit_line: EmitLine | None = None,
 ) -> int:
     """Rows (t, pF per sensor, rad per joint: a CSV or a ROS bag) through OfflinePipeline; returns
     the rows replayed. `period_s` is the input's real sample period (gamma_s, epsilon_s, settle_s,
-    the window step follow it)."""
+    the window step follow it). Each decision goes to `emit_line` as JSON text if given (written
+    from the arrays), else to `emit` as a dict."""
     from capskin.model import configs_from_mapping
     from capskin.pipeline.offline import OfflinePipeline
     from capskin.protocol import ChannelConfig
@@ -252,6 +262,7 @@ def replay_rows(
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     names = [s.name for s in sensors]
+    encode = FusedJson(names) if emit_line is not None else None
     ended = False
     n_rows = 0
     try:
@@ -260,8 +271,11 @@ def replay_rows(
             angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
             d = pipeline.step(row.t_s, c_pf, angles)
             n_rows += 1
-            if emit is not None and emit(decision_record(row.t_s, fused_sensors(names, c_pf, d))) is False:
-                ended = True
+            if encode is not None and emit_line is not None:
+                ended = emit_line(encode(row.t_s, c_pf, d)) is False
+            elif emit is not None:
+                ended = emit(decision_record(row.t_s, fused_sensors(names, c_pf, d))) is False
+            if ended:
                 break
             if bar is not None and row.line % 256 == 0:
                 bar.update(row.line)
@@ -271,7 +285,9 @@ def replay_rows(
     return n_rows
 
 
-def replay_bag_file(path: str, cfg: Config, emit: Emit | None) -> tuple[int, dict[str, int]]:
+def replay_bag_file(
+    path: str, cfg: Config, emit: Emit | None, emit_line: EmitLine | None = None
+) -> tuple[int, dict[str, int]]:
     """A ROS 1 / ROS 2 bag mapped by `[bag]`; returns (rows replayed, skipped messages by reason)."""
     from capskin.joints.buffer import JointBuffer
     from capskin.record.bag_reader import BagRows
@@ -281,7 +297,7 @@ def replay_bag_file(path: str, cfg: Config, emit: Emit | None) -> tuple[int, dic
             f"{cfg.source}: joints.names is empty: bag replay needs the joints of the pose model"
         )
     bag = BagRows(path, cfg, JointBuffer)
-    n = replay_rows(bag.rows(), cfg, bag.period_s(), emit)
+    n = replay_rows(bag.rows(), cfg, bag.period_s(), emit, emit_line=emit_line)
     return n, dict(bag.bad)
 
 

@@ -69,8 +69,8 @@ def replay_csv(path: str, cfg: Config | None, jsonl: bool, stop: bool, progress:
     def skipped(err: Exception) -> None:
         print(f"capskin replay: {err} (row skipped)", file=sys.stderr)
 
-    emit = JsonLines().write if jsonl else None
-    n_errors = replay_csv_file(path, plan, emit, stop, progress, on_bad_row=skipped)
+    emit_line = JsonLines().write_line if jsonl else None
+    n_errors = replay_csv_file(path, plan, None, stop, progress, on_bad_row=skipped, emit_line=emit_line)
     if n_errors:
         print(f"capskin replay: {path}: {n_errors} malformed row(s) skipped", file=sys.stderr)
     return 1 if n_errors and stop else 0
@@ -80,7 +80,8 @@ def replay_bag(path: str, cfg: Config | None, jsonl: bool) -> int:
     from capskin.app.replay import replay_bag_file
     from capskin.config import default_config
 
-    n, bad = replay_bag_file(path, cfg or default_config(), JsonLines().write if jsonl else None)
+    emit_line = JsonLines().write_line if jsonl else None
+    n, bad = replay_bag_file(path, cfg or default_config(), None, emit_line)
     if bad:
         text = ", ".join(f"{k} {v}" for k, v in sorted(bad.items()))
         print(f"capskin replay: {path}: {n} samples replayed; messages skipped: {text}", file=sys.stderr)

@@ -90,8 +90,14 @@ class JsonLines:
     def write(self, msg: dict[str, Any]) -> bool:
         if self.ended:
             return False
+        return self.write_line(json.dumps(msg, separators=(",", ":"), allow_nan=False))
+
+    def write_line(self, text: str) -> bool:
+        """One object already in JSON text (e.g. pipeline.decisions.FusedJson's)."""
+        if self.ended:
+            return False
         try:
-            self.stream.write(json.dumps(msg, separators=(",", ":"), allow_nan=False) + "\n")
+            self.stream.write(text + "\n")
             self.stream.flush()
         except BrokenPipeError:
             self.ended = True

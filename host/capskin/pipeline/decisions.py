@@ -8,6 +8,7 @@ Non-finite numbers become null (JSON has no NaN); a sensor without capacitance i
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -115,3 +116,78 @@ def decision_record(
     if joints_stale is not None:
         msg["joints_stale"] = joints_stale
     return msg
+
+
+_JSON_BOOL = ("false", "true")
+
+
+def _json_number(v: float) -> str:
+    """A finite float as json.dumps writes it (float.__repr__), anything else null (finite_list)."""
+    return float.__repr__(v) if v - v == 0 else "null"
+
+
+class FusedJson:
+    """`decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=, joints_stale=)` as
+    the JSON text json.dumps(separators=(",", ":"), allow_nan=False) writes for it, straight from the
+    arrays: no per-sensor dicts, a few list conversions and one format per sensor (replay writes one
+    line per row; tests/host/pipeline/test_decision_json.py checks the text is the same)."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self._keys = [json.dumps(n) for n in names]
+        self._strings: dict[str, str] = {}
+
+    def _string(self, text: str) -> str:
+        got = self._strings.get(text)
+        if got is None:
+            got = self._strings[text] = json.dumps(text)
+        return got
+
+    def __call__(
+        self,
+        t_s: float,
+        c_pf: Any,
+        d: Decisions,
+        flags: np.ndarray | None = None,
+        *,
+        board: str | None = None,
+        seq: int | None = None,
+        joints_stale: bool | None = None,
+    ) -> str:
+        c = np.asarray(c_pf, dtype=float)
+        prox = np.asarray(d.proximity, dtype=float)
+        if not (math.isfinite(t_s) and np.isfinite(prox).all()):
+            raise ValueError("Out of range float values are not JSON compliant")  # as json.dumps says
+        t = float.__repr__(t_s) if isinstance(t_s, float) else json.dumps(t_s)
+        degraded = (np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist()
+        columns = [
+            self._keys,
+            c.tolist(),
+            np.asarray(d.base_pf, dtype=float).tolist(),
+            prox.tolist(),
+            np.asarray(d.contact, dtype=bool).tolist(),
+            [self._string(m) for m in d.mode],
+            degraded,
+            np.asarray(d.disagree, dtype=bool).tolist(),
+        ]
+        tf, num = _JSON_BOOL, _json_number
+        if flags is None:
+            sensors = ",".join(
+                f'{key}:{{"c":{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},'
+                f'"contact":{tf[ct]},"mode":{mode},"degraded":{tf[dg]},"disagree":{tf[ds]}}}'
+                for key, cv, bv, pv, ct, mode, dg, ds in zip(*columns, strict=True)
+            )
+        else:
+            columns += [flags.tolist(), ((flags & MOVING) != 0).tolist()]
+            sensors = ",".join(
+                f'{key}:{{"c":{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},'
+                f'"contact":{tf[ct]},"mode":{mode},"degraded":{tf[dg]},"flags":{int.__repr__(fl)},'
+                f'"device_moving":{tf[mv]},"disagree":{tf[ds]}}}'
+                for key, cv, bv, pv, ct, mode, dg, ds, fl, mv in zip(*columns, strict=True)
+            )
+        head = f'{{"timestamp":{t},"t":{t}'
+        if board is not None:
+            head += f',"board":{self._string(board)}'
+        if seq is not None:
+            head += f',"seq":{int.__repr__(seq)}'
+        tail = "}" if joints_stale is None else f',"joints_stale":{tf[bool(joints_stale)]}}}'
+        return f'{head},"sensors":{{{sensors}}}{tail}'
