@@ -10,7 +10,8 @@ over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-o
 Live (`--live-s`): the real Daemon loop against a fake board in another process (socket://, 100 Hz,
 4 channels, one joint in the frames, Fusion on, MCAP recording), CPU time of this process over wall
 time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
-before (the same-run baseline); goal <= 3 % of one core.
+before (the same-run baseline); goal <= 3 % of one core. Each is shown for the whole run and after
+its first WARM_S (the one-off loading of the compiled kernels and modules at the first frames).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -121,6 +123,7 @@ STAGES = (
 
 
 GOAL_CORE_PCT = 3.0
+WARM_S = 5.0  # the live figure's steady state starts this long after the daemon starts
 BOARD = f"""
 import math, sys
 sys.path.insert(0, {str(Path(__file__).resolve().parents[1] / "tests")!r})
@@ -139,8 +142,16 @@ class _Polled:
         return 0
 
 
-def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, int]:
-    """% of one core this process spent running the daemon for `seconds`, and the frames it handled."""
+def _usage() -> tuple[float, float]:
+    """(CPU seconds of this process, user + system, all threads; monotonic wall seconds)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime, time.monotonic()
+
+
+def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, float, int]:
+    """% of one core this process spent running the daemon for `seconds` (the whole run, and after
+    its first WARM_S: the compiled kernels are loaded from the disk cache and the modules imported
+    at the first frames, a one-off), and the frames it handled."""
     from capskin.app.daemon import Daemon
 
     cfg = default_config()
@@ -152,18 +163,24 @@ def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[fl
     d.build()
     if polled:
         d.sources.append(_Polled())
-    r0, w0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-    d.run()
-    r1, w1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return 100.0 * cpu / (w1 - w0), d.sessions[0].status.frames
+    warm: list[tuple[float, float]] = []
+    timer = threading.Timer(min(WARM_S, seconds / 2), lambda: warm.append(_usage()))
+    c0, w0 = _usage()
+    timer.start()
+    try:
+        d.run()
+    finally:
+        timer.cancel()
+    c1, w1 = _usage()
+    cw, ww = warm[0] if warm else (c0, w0)
+    return 100.0 * (c1 - c0) / (w1 - w0), 100.0 * (c1 - cw) / (w1 - ww), d.sessions[0].status.frames
 
 
 def live_table(seconds: float) -> None:
     print()
     print(f"live daemon, 100 Hz x 4 sensors, Fusion + MCAP recording, {seconds:g} s each (CPU / wall)")
-    print("| loop | % of one core | frames |")
-    print("|---|---:|---:|")
+    print(f"| loop | % of one core, whole run | % of one core after the first {WARM_S:g} s | frames |")
+    print("|---|---:|---:|---:|")
     board = subprocess.Popen(
         [sys.executable, "-c", BOARD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
     )
@@ -172,13 +189,14 @@ def live_table(seconds: float) -> None:
         pct = {}
         with tempfile.TemporaryDirectory() as d:
             for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
-                pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
-                print(f"| {label} | {pct[polled]:.1f} | {frames} |")
+                whole, pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
+                print(f"| {label} | {whole:.1f} | {pct[polled]:.1f} | {frames} |")
     finally:
         board.stdin.close()
         board.wait(timeout=30)
     verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
-    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core: {pct[False]:.1f} %, {verdict}")
+    steady = f"after the first {WARM_S:g} s: {pct[False]:.1f} %"
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict}")
 
 
 def main() -> None:

@@ -377,10 +377,14 @@ class Pipeline:
     def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
         """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""
         assert board.fusion is not None
-        justified = np.array([s.channel in board.justified for s in board.sensors], dtype=bool)
+        justified = np.zeros(len(board.sensors), dtype=bool)  # the usual case: no reference_update since
+        if board.justified:
+            justified = np.array([s.channel in board.justified for s in board.sensors], dtype=bool)
+            board.justified.clear()
         device = device_result(v["flags"], v["base_pf"], v["prox"], justified)
-        board.justified.clear()
-        c = np.where(np.isfinite(v["c_pf"]), v["c_pf"], np.nan)
+        c = v["c_pf"]
+        if not np.isfinite(c).all():
+            c = np.where(np.isfinite(c), c, np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)
         return fused_sensors([s.name for s in board.sensors], v["c_pf"], d, v["flags"])
