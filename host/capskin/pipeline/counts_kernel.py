@@ -1,9 +1,11 @@
-"""pF <-> counts for all of a board's channels in one compiled call (numba), for OfflinePipeline's rows.
+"""pF <-> counts for all of a board's channels in one compiled call (numba): OfflinePipeline's rows
+and the live DeviceView's frames.
 
 `protocol.units.pf_to_counts` / `counts_to_pf` on arrays cost ~10 µs a frame each at 4 channels
-(about ten numpy calls, `np.clip` alone ~3 µs); OfflinePipeline calls both every row. These kernels
-are the same IEEE operations in the same order (no fast-math: LLVM fuses nothing), so the counts
-and capacitances are the numpy functions' bit for bit (tests/host/pipeline/test_counts_kernel.py).
+(about ten numpy calls, `np.clip` alone ~3 µs); OfflinePipeline calls both every row, DeviceView
+one every frame. These kernels are the same IEEE operations in the same order (no fast-math: LLVM
+fuses nothing), so the counts and capacitances are the numpy functions' bit for bit
+(tests/host/pipeline/test_counts_kernel.py, test_device_view.py).
 """
 
 from __future__ import annotations
@@ -55,3 +57,17 @@ def to_pf(raw, base, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, base_pf
             seen_pf[j] = _pf(raw[j], l_nh[j], c_tank_ff[j], f_ref_hz[j], fin_sel[j])
         if base[j] > 0:
             base_pf[j] = _pf(base[j], l_nh[j], c_tank_ff[j], f_ref_hz[j], fin_sel[j])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, out, flags):  # noqa: ANN001, ANN201
+    """DeviceView of one frame (rows raw, base, prox, flags per channel) for the sensors' channels
+    `idx` (constants per sensor): out rows c_pf (inf for raw <= 0: no oscillation), base_pf (NaN for
+    base <= 0: no reference yet), prox 0..1 (the wire allows up to 0xFFFF); flags as sent."""
+    for s in range(idx.shape[0]):
+        ch = idx[s]
+        raw, base = frame[0, ch], frame[1, ch]
+        out[0, s] = _pf(raw, l_nh[s], c_tank_ff[s], f_ref_hz[s], fin_sel[s]) if raw > 0 else np.inf
+        out[1, s] = _pf(base, l_nh[s], c_tank_ff[s], f_ref_hz[s], fin_sel[s]) if base > 0 else np.nan
+        out[2, s] = min(frame[2, ch], prox_scale) / prox_scale
+        flags[s] = frame[3, ch]

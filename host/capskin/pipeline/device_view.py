@@ -1,9 +1,10 @@
 """One sample frame as the host's per-sensor arrays: counts to pF, prox 0..1, flags, all vectorised.
 
-The hello's channel constants are gathered once per (hello, sensors) into arrays, so a frame costs a
-few numpy operations instead of one `counts_to_pf` call per channel (at 64 sensors the loop was
-~460 µs of a 10 ms period). `counts_to_pf` reads only the four constant attributes, elementwise, in
-the same operation order as its scalar path, so the results are the scalar ones bit for bit (tested).
+The hello's channel constants are gathered once per (hello, sensors) into arrays, so a frame costs
+one compiled pass (pipeline/counts_kernel.py `view`) instead of one `counts_to_pf` call per channel
+(at 64 sensors the loop was ~460 µs of a 10 ms period; the numpy form of the same ~20 µs at 4).
+It does `counts_to_pf`'s operations in the same order as its scalar path, so the results are the
+scalar ones bit for bit (tested).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from typing import cast
 import numpy as np
 
 from capskin.config import SensorConfig
-from capskin.protocol import ChannelConfig, Hello, Sample, counts_to_pf
+from capskin.pipeline import counts_kernel
+from capskin.protocol import ChannelConfig, Hello, Sample
 from capskin.protocol.keys import PROX_SCALE
 
 
@@ -58,12 +60,13 @@ class DeviceView:
     def __call__(self, sample: Sample) -> dict[str, np.ndarray]:
         if self.need > len(sample.raw):
             raise ValueError(f"sample has {len(sample.raw)} channels, sensors need channel {self.need - 1}")
-        counts = np.array((sample.raw, sample.base), dtype=np.int64)[:, self.idx]  # one conversion, 2 x K
-        c_pf, base_pf = counts_to_pf(counts, self._consts)  # the constants broadcast over both rows
-        base_pf = np.where(counts[1] > 0, base_pf, np.nan)  # base 0 = no reference yet
-        prox, flags = np.array((sample.prox, sample.flags), dtype=np.int64)[:, self.idx]
-        prox = np.minimum(prox, PROX_SCALE) / PROX_SCALE  # the wire allows up to 0xFFFF: proximity stays <= 1
-        return {"c_pf": c_pf, "base_pf": base_pf, "prox": prox, "flags": flags}
+        frame = np.array((sample.raw, sample.base, sample.prox, sample.flags), dtype=np.int64)
+        out, flags = np.empty((3, len(self.idx))), np.empty(len(self.idx), dtype=np.int64)
+        ch = self._consts
+        counts_kernel.view(
+            frame, self.idx, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, PROX_SCALE, out, flags
+        )  # one compiled pass; base 0 = no reference yet (NaN), prox at most 1
+        return {"c_pf": out[0], "base_pf": out[1], "prox": out[2], "flags": flags}
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:
