@@ -12,6 +12,8 @@ Live (`--live-s`): the real Daemon loop against a fake board in another process 
 time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
 before (the same-run baseline); goal <= 3 % of one core. Each is shown for the whole run and after
 its first WARM_S (the one-off loading of the compiled kernels and modules at the first frames).
+Between the two, the same frames one at a time, back to back and 10 ms apart (as live), next to a
+plain Python loop timed the same way: what waking up every 10 ms costs on this machine.
 """
 
 from __future__ import annotations
@@ -112,6 +114,61 @@ def run_stage(
     elapsed = time.perf_counter() - t0
     size = path.stat().st_size if rec is not None else 0
     return elapsed, size
+
+
+def apart_us(k: int, hello: Hello, hello_bytes: bytes, data: bytes, tmp: Path, gap_s: float) -> float:
+    """CPU µs per frame (this thread) of the full stage (pipeline, Fusion, MCAP) with frames handed
+    over one at a time, `gap_s` of sleep before each, as live frames arrive; the first 100 not counted."""
+    sensors = tuple(SensorConfig(f"s{i}", i) for i in range(k))
+    cfg = default_config()
+    board = dataclasses.replace(cfg.boards[0], port="bench", sensors=sensors)
+    joints = JointsConfig(source="board", names=("j1",), max_age_s=0.1)
+    cfg = dataclasses.replace(cfg, boards=(board,), joints=joints)
+    rec = Recorder(tmp / f"apart_{k}_{gap_s}.mcap", flush_s=1.0)
+    pipe = Pipeline(cfg, Fanout([RecorderSink(rec)]), JointInput(("j1",), 0.1))
+    pipe.on_device(DeviceMessage("board0", hello_bytes, hello, 0))
+    frames = [(b.payload(j), b.sample(j)) for b in BatchDecoder().feed(data) for j in range(len(b))]
+    t_ns, cpu_ns = 1_000_000_000_000, 0
+    for i, (payload, sample) in enumerate(frames):
+        t_ns += int(PERIOD_S * 1e9)
+        if gap_s:
+            time.sleep(gap_s)
+        c0 = time.thread_time_ns()
+        pipe.on_device(DeviceMessage("board0", payload, sample, t_ns))
+        if i >= 100:
+            cpu_ns += time.thread_time_ns() - c0
+    rec.close()
+    return cpu_ns / (len(frames) - 100) / 1e3
+
+
+def loop_us(gap_s: float) -> float:
+    """CPU µs of a plain 300-iteration Python loop, `gap_s` of sleep before each of 300 runs: the
+    machine's own cost of waking up, with no capskin code in it."""
+    total = 0
+    for _ in range(300):
+        if gap_s:
+            time.sleep(gap_s)
+        c0 = time.thread_time_ns()
+        acc = 0
+        for i in range(300):
+            acc += i
+        total += time.thread_time_ns() - c0
+    return total / 300 / 1e3
+
+
+def apart_table(k: int = 4, frames: int = 400) -> None:
+    print()
+    print(f"one frame at a time, {k} sensors, pipeline + Fusion + MCAP (CPU µs/frame of this thread)")
+    print("| what | back to back | 10 ms apart (as live) | ratio |")
+    print("|---|---:|---:|---:|")
+    hello, hb, data = make_frames(k, frames)
+    with tempfile.TemporaryDirectory() as d:
+        near = apart_us(k, hello, hb, data, Path(d), 0.0)
+        apart = apart_us(k, hello, hb, data, Path(d), PERIOD_S)
+    print(f"| one frame | {near:.0f} | {apart:.0f} | {apart / near:.1f}x |")
+    near, apart = loop_us(0.0), loop_us(PERIOD_S)
+    label = "a 300-iteration Python loop (no capskin code)"
+    print(f"| {label} | {near:.1f} | {apart:.1f} | {apart / near:.1f}x |")
 
 
 STAGES = (
@@ -229,6 +286,7 @@ def main() -> None:
                 per = f"{size / args.frames:.0f}" if size else "-"
                 print(f"| {k} | {label} | {us:.1f} | {1e6 / us:,.0f} | {us / base_us:.1f} | {per} |")
     print(f"(a board sends {1 / PERIOD_S:.0f} frames/s at the default 10 ms period)")
+    apart_table()
     if args.live_s > 0:
         live_table(args.live_s)
 
