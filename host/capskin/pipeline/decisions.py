@@ -42,19 +42,47 @@ def fused_sensors(
     names: Sequence[str], c_pf: Any, d: Decisions, flags: np.ndarray | None = None
 ) -> dict[str, dict[str, Any]]:
     """Sensors decided by Fusion (device standstill result + pose model); `flags` the device's bits
-    when it sent them (live and MCAP replay; a CSV row has none)."""
+    when it sent them (live and MCAP replay; a CSV row has none). One dict literal per sensor from
+    whole columns (the keys in the schema's order)."""
     c = np.asarray(c_pf, dtype=float)
-    return _rows(
+    columns = (
         names,
-        c=finite_list(c),
-        base=finite_list(d.base_pf),
-        proximity=np.asarray(d.proximity, dtype=float).tolist(),
-        contact=np.asarray(d.contact, dtype=bool).tolist(),
-        mode=list(d.mode),
-        degraded=(np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist(),  # no capacitance: not clear
-        **_flag_columns(flags),
-        disagree=np.asarray(d.disagree, dtype=bool).tolist(),
+        finite_list(c),
+        finite_list(d.base_pf),
+        np.asarray(d.proximity, dtype=float).tolist(),
+        np.asarray(d.contact, dtype=bool).tolist(),
+        d.mode,
+        (np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist(),  # no capacitance: not clear
+        np.asarray(d.disagree, dtype=bool).tolist(),
     )
+    if flags is None:
+        return {
+            n: {
+                "c": cv,
+                "base": bv,
+                "proximity": pv,
+                "contact": ct,
+                "mode": m,
+                "degraded": dg,
+                "disagree": ds,
+            }
+            for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
+        }
+    moving = ((flags & MOVING) != 0).tolist()
+    return {
+        n: {
+            "c": cv,
+            "base": bv,
+            "proximity": pv,
+            "contact": ct,
+            "mode": m,
+            "degraded": dg,
+            "flags": fl,
+            "device_moving": mv,
+            "disagree": ds,
+        }
+        for n, cv, bv, pv, ct, m, dg, ds, fl, mv in zip(*columns, flags.tolist(), moving, strict=True)
+    }
 
 
 def device_sensors(
