@@ -10,7 +10,10 @@ over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-o
 Live (`--live-s`): the real Daemon loop against a fake board in another process (socket://, 100 Hz,
 4 channels, one joint in the frames, Fusion on, MCAP recording), CPU time of this process over wall
 time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
-before (the same-run baseline); goal <= 3 % of one core.
+before (the same-run baseline); goal <= 3 % of one core. Each is shown for the whole run and after
+its first WARM_S (the one-off loading of the compiled kernels and modules at the first frames).
+Between the two, the same frames one at a time, back to back and 10 ms apart (as live), next to a
+plain Python loop timed the same way: what waking up every 10 ms costs on this machine.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -112,6 +116,61 @@ def run_stage(
     return elapsed, size
 
 
+def apart_us(k: int, hello: Hello, hello_bytes: bytes, data: bytes, tmp: Path, gap_s: float) -> float:
+    """CPU µs per frame (this thread) of the full stage (pipeline, Fusion, MCAP) with frames handed
+    over one at a time, `gap_s` of sleep before each, as live frames arrive; the first 100 not counted."""
+    sensors = tuple(SensorConfig(f"s{i}", i) for i in range(k))
+    cfg = default_config()
+    board = dataclasses.replace(cfg.boards[0], port="bench", sensors=sensors)
+    joints = JointsConfig(source="board", names=("j1",), max_age_s=0.1)
+    cfg = dataclasses.replace(cfg, boards=(board,), joints=joints)
+    rec = Recorder(tmp / f"apart_{k}_{gap_s}.mcap", flush_s=1.0)
+    pipe = Pipeline(cfg, Fanout([RecorderSink(rec)]), JointInput(("j1",), 0.1))
+    pipe.on_device(DeviceMessage("board0", hello_bytes, hello, 0))
+    frames = [(b.payload(j), b.sample(j)) for b in BatchDecoder().feed(data) for j in range(len(b))]
+    t_ns, cpu_ns = 1_000_000_000_000, 0
+    for i, (payload, sample) in enumerate(frames):
+        t_ns += int(PERIOD_S * 1e9)
+        if gap_s:
+            time.sleep(gap_s)
+        c0 = time.thread_time_ns()
+        pipe.on_device(DeviceMessage("board0", payload, sample, t_ns))
+        if i >= 100:
+            cpu_ns += time.thread_time_ns() - c0
+    rec.close()
+    return cpu_ns / (len(frames) - 100) / 1e3
+
+
+def loop_us(gap_s: float) -> float:
+    """CPU µs of a plain 300-iteration Python loop, `gap_s` of sleep before each of 300 runs: the
+    machine's own cost of waking up, with no capskin code in it."""
+    total = 0
+    for _ in range(300):
+        if gap_s:
+            time.sleep(gap_s)
+        c0 = time.thread_time_ns()
+        acc = 0
+        for i in range(300):
+            acc += i
+        total += time.thread_time_ns() - c0
+    return total / 300 / 1e3
+
+
+def apart_table(k: int = 4, frames: int = 400) -> None:
+    print()
+    print(f"one frame at a time, {k} sensors, pipeline + Fusion + MCAP (CPU µs/frame of this thread)")
+    print("| what | back to back | 10 ms apart (as live) | ratio |")
+    print("|---|---:|---:|---:|")
+    hello, hb, data = make_frames(k, frames)
+    with tempfile.TemporaryDirectory() as d:
+        near = apart_us(k, hello, hb, data, Path(d), 0.0)
+        apart = apart_us(k, hello, hb, data, Path(d), PERIOD_S)
+    print(f"| one frame | {near:.0f} | {apart:.0f} | {apart / near:.1f}x |")
+    near, apart = loop_us(0.0), loop_us(PERIOD_S)
+    label = "a 300-iteration Python loop (no capskin code)"
+    print(f"| {label} | {near:.1f} | {apart:.1f} | {apart / near:.1f}x |")
+
+
 STAGES = (
     ("decode", "batch decode (baseline)"),
     ("device", "+ pipeline, device answer"),
@@ -121,6 +180,7 @@ STAGES = (
 
 
 GOAL_CORE_PCT = 3.0
+WARM_S = 5.0  # the live figure's steady state starts this long after the daemon starts
 BOARD = f"""
 import math, sys
 sys.path.insert(0, {str(Path(__file__).resolve().parents[1] / "tests")!r})
@@ -139,8 +199,16 @@ class _Polled:
         return 0
 
 
-def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, int]:
-    """% of one core this process spent running the daemon for `seconds`, and the frames it handled."""
+def _usage() -> tuple[float, float]:
+    """(CPU seconds of this process, user + system, all threads; monotonic wall seconds)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime, time.monotonic()
+
+
+def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[float, float, int]:
+    """% of one core this process spent running the daemon for `seconds` (the whole run, and after
+    its first WARM_S: the compiled kernels are loaded from the disk cache and the modules imported
+    at the first frames, a one-off), and the frames it handled."""
     from capskin.app.daemon import Daemon
 
     cfg = default_config()
@@ -152,18 +220,24 @@ def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[fl
     d.build()
     if polled:
         d.sources.append(_Polled())
-    r0, w0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-    d.run()
-    r1, w1 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return 100.0 * cpu / (w1 - w0), d.sessions[0].status.frames
+    warm: list[tuple[float, float]] = []
+    timer = threading.Timer(min(WARM_S, seconds / 2), lambda: warm.append(_usage()))
+    c0, w0 = _usage()
+    timer.start()
+    try:
+        d.run()
+    finally:
+        timer.cancel()
+    c1, w1 = _usage()
+    cw, ww = warm[0] if warm else (c0, w0)
+    return 100.0 * (c1 - c0) / (w1 - w0), 100.0 * (c1 - cw) / (w1 - ww), d.sessions[0].status.frames
 
 
 def live_table(seconds: float) -> None:
     print()
     print(f"live daemon, 100 Hz x 4 sensors, Fusion + MCAP recording, {seconds:g} s each (CPU / wall)")
-    print("| loop | % of one core | frames |")
-    print("|---|---:|---:|")
+    print(f"| loop | % of one core, whole run | % of one core after the first {WARM_S:g} s | frames |")
+    print("|---|---:|---:|---:|")
     board = subprocess.Popen(
         [sys.executable, "-c", BOARD], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
     )
@@ -172,13 +246,14 @@ def live_table(seconds: float) -> None:
         pct = {}
         with tempfile.TemporaryDirectory() as d:
             for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
-                pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
-                print(f"| {label} | {pct[polled]:.1f} | {frames} |")
+                whole, pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
+                print(f"| {label} | {whole:.1f} | {pct[polled]:.1f} | {frames} |")
     finally:
         board.stdin.close()
         board.wait(timeout=30)
     verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
-    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core: {pct[False]:.1f} %, {verdict}")
+    steady = f"after the first {WARM_S:g} s: {pct[False]:.1f} %"
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict}")
 
 
 def main() -> None:
@@ -211,6 +286,7 @@ def main() -> None:
                 per = f"{size / args.frames:.0f}" if size else "-"
                 print(f"| {k} | {label} | {us:.1f} | {1e6 / us:,.0f} | {us / base_us:.1f} | {per} |")
     print(f"(a board sends {1 / PERIOD_S:.0f} frames/s at the default 10 ms period)")
+    apart_table()
     if args.live_s > 0:
         live_table(args.live_s)
 
