@@ -74,7 +74,9 @@ class ModelConfig:
     c_limit_pf: float = 1e4  # |c| above this is not a capacitance this system measures
     refresh_per_frame: int = 0  # exact re-solves per frame against drift (0: ceil(K/256))
     learn_while_still: bool = True  # the bank keeps learning while the arm stands still
-    leverage_max: float = 10.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
+    leverage_max: float = (
+        10.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
+    )
     rise_band_pf: float = 0.1  # a sample this far above the trusted fit ... (0: off)
     rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
 

@@ -264,8 +264,8 @@ class Fusion:
             return np.nanmin(self._recent_c[recent], axis=0)
 
     def _remember(self, t_s: float, c: np.ndarray, contact: np.ndarray) -> None:
-        """Keep this frame's samples for the floor, except where the reading is above touch (frozen
-        there: the value before it is repeated)."""
+        """Keep this frame's samples for the floor, except where a hand is near (above c_max, or in
+        contact: frozen there, the value before it is repeated)."""
         if not math.isfinite(t_s):
             return
         j = self._recent_pos
@@ -418,9 +418,9 @@ class Fusion:
             judge = np.where(learning, np.fmax(base, self._floor(float(t_s))), base)
         _, prox = proximity_contact(c_eval, base, cfg)
         contact = self._contact.update(c_eval, judge, ms.valid)  # eq. (3), debounced as on the device
-        with np.errstate(invalid="ignore"):  # above touch, debounced or not yet: the floor holds
-            above_touch = contact | (c_eval > judge + cfg.touch_offset_pf)
-        self._remember(float(t_s), np.where(ms.valid, c, np.nan), above_touch)
+        with np.errstate(invalid="ignore"):  # above c_max (a hand near), or contact: the floor holds
+            near = contact | (c_eval > judge + cfg.max_offset_pf)
+        self._remember(float(t_s), np.where(ms.valid, c, np.nan), near)
         prox = np.where(contact, 1.0, prox)
         disagree = np.zeros(k, dtype=bool)
         both = use_dev & model_ok

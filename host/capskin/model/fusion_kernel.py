@@ -238,10 +238,10 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
                         low = v
             if low == low and low > b:
                 judge = low
-        prox = _level(ce, judge, max_offset, touch)
+        prox = _level(ce, b, max_offset, touch)  # a hover is no step: the guess
         contact = _debounce(c_run, c_state, i, ce, judge, valid[i], touch, clear, debounce)
-        if t_finite:  # the floor's ring; a reading above touch repeats the value before it
-            if contact or ce > judge + touch:
+        if t_finite:  # the floor's ring; a hand near (above c_max) repeats the value before it
+            if contact or ce > judge + max_offset:
                 recent_c[pos, i] = recent_c[before, i] if have_before else np.nan
             else:
                 recent_c[pos, i] = c[i] if valid[i] else np.nan

@@ -108,8 +108,10 @@ def test_a_frame_on_the_link_ends_the_wait(silent_board, daemon_on):
     def answer_then_stop():
         assert accepted.wait(LIVENESS_S) and waiting.wait(LIVENESS_S)
         with FakeBoard() as fb:  # only for its hello
-            conns[0].sendall(encode_frame(fb.hello()))
-        for _ in range(int(LIVENESS_S * 100)):
+            hello = encode_frame(fb.hello())
+        for i in range(int(LIVENESS_S * 100)):
+            if i % 20 == 0:  # again every 0.2 s: a loaded machine may not look within the 2 s of silence
+                conns[0].sendall(hello)
             if d.sessions[0].state == "live":
                 live.set()
                 break

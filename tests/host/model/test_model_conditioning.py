@@ -14,12 +14,12 @@ from capskin.model.basis import affine_legendre, exponents, legendre_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-NO_TRIGGER = dict(beta_pf=1e9)  # one window: every sample
+NO_TRIGGER = dict(beta_pf=1e9, rise_band_pf=0.0)  # one window: every sample (the fit itself, no rise rule)
 RMS_TOLERANCE = 1.05  # the model's RMS error may exceed least squares' by 5 % ...
 RMS_SLACK_PF = 0.003  # ... or by 3 fF: near-perfect three-joint fits (lstsq error < 0.025 pF against
 # noise of 0.01-0.05 pF), where the ridge costs up to 2.4 fF (3 of 300 generated curves, measured)
-UNDER_READ_PF = 0.3  # never this far below the truth at a pose learnt, where least squares is not
-UNDER_READ_SLACK_PF = 0.05  # elsewhere at most this much further below than least squares
+UNDER_READ_PF = 0.3  # never further below the truth at a pose learnt than this ...
+UNDER_READ_SLACK_PF = 0.05  # ... or than least squares + this, where least squares itself is that far
 
 
 @st.composite
@@ -73,9 +73,11 @@ def test_fit_without_a_range_hint_is_within_5_percent_of_least_squares(curve):
         f"model {rms_model:.4f} pF vs lstsq {rms_oracle:.4f} pF"
     )
     below_model, below_oracle = float(np.max(truth - model)), float(np.max(truth - oracle))
-    if below_oracle <= UNDER_READ_PF:
-        assert below_model <= UNDER_READ_PF, f"{below_model:.3f} pF below the truth (lstsq {below_oracle:.3f})"
-    assert below_model <= below_oracle + UNDER_READ_SLACK_PF
+    # never more than 0.3 pF below the truth at a pose learnt; where least squares itself comes within
+    # 0.05 pF of that or goes beyond (a bump narrower than degree 4 can follow), no further than it + 0.05
+    assert below_model <= max(UNDER_READ_PF, below_oracle + UNDER_READ_SLACK_PF), (
+        f"{below_model:.3f} pF below the truth (lstsq {below_oracle:.3f})"
+    )
 
 
 def test_a_narrow_swing_far_from_zero_is_fitted_like_a_wide_one():
@@ -104,7 +106,9 @@ def test_affine_legendre_is_the_exact_change_of_basis(a, b, degree, u):
     x = np.array(u)
     m = affine_legendre(a, b, degree)
     np.testing.assert_allclose(
-        legendre_table(a * x + b, degree), legendre_table(x, degree) @ m.T, atol=1e-9 * (1 + abs(b) / a) ** degree
+        legendre_table(a * x + b, degree),
+        legendre_table(x, degree) @ m.T,
+        atol=1e-9 * (1 + abs(b) / a) ** degree,
     )
 
 

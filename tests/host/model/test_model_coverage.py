@@ -9,7 +9,7 @@ from capskin.model.fusion import MODE_LEARNING, MODE_MOVING, Fusion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-NO_TRIGGER = dict(beta_pf=1e9)  # the window is every valid sample
+NO_TRIGGER = dict(beta_pf=1e9, rise_band_pf=0.0)  # the window is every valid sample
 SPAN_RAD = 2 * np.pi  # default joint range -pi..pi
 
 

@@ -15,7 +15,7 @@ from capskin.model.basis import exponents, legendre_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-NO_TRIGGER = dict(beta_pf=1e9)  # the window is then simply every valid sample
+NO_TRIGGER = dict(beta_pf=1e9, rise_band_pf=0.0)  # the window is then simply every valid sample
 
 
 def ridge_oracle(rows: np.ndarray, y: np.ndarray, ridge: float) -> np.ndarray:

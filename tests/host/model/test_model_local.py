@@ -84,7 +84,7 @@ def test_a_sharp_bump_is_read_right_where_it_was_seen():
     c = truth + rng.normal(0, 0.01, q.size)
     errs = {}
     for name, cell in (("poly", 0.0), ("local", 0.02)):
-        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, local_cell_rad=cell))
+        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, rise_band_pf=0.0, local_cell_rad=cell))
         e = []
         for i in range(q.size):
             s = bank.update([c[i]], [q[i]])
@@ -145,7 +145,9 @@ def test_direction_terms_read_the_up_and_down_sweeps_apart():
     truth = 60 + 0.5 * q + np.where(up, 0.2, -0.2)
     errs = {}
     for on in (False, True):
-        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, direction_terms=on, direction_relax_rad=0.02))
+        bank = PoseModelBank(
+            1, 1, ModelConfig(beta_pf=1e9, rise_band_pf=0.0, direction_terms=on, direction_relax_rad=0.02)
+        )
         e = [abs(bank.update([truth[i]], [q[i]]).ref_pf[0] - truth[i]) for i in range(t.size)]
         errs[on] = np.median(e[4000:])
     assert errs[False] > 0.15

@@ -54,19 +54,19 @@ def test_score_seeds_counts_the_seeds_within_bounds(monkeypatch, capsys) -> None
     assert main(["score", "--seeds", "0"]) == 2
 
 
-LEARNING_EXTRAPOLATION = "an unseen pose's fit climbs into the hand while learning (contact time 0.50/0.62)"
+LEARNING_EXTRAPOLATION = "an unseen pose's fit climbs into the hand while learning (contact time 0.66)"
 
 
 @pytest.mark.parametrize(
     "seed",
-    [0, 5, pytest.param(6, marks=pytest.mark.xfail(strict=True, reason=LEARNING_EXTRAPOLATION))]
-    + [pytest.param(7, marks=pytest.mark.xfail(strict=True, reason=LEARNING_EXTRAPOLATION))],
+    [0, 5, 6] + [pytest.param(7, marks=pytest.mark.xfail(strict=True, reason=LEARNING_EXTRAPOLATION))],
 )
 def test_a_touch_lasts_as_long_as_the_hand_in_the_demo(seed: int) -> None:
     """At 100 Hz the paper's gamma (50 samples) is 0.5 s: a hand resting on the moving link was
     taken into the reference (seed 0: contact time 0.55) until Fusion held the arbitration while it
-    reports contact. Known: on seeds 6 and 7 the touch comes at a pose the fit has not seen, and
-    its extrapolation climbs into the hand while "learning" (a reference clamp fixed those two but
-    held too high a reference where the environment varies with the pose; left out)."""
+    reports contact. Known: on seed 7 the touch comes at a pose the fit has not seen, and its guess
+    climbs into the hand while "learning" (seed 6 did too, contact time 0.50, until fits were read
+    inside the box of the poses they learnt; a reference clamp fixed both but held too high a
+    reference where the environment varies with the pose; left out)."""
     rows, _ = run_scenario("demo", seed=seed, methods=("capskin",))
     assert rows[0].score.contact_time >= 0.95, rows[0].score
