@@ -66,9 +66,8 @@ class _Ranges(Custom):
 
     def example(self, default: Any, path: str) -> Tables:
         doc = (
-            "[lo, hi] per joint: the arm's working range (the pose polynomial is\nscaled to it; default "
-            "-pi..pi). Measured: a 2-joint sweep of +-0.5 rad\nfits far better with it (README), but more "
-            'poses read as "learning".'
+            "[lo, hi] per joint: the grid the pose model's coverage counts on\n(default -pi..pi; a pose off it "
+            "is never seen). The fit itself follows\nthe poses seen and needs no range (docs/daemon.md)."
         )
         return [(None, [example_line("range_rad", [[-2.9, 2.9], [-2.6, 2.6]], doc, commented=True)])]
 
@@ -103,8 +102,8 @@ class JointsConfig:
     udp_port: int = setting(9871, lo=1, hi=65535)
     file: str = setting("", 'CSV file when source = "file"')
     mapping: tuple[JointMap, ...] = setting((), custom=_Mapping(), key="map")
-    # (lo, hi) per joint in names order: the pose basis is scaled to these (the arm's working range
-    # gives the polynomial its full order; empty = -pi..pi for every joint, capskin.model.basis)
+    # (lo, hi) per joint in names order: the coverage grid of the pose model (empty = -pi..pi for every
+    # joint; the fit's own range follows the poses seen, capskin.model.basis)
     range_rad: tuple[tuple[float, float], ...] = setting((), custom=_Ranges())
     zenoh: JointsZenohConfig = setting(JointsZenohConfig())
 

@@ -21,7 +21,14 @@ Choices the paper leaves open, made explicit:
   learnt, not judged: this is the paper's assumption that the environment stays as it was while the
   arm first moves, and the step output says `ready`/`seen` False so the caller reports "learning";
 * a sample that is not finite or beyond c_limit_pf, or a frame without finite joint angles, is
-  neither learnt nor scored, and is reported `valid` False.
+  neither learnt nor scored, and is reported `valid` False;
+* every fit is read at the pose clipped to the box of the poses it has learnt (past its data, the
+  value at the data's edge, not a degree-4 extrapolation), and a pose counts as seen only where
+  its leverage n phi^T (G + ridge I)^-1 phi / P is at most `leverage_max` (inside the box but off
+  the path the data took, a fit can be pF off);
+* a sample more than `rise_band_pf` above the trusted fit is learnt on every `rise_every`-th frame
+  only (rises slowly, drops at once, as commercial baselines track): the paper learns a hand that
+  hovers below beta into the reference.
 """
 
 from __future__ import annotations
