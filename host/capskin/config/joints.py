@@ -66,8 +66,9 @@ class _Ranges(Custom):
 
     def example(self, default: Any, path: str) -> Tables:
         doc = (
-            "[lo, hi] per joint: the grid the pose model's coverage counts on\n(default -pi..pi; a pose off it "
-            "is never seen). The fit itself follows\nthe poses seen and needs no range (docs/daemon.md)."
+            "[lo, hi] per joint: the grid the pose model's coverage counts on\n"
+            "(default -pi..pi; a pose off it is never seen). The fit itself follows\n"
+            "the poses seen and needs no range (docs/daemon.md)."
         )
         return [(None, [example_line("range_rad", [[-2.9, 2.9], [-2.6, 2.6]], doc, commented=True)])]
 

@@ -207,10 +207,10 @@ class PoseModelBank:
             raise ValueError(f"angles_rad has shape {q.shape}, expected ({self.n_joints},)")
         if cfg.velocity_terms and t_s is None:
             raise ValueError("velocity_terms needs t_s on every update")
+        if self._compiled:  # (the kernel asks for the fit range to grow first)
+            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         if compiled.leaves_fit_range(q, self._fpar):  # the fit range grows first (basis.py)
             self._rebase(b.observe(q))
-        if self._compiled:
-            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         pose_ok = bool(np.all(np.isfinite(q)))
         if pose_ok:
             u, inside = b.scale(q)
@@ -357,12 +357,15 @@ class PoseModelBank:
             b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
             self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
             fits.n, fits.hist, fits.cells, fits.box, self.old_box, self.old_chol, hold, use_hold, wait,
-            learn_k,
-            release_k, fits.g, fbuf, ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs,
-            fits.gpinv, fits.gmask, fits.rc,
-            fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell,
-            fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
+            learn_k, release_k, fits.g, fbuf, ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs,
+            fits.gpinv, fits.gmask, fits.rc, fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin,
+            fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
         )  # fmt: skip
+        if ring_pos == -2:  # the pose left the fit range (nothing was touched): grow it, then again
+            self._rebase(b.observe(q))
+            if compiled.leaves_fit_range(q, self._fpar):  # observe covers the pose as the kernel reads it
+                raise RuntimeError(f"fit range {b.fit_lo_rad} + {b.fit_span_rad} does not cover pose {q}")
+            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
         fout = fbuf[: 6 * k].reshape(6, k)
         iout = ibuf[: 6 * k].reshape(6, k)
         step = _step(

@@ -170,9 +170,12 @@ class PoseBasis:
         grid_lo, grid_hi = self.lo_rad, self.lo_rad + self.span_rad
         new_lo = np.where(q < lo, np.maximum(new_lo - grow, grid_lo), lo)
         new_hi = np.where(q > hi, np.minimum(new_hi + grow, grid_hi), hi)
-        a = self.fit_span_rad / (new_hi - new_lo)  # u_new = a u_old + b per joint
-        b = 2.0 * (lo - new_lo) / (new_hi - new_lo) + a - 1.0
-        self.fit_lo_rad, self.fit_span_rad = new_lo, new_hi - new_lo
+        span = new_hi - new_lo
+        while np.any(new_lo + span < q):  # lo + span is what `kernel.leaves_fit_range` compares
+            span = np.where(new_lo + span < q, np.nextafter(span, np.inf), span)
+        a = self.fit_span_rad / span  # u_new = a u_old + b per joint
+        b = 2.0 * (lo - new_lo) / span + a - 1.0
+        self.fit_lo_rad, self.fit_span_rad = new_lo, span
         self.n_rebases += 1
         return self._basis_map(a, b), a, b
 

@@ -355,8 +355,12 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     (and `add_now`: groups compact) the frame is learnt here too (`add`).
 
     Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
-    only if not), the ring's next position if learnt here, else -1).
+    only if not), the ring's next position if learnt here, else -1), or, before touching any
+    state, ring position -2 when a finite pose leaves the fit range (`leaves_fit_range`: the bank
+    grows the range, then calls again).
     """
+    if leaves_fit_range(q, fpar):
+        return False, False, False, False, -2
     k_n, nj = c.shape[0], q.shape[0]
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
