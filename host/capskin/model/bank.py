@@ -28,7 +28,8 @@ Choices the paper leaves open, made explicit:
   the path the data took, a fit can be pF off);
 * a sample more than `rise_band_pf` above the trusted fit is learnt on every `rise_every`-th frame
   only (rises slowly, drops at once, as commercial baselines track): the paper learns a hand that
-  hovers below beta into the reference.
+  hovers below beta into the reference (the cost: a real rise below beta is taken in slowly, and
+  reads as proximity meanwhile; docs/daemon.md).
 """
 
 from __future__ import annotations

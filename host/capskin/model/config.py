@@ -77,7 +77,7 @@ class ModelConfig:
     leverage_max: float = (
         10.0  # a pose is seen only where n * phi^T (G + ridge I)^-1 phi / P <= this (0: off)
     )
-    rise_band_pf: float = 0.0  # a sample this far above the trusted fit ... (0: off)
+    rise_band_pf: float = 0.1  # a sample this far above the trusted fit ... (0: off)
     rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
 
     def __post_init__(self) -> None:

@@ -202,9 +202,10 @@ def test_a_level_that_stays_while_learning_is_learnt_after_gamma_a_contact_never
         else:
             back = int(4.5 / PERIOD_S)  # then the arm returns to poses learnt before the step
             assert not any(contact[:back]) and min(prox[on : on + gamma - 5]) > 0.5  # held out: proximity
-            # then learnt: no longer proximity (a degree-4 fit of this 0.8 pF step in the pose reads up
-            # to 0.1 pF off near it during the first sweep, proximity 0.2), none once it has turned
-            assert max(prox[on + gamma + 20 : back]) < 0.25
+            # then learnt: no longer full proximity, and none once the sweep has turned (3.5 s); on
+            # the way out to new poses the fit of a 0.8 pF step in the pose reads up to 0.2 pF low,
+            # and the part above the fit is learnt slowly (rise_band_pf: every rise_every-th sample)
+            assert max(prox[on + gamma + 20 : back]) < 0.5
             assert max(prox[int(3.5 / PERIOD_S) : back]) < 0.05
 
 
