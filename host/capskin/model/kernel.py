@@ -24,7 +24,7 @@ import numpy as np
 # Column indices of the float and integer step outputs (one (6, K) and one (6, K) array per frame)
 F_REF, F_CAND, F_D_OLD, F_D_NEW, F_PRED_G, F_PRED_O = range(6)
 I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
-B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG = range(6)
+B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG, B_SLOW = range(7)
 
 
 @numba.njit(cache=True)
@@ -84,8 +84,79 @@ def _seen(hist, cells, k, bins, inside, joint_mask, min_seen, near, n_near):  # 
 
 
 @numba.njit(cache=True)
-def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN001, ANN201
-    """w = valid & not waiting for i_e^+ & learn & not (above & not release), as 0/1 floats.
+def _n_terms(tmask, k):  # noqa: ANN001, ANN202
+    """The number of terms in sensor k's mask (at least 1)."""
+    m = 0.0
+    for t in range(tmask.shape[1]):
+        m += tmask[k, t]
+    return max(m, 1.0)
+
+
+@numba.njit(cache=True)
+def _leverage_inv(phi, tmask, k, inv):  # noqa: ANN001, ANN202
+    """phi_k^T inv phi_k (inv symmetric: the upper half read twice)."""
+    p_n = tmask.shape[1]
+    h = 0.0
+    for a in range(p_n):
+        fa = phi[a] * tmask[k, a]
+        if fa == 0.0:
+            continue
+        h += fa * fa * inv[a, a]
+        for b in range(a + 1, p_n):
+            h += 2.0 * fa * phi[b] * tmask[k, b] * inv[a, b]
+    return h
+
+
+@numba.njit(cache=True)
+def _leverage_chol(phi, tmask, k, low, y):  # noqa: ANN001, ANN202
+    """phi_k^T (L L^T)^-1 phi_k = |L^-1 phi_k|^2 (y: scratch)."""
+    p_n = tmask.shape[1]
+    h = 0.0
+    for i in range(p_n):
+        v = phi[i] * tmask[k, i]
+        for m in range(i):
+            v -= low[i, m] * y[m]
+        y[i] = v / low[i, i]
+        h += y[i] * y[i]
+    return h
+
+
+@numba.njit(cache=True)
+def _outside(u, box, k, joint_masks):  # noqa: ANN001, ANN202
+    """Sensor k's fit has learnt poses (box[0] <= box[1]) and u leaves its box on a masked joint."""
+    out = False
+    for j in range(u.shape[0]):
+        lo, hi = box[0, k, j], box[1, k, j]
+        if lo > hi:
+            return False  # nothing learnt yet: the fit (all zeros) reads c0 anywhere
+        if joint_masks[k, j] and (u[j] < lo or u[j] > hi):
+            out = True
+    return out
+
+
+@numba.njit(cache=True)
+def _dot_in_box(u, box, k, exps, degree, tmask, theta, table):  # noqa: ANN001, ANN202, PLR0913
+    """phi_k(u clipped to sensor k's box) . theta_k (table: (L, degree + 1) scratch)."""
+    nj = u.shape[0]
+    for j in range(nj):
+        x = min(max(u[j], box[0, k, j]), box[1, k, j])
+        table[j, 0] = 1.0
+        if degree >= 1:
+            table[j, 1] = x
+        for d in range(1, degree):
+            table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+    dot = 0.0
+    for t in range(exps.shape[0]):
+        v = table[0, exps[t, 0]]
+        for j in range(1, nj):
+            v *= table[j, exps[t, j]]
+        dot += v * tmask[k, t] * theta[k, t]
+    return dot
+
+
+@numba.njit(cache=True)
+def learn_weights(valid, split, gap, learn, above, release, slow, g, w):  # noqa: ANN001, ANN201
+    """w = valid & not waiting for i_e^+ & learn & not (above & not release) & not slow, as 0/1 floats.
 
     Returns (any sensor learns, some group has members that learn and members that do not)."""
     k_n = valid.shape[0]
@@ -94,6 +165,7 @@ def learn_weights(valid, split, gap, learn, above, release, g, w):  # noqa: ANN0
     anyw = False
     for k in range(k_n):
         ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
+        ok = ok and not slow[k]
         w[k] = 1.0 if ok else 0.0
         anyw = anyw or ok
         size[g[k]] += 1
@@ -126,6 +198,7 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
     n,
     hist,
     cells,
+    box,
     ring_phi,
     ring_w,
     ring_c,
@@ -191,6 +264,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
                 for a in range(p_n):
                     theta[k, a] += ug[gi, a] * se
             n[k] += wk
+            if wk > 0.0:  # the box of the poses learnt, in the fit's u
+                for j in range(u.shape[0]):
+                    box[0, k, j] = min(box[0, k, j], u[j])
+                    box[1, k, j] = max(box[1, k, j], u[j])
             for j in range(bins.shape[0]):
                 hist[k, j, bins[j]] += wk
             cells[k, cell[k]] += wk
@@ -238,6 +315,9 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     n,
     hist,
     cells,
+    box,
+    old_box,
+    old_chol,
     hold_above_pf,
     use_hold_above,
     hold_candidate,
@@ -266,7 +346,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
 ):
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    fpar = (c_limit_pf, beta_pf, lo_rad per joint, span_rad per joint); ipar = (degree, coverage
+    fpar = (c_limit_pf, beta_pf, then per joint: the grid's lo_rad and span_rad, the fit range's lo
+    and span); ipar = (degree, coverage
     bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `float_views` and
     `int_views` read them (fbuf 8K + P + L floats, ibuf 7K + L integers): phi, u, cc
     (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
@@ -274,12 +355,21 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     (and `add_now`: groups compact) the frame is learnt here too (`add`).
 
     Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
-    only if not), the ring's next position if learnt here, else -1).
+    only if not), the ring's next position if learnt here, else -1), or, before touching any
+    state, ring position -2 when a finite pose leaves the fit range (`leaves_fit_range`: the bank
+    grows the range, then calls again).
     """
+    if leaves_fit_range(q, fpar):
+        return False, False, False, False, -2
     k_n, nj = c.shape[0], q.shape[0]
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
+    fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
+    leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
+    rise_skip = ipar[7] > 1 and ipar[8] % ipar[7] != 0  # a rise above the trusted fit is not learnt now
+    lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
+    lev_y = np.empty(tmask.shape[1])
     degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
     min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
     fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
@@ -293,14 +383,18 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     cb, step = scratch[:nj], scratch[nj : 2 * nj]
     near = scratch[2 * nj :].reshape((k_n, nj + 1))
     n_near = 1
+    table = np.empty((nj, degree + 1))
     if pose_ok:
         n_near = nj + 1
-        table = np.empty((nj, degree + 1))
         for j in range(nj):
             x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
             inside[j] = abs(x) <= 1.0
             x = min(max(x, -1.0), 1.0)
-            u[j] = x
+            # the fit's u over its own range (basis.py), at the pose clipped to the grid
+            qc = min(max(q[j], lo_rad[j]), lo_rad[j] + span_rad[j])
+            xf = 2.0 * (qc - fit_lo[j]) / fit_span[j] - 1.0
+            xf = min(max(xf, -1.0), 1.0)
+            u[j] = xf
             bins[j] = min(np.int64(0.5 * (x + 1.0) * n_bins), n_bins - 1)
             xc = 0.5 * (x + 1.0) * combo_bins
             cb[j] = min(np.int64(xc), combo_bins - 1)
@@ -313,9 +407,9 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             step[j] = s
             table[j, 0] = 1.0
             if degree >= 1:
-                table[j, 1] = x
+                table[j, 1] = xf
             for d in range(1, degree):
-                table[j, d + 1] = ((2 * d + 1) * x * table[j, d] - d * table[j, d - 1]) / (d + 1)
+                table[j, d + 1] = ((2 * d + 1) * xf * table[j, d] - d * table[j, d - 1]) / (d + 1)
         for t in range(exps.shape[0]):
             v = table[0, exps[t, 0]]
             for j in range(1, nj):
@@ -354,13 +448,29 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             f = phi[t] * tmask[k, t]
             dot_g += f * theta[k, t]
             dot_o += f * theta_old[k, t]
+        if pose_ok:  # a priori at the pose clipped to the box of poses each fit has learnt
+            if _outside(u, box, k, joint_masks):
+                dot_g = _dot_in_box(u, box, k, exps, degree, tmask, theta, table)
+            if split[k] and _outside(u, old_box, k, joint_masks):
+                dot_o = _dot_in_box(u, old_box, k, exps, degree, tmask, theta_old, table)
         pred_g = c0 + dot_g + 0.0
         pred_o = c0 + dot_o
         seen_g = _seen(hist, cells, k, bins, inside, joint_masks, min_seen, near, n_near)
         sp = split[k]
         seen_o = sp and _seen(old_hist, old_cells, k, bins, inside, joint_masks, min_seen, near, n_near)
+        if leverage_max > 0.0:
+            if seen_g:
+                gi = g[k]
+                if lev_group[gi] < 0.0:
+                    lev_group[gi] = _leverage_inv(phi, tmask, k, gpinv[gi])
+                seen_g = n[k] * lev_group[gi] <= leverage_max * _n_terms(tmask, k)
+            if seen_o:
+                h = _leverage_chol(phi, tmask, k, old_chol[k], lev_y)
+                seen_o = old_n[k] * h <= leverage_max * _n_terms(tmask, k)
         ready_g = n[k] >= n_min
         trig = (not sp) and valid and ready_g and seen_g and abs(c_safe - pred_g) > beta_pf
+        slow = rise_skip and rise_band_pf > 0.0 and (not sp) and valid and ready_g and seen_g
+        slow = slow and c_safe - pred_g > rise_band_pf
         above = False
         if use_hold_above:
             above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
@@ -391,6 +501,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         bout[B_ARB, k] = sp
         bout[B_ABOVE, k] = above
         bout[B_TRIG, k] = trig
+        bout[B_SLOW, k] = slow
         iout[I_N_FIT, k] = np.int64(old_n[k] if sp else n[k])
         iout[I_N_CAND, k] = np.int64(n[k]) if (sp and gap[k] == 0) else 0
         iout[I_SCORE_OLD, k] = score_old[k]
@@ -402,11 +513,11 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
             busy = True
     if busy:
         return pose_ok, busy, False, False, -1
-    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, g, w)
+    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w)
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
     pos = add(
-        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells,
+        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells, box,
         ring_phi, ring_w, ring_c, ring_bin, ring_cell, ring_slot, ring_wl, ring_x, ring_pos,
     )  # fmt: skip
     return pose_ok, busy, anyw, mixed, pos
@@ -502,10 +613,12 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
     old_hist,
     old_cells,
     theta_old,
+    old_chol,
 ):
     """Eqs. (12)-(13) for the sensors t that trigger: the window without its last ring samples
     (GrowingFits.split_off) becomes the frozen fit (old_*), and theta_old its exact ridge solution by
-    Cholesky. Returns False if a matrix is not positive definite (the caller redoes t in numpy)."""
+    Cholesky (its factor kept in old_chol). Returns False if a matrix is not positive definite (the
+    caller redoes t in numpy)."""
     p_n = tmask.shape[1]
     r_n, nj = ring_w.shape[0], hist.shape[1]
     a = np.empty((p_n, p_n))
@@ -556,7 +669,24 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
         if not spd_solve(a, r, low, y, out):
             return False
         theta_old[k] = out
+        old_chol[k] = low  # the frozen fit's factor, for its leverage
     return True
+
+
+@numba.njit(cache=True)
+def leaves_fit_range(q, fpar):  # noqa: ANN001, ANN201
+    """True if a finite pose (clipped to the grid) is outside the fit range (or it is not set yet)."""
+    nj = q.shape[0]
+    out = False
+    for j in range(nj):
+        if not np.isfinite(q[j]):
+            return False
+        lo, span = fpar[2 + j], fpar[2 + nj + j]
+        x = min(max(q[j], lo), lo + span)
+        f_lo, f_span = fpar[2 + 2 * nj + j], fpar[2 + 3 * nj + j]
+        if not (x >= f_lo and x <= f_lo + f_span):  # NaN range: not set yet
+            out = True
+    return out
 
 
 @numba.njit(cache=True)

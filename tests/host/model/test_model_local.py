@@ -37,12 +37,12 @@ def test_local_cell_sums_equal_a_naive_loop(run, cell_rad, direction):
     cfg = ModelConfig(degree=run["degree"], local_cell_rad=cell_rad, direction_terms=direction, **NO_TRIGGER)
     n_sensors = run["c"].shape[1]
     bank = PoseModelBank(n_sensors, run["angles"].shape[1], cfg, sensor_links=run["links"])
-    xs = []
+    states = []
     for q, c in zip(run["angles"], run["c"], strict=True):
         bank.update(c, q)
-        u = bank.basis.scale(q)[0]
-        xs.append(np.concatenate([u, bank.direction if direction else np.zeros(0)]))
-    b = bank.basis
+        states.append(bank.direction.copy() if direction else np.zeros(0))
+    b = bank.basis  # the cells' summed inputs are in the final fit range's basis (carried over exactly)
+    xs = [np.concatenate([b.fit_u(q), s]) for q, s in zip(run["angles"], states, strict=True)]
     for k in range(n_sensors):
         want = naive_cells(bank, run["angles"], run["c"], xs, k)
         g = next(i for i, (m, sensors) in enumerate(b._local_groups) if k in sensors)
@@ -84,7 +84,7 @@ def test_a_sharp_bump_is_read_right_where_it_was_seen():
     c = truth + rng.normal(0, 0.01, q.size)
     errs = {}
     for name, cell in (("poly", 0.0), ("local", 0.02)):
-        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, local_cell_rad=cell))
+        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, rise_band_pf=0.0, local_cell_rad=cell))
         e = []
         for i in range(q.size):
             s = bank.update([c[i]], [q[i]])
@@ -128,7 +128,7 @@ def test_direction_terms_fit_equals_lstsq_with_the_play_operator(run, relax):
     np.testing.assert_allclose(np.array(states), want_states, atol=1e-12)
     b = bank.basis
     pairs = zip(run["angles"], want_states, strict=True)
-    rows = np.array([b.features(b.scale(q)[0], None, s) for q, s in pairs])
+    rows = np.array([b.features(b.fit_u(q), None, s) for q, s in pairs])
     theta = bank.active_coefficients()
     for k in range(n_sensors):
         sel = np.isfinite(run["c"][:, k])
@@ -145,7 +145,9 @@ def test_direction_terms_read_the_up_and_down_sweeps_apart():
     truth = 60 + 0.5 * q + np.where(up, 0.2, -0.2)
     errs = {}
     for on in (False, True):
-        bank = PoseModelBank(1, 1, ModelConfig(beta_pf=1e9, direction_terms=on, direction_relax_rad=0.02))
+        bank = PoseModelBank(
+            1, 1, ModelConfig(beta_pf=1e9, rise_band_pf=0.0, direction_terms=on, direction_relax_rad=0.02)
+        )
         e = [abs(bank.update([truth[i]], [q[i]]).ref_pf[0] - truth[i]) for i in range(t.size)]
         errs[on] = np.median(e[4000:])
     assert errs[False] > 0.15
