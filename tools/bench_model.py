@@ -50,6 +50,29 @@ def pose(i: int) -> np.ndarray:
     return np.array([2.5 * np.sin(0.0021 * i), 2.0 * np.cos(0.0013 * i)])
 
 
+def settle(bank: PoseModelBank, rng: np.random.Generator) -> None:
+    """Learn the benchmark path's whole pose range first (200 frames spread over its cycle): the fit
+    range follows the poses seen and grows ~20 times per joint during a first sweep (each growth an
+    exact change of basis, timed on its own by `growth_cost`); the tables time the steady state."""
+    for i in range(0, 5000, 25):
+        bank.update(68 + rng.normal(0, 0.01, bank.n_sensors), pose(i))
+
+
+def growth_cost(k: int, rng: np.random.Generator) -> float:
+    """Seconds of one frame whose pose leaves the fit range (the range grows), k sensors one group each."""
+    bank = PoseModelBank(k, N_JOINTS, CFG)
+    bank.fits._regroup(np.arange(k), by_mask=False)
+    for i in range(0, 400):
+        bank.update(68 + rng.normal(0, 0.01, k), 0.1 * pose(i))  # a small range first
+    times = []
+    for far in (0.5, 1.0, 2.0, 4.0):  # each leaves the range learnt so far
+        c = 68 + rng.normal(0, 0.01, k)
+        t0 = time.perf_counter()
+        bank.update(c, far * pose(1000))
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
 def time_bank(bank: PoseModelBank, start: int, frames: int, rng: np.random.Generator) -> float:
     """Seconds per `update`; samples and poses are made before the clock starts (only the bank is timed)."""
     c = 68 + rng.normal(0, 0.01, (frames, bank.n_sensors))
@@ -83,7 +106,7 @@ def before_after(rng: np.random.Generator, frames: int) -> dict[tuple[int, bool]
             for b in banks:
                 if singletons:
                     b.fits._regroup(np.arange(k), by_mask=False)
-                time_bank(b, 0, 100, rng)
+                settle(b, rng)
             for block in range(5):
                 for j, b in enumerate(banks):
                     times[j].append(time_bank(b, 100 + block * frames, frames, rng))
@@ -96,6 +119,8 @@ def history_sweep(max_history: int, rng: np.random.Generator) -> dict[int, tuple
     interleaved with a second bank held near 1e3 samples (same-run baseline: machine load hits
     both alike). Returns median us per frame (long history, baseline) per mark."""
     bank, base = PoseModelBank(1, N_JOINTS, CFG), PoseModelBank(1, N_JOINTS, CFG)
+    settle(bank, rng)
+    settle(base, rng)
     marks = [h for h in (1_000, 10_000, 100_000, 1_000_000) if h <= max_history]
     out, done = {}, 0
     c = 68 + rng.normal(0, 0.01, 4096)
@@ -168,6 +193,7 @@ def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float
     arbitrating (seconds each), with the count of sensors that triggered and stayed arbitrating."""
     bank = PoseModelBank(k, N_JOINTS, CFG)
     bank.fits._regroup(np.arange(k), by_mask=False)  # fresh bank: exact, every group holds no data
+    settle(bank, rng)
     warm = max(400, 4 * bank.n_min)
     i = 0
     for i in range(warm):
@@ -214,7 +240,7 @@ def sensor_sweep(rng: np.random.Generator, frames: int) -> dict[int, tuple[float
             bank = PoseModelBank(k, N_JOINTS, CFG)
             if singletons:  # fresh bank: every group id holds the same empty state, so this is exact
                 bank.fits._regroup(np.arange(k), by_mask=False)
-            time_bank(bank, 0, 100, rng)  # warm up past the first fits
+            settle(bank, rng)  # the path's pose range learnt (the steady state)
             costs.append(time_bank(bank, 100, frames, rng))
         out[k] = (costs[0], costs[1])
     return out
@@ -305,6 +331,11 @@ def main() -> None:
         label = "one each" if singletons else "shared"
         print(f"{k:>10} {label:>10} {before * 1e6:10.1f} {after * 1e6:12.1f} {before / after:6.1f}x")
     print(f"first frames of a fresh bank in a new process (kernels loaded from numba's cache): {first:.2f} s")
+    grow = {k: growth_cost(k, rng) for k in (1, 1024)}
+    print(
+        "one frame whose pose leaves the fit range (it grows; ~20 per joint in a first sweep, then none): "
+        + ", ".join(f"{k} sensors {t * 1e3:.2f} ms" for k, t in grow.items())
+    )
     print(f"\nbenchmark time {time.perf_counter() - t_start:.0f} s")
 
 
