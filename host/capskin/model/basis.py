@@ -62,15 +62,26 @@ def legendre_table(u: np.ndarray, degree: int) -> np.ndarray:
 
 
 def affine_legendre(a: float, b: float, degree: int) -> np.ndarray:
-    """M with P_n(a u + b) = sum_m M[n, m] P_m(u) for n, m = 0..degree (lower triangular)."""
-    leg = np.polynomial.legendre
+    """M with P_n(a u + b) = sum_m M[n, m] P_m(u) for n, m = 0..degree (lower triangular).
+
+    By the three-term recurrence on coefficient rows, with u P_m = ((m + 1) P_{m+1} + m P_{m-1}) /
+    (2 m + 1) for the product by u in the Legendre basis."""
     out = np.zeros((degree + 1, degree + 1))
-    inner = np.polynomial.Polynomial([b, a])
-    for n in range(degree + 1):
-        unit = np.zeros(n + 1)
-        unit[n] = 1.0
-        coef = leg.poly2leg(np.polynomial.Polynomial(leg.leg2poly(unit))(inner).coef)
-        out[n, : coef.size] = coef
+    out[0, 0] = 1.0
+    m = np.arange(degree + 1, dtype=np.float64)
+    up, down = (m + 1) / (2 * m + 1), m / (2 * m + 1)  # u P_m -> P_{m+1}, P_{m-1}
+
+    def times_x(v: np.ndarray) -> np.ndarray:  # the row of (a u + b) * sum v_m P_m (degree < deg)
+        w = b * v
+        w[1:] += a * (v * up)[:-1]
+        w[:-1] += a * (v * down)[1:]
+        return w
+
+    for n in range(degree):
+        nxt = (2 * n + 1) * times_x(out[n])
+        if n:
+            nxt -= n * out[n - 1]
+        out[n + 1] = nxt / (n + 1)
     return out
 
 
