@@ -119,14 +119,21 @@ def test_bad_arguments_are_rejected():
         VirtualBoard(tick_us=0)
 
 
-def test_capskin_sim_prints_the_port_and_stops_on_ctrl_c():
+@pytest.mark.parametrize("started_ignoring_sigint", [False, True])
+def test_capskin_sim_prints_the_port_and_stops_on_ctrl_c(started_ignoring_sigint):
+    """Also when started as a background job of a script (`capskin sim &`: SIGINT inherited as
+    ignored, which made this test hang when the suite itself ran as such a job)."""
     import signal
+
+    def ignore_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     proc = subprocess.Popen(
         [sys.executable, "-m", "capskin", "sim", "--scenario", "fig12a", "--fast"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=ignore_sigint if started_ignoring_sigint else None,
     )
     try:
         port = proc.stdout.readline().strip()

@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv is None:  # a process of its own: Ctrl-C stops it even when started with SIGINT ignored
+        _honour_ctrl_c()
     args = build_parser().parse_args(argv)
     from capskin.link import transport  # noqa: F401  $CAPSKIN_SERIAL_HANDLERS, for every command's ports
 
@@ -43,6 +45,16 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head`) somewhere not handled itself: end quietly
         silence(sys.stdout)
         return 0
+
+
+def _honour_ctrl_c() -> None:
+    """A background job of a non-interactive shell (`cmd &` in a script, CI) starts with SIGINT
+    ignored, and Python then never raises KeyboardInterrupt: `capskin sim` or `capskin watch`
+    would not stop on Ctrl-C/SIGINT at all. Every capskin command promises that they do."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 if __name__ == "__main__":
