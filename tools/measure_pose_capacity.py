@@ -6,7 +6,9 @@ of the run's samples, and the RMS residual is taken after the first sweep. No on
 better with that basis, so a goal below these figures cannot be met by tuning the fit: it needs a
 different basis. The last columns are an online estimate for local cells (the mean of the earlier
 samples in the pose's cell of the given width, direction sign in the key) and the share of samples
-whose cell already held 3 samples.
+whose cell already held 3 samples. "d2+hats" is a local additive basis (issue 12 item 2): hat
+functions over each joint angle and each link's absolute angle plus a degree-2 polynomial and the
+direction state ("terms": how many columns the worst electrode needed).
 
     .venv/bin/python tools/measure_pose_capacity.py --family moving --seeds 20
 """
@@ -26,6 +28,9 @@ from capskin.sim.physics import record
 from capskin.sim.physics_world import Block
 
 BASES = (("d4", 4, False), ("d4+dir", 4, True), ("d6+dir", 6, True), ("d8+dir", 8, True))
+# additive local bases: hat functions this far apart over each joint angle and each link's absolute
+# angle (the cumulative sums, what the family's bumps and the world follow), with d2 for the rest
+HATS_RAD = (0.1, 0.05)
 CELLS_RAD = (0.02, 0.05)
 RELAX_RAD = 0.15
 
@@ -41,6 +46,21 @@ def poly(q: np.ndarray, degree: int) -> np.ndarray:
         if sum(e) <= degree
     ]
     return np.column_stack(cols)
+
+
+def hats(q: np.ndarray, spacing_rad: float) -> np.ndarray:
+    """Piecewise-linear (hat) functions `spacing_rad` apart over the range each angle covers, for
+    every joint angle and every cumulative sum of the joint angles (a link's absolute angle)."""
+    angles = [q[:, j] for j in range(q.shape[1])]
+    angles += [q[:, : j + 1].sum(axis=1) for j in range(1, q.shape[1])]
+    cols = []
+    for a in angles:
+        lo, hi = float(a.min()), float(a.max())
+        knots = np.arange(lo, hi + spacing_rad, spacing_rad)
+        if len(knots) < 2:
+            continue
+        cols.append(np.clip(1 - np.abs(a[:, None] - knots[None, :]) / spacing_rad, 0, None))
+    return np.column_stack(cols) if cols else np.zeros((len(q), 0))
 
 
 def play(q: np.ndarray, relax_rad: float) -> np.ndarray:
@@ -89,6 +109,12 @@ def seed_figures(family: str, seed: int) -> dict[str, float]:
             theta = np.linalg.lstsq(x, y, rcond=None)[0]
             r = float(np.sqrt(np.mean((y - x @ theta)[after] ** 2)))
             out[name] = max(out.get(name, 0.0), r)
+        for h in HATS_RAD:
+            x = np.column_stack([poly(q, 2), hats(q, h), s_dir])
+            theta = np.linalg.lstsq(x, y, rcond=None)[0]
+            r = float(np.sqrt(np.mean((y - x @ theta)[after] ** 2)))
+            out[f"d2+hats {h}+dir"] = max(out.get(f"d2+hats {h}+dir", 0.0), r)
+            out[f"terms hats {h}"] = max(out.get(f"terms hats {h}", 0.0), float(x.shape[1]))
         for h in CELLS_RAD:
             rms, share = local_online(q, s_dir, y, after, h)
             out[f"cells {h}"] = max(out.get(f"cells {h}", 0.0), rms)
@@ -119,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             vals.append(f"{x:.3f}")
         print(f"| {stat} | " + " | ".join(vals) + " |")
     for c in cols:
-        if not c.startswith("covered"):
+        if not c.startswith(("covered", "terms")):
             v = np.array([r[c] for r in rows])
             print(f"{c}: seeds at or below 0.05 pF: {int(np.sum(v <= 0.05))}/{len(v)}")
     return 0
