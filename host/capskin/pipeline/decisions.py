@@ -219,3 +219,154 @@ class FusedJson:
             head += f',"seq":{int.__repr__(seq)}'
         tail = "}" if joints_stale is None else f',"joints_stale":{tf[bool(joints_stale)]}}}'
         return f'{head},"sensors":{{{sensors}}}{tail}'
+
+
+def _plain_number(v: Any) -> str | None:
+    """A float or int as the JSON encoder writes it; None for what it refuses or writes otherwise."""
+    t = type(v)
+    if t is float:
+        return float.__repr__(v) if v - v == 0 else None
+    if t is int:
+        return int.__repr__(v)
+    return None
+
+
+class FusedRecords:
+    """The live pipeline's decision record for a frame decided by Fusion, and its JSON text, from the
+    same columns: `decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=,
+    joints_stale=)` and what json.dumps(separators=(",", ":"), allow_nan=False) writes for it, so
+    the recorder does not encode the dict again. The text is None where json.dumps would refuse a
+    value (a non-finite proximity or time) or a value is not a plain float: the outputs then encode
+    the dict, and fail, as before. One pass over Python lists (numpy calls on 4-element arrays cost
+    about 1 µs each); tests/host/pipeline/test_decision_json.py checks both against the reference."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self._keys = [json.dumps(n) + ':{"c":' for n in self.names]
+        self._strings: dict[str, str] = {}
+        # the text keys sensors as the dict does: by distinct names (every config's), as strings
+        self._text_ok = len(set(self.names)) == len(self.names) and all(map(_is_str, self.names))
+
+    def _string(self, text: str) -> str:
+        got = self._strings.get(text)
+        if got is None:
+            got = self._strings[text] = json.dumps(text)
+        return got
+
+    def __call__(
+        self,
+        t_s: float,
+        c_pf: Any,
+        d: Decisions,
+        flags: np.ndarray | None = None,
+        *,
+        board: str | None = None,
+        seq: int | None = None,
+        joints_stale: bool | None = None,
+    ) -> tuple[dict[str, Any], str | None]:
+        isfinite = math.isfinite
+        c = [v if isfinite(v) else None for v in np.asarray(c_pf, dtype=float).tolist()]
+        base = [v if isfinite(v) else None for v in np.asarray(d.base_pf, dtype=float).tolist()]
+        prox = np.asarray(d.proximity, dtype=float).tolist()
+        contact = np.asarray(d.contact, dtype=bool).tolist()
+        mode = d.mode
+        degraded = [
+            g or v is None for g, v in zip(np.asarray(d.degraded, dtype=bool).tolist(), c, strict=True)
+        ]
+        disagree = np.asarray(d.disagree, dtype=bool).tolist()
+        names = self.names
+        columns = (names, c, base, prox, contact, mode, degraded, disagree)
+        fl = None
+        if flags is None:
+            sensors = {
+                n: {
+                    "c": cv,
+                    "base": bv,
+                    "proximity": pv,
+                    "contact": ct,
+                    "mode": m,
+                    "degraded": dg,
+                    "disagree": ds,
+                }
+                for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
+            }
+        else:
+            fl = flags.tolist()
+            moving = [(f & MOVING) != 0 for f in fl]
+            sensors = {
+                n: {
+                    "c": cv,
+                    "base": bv,
+                    "proximity": pv,
+                    "contact": ct,
+                    "mode": m,
+                    "degraded": dg,
+                    "flags": f,
+                    "device_moving": mv,
+                    "disagree": ds,
+                }
+                for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
+            }
+        msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
+        return msg, self._text(t_s, columns, fl, board, seq, joints_stale)
+
+    def _text(
+        self,
+        t_s: float,
+        columns: tuple[list[Any], ...],
+        fl: list[int] | None,
+        board: str | None,
+        seq: int | None,
+        joints_stale: bool | None,
+    ) -> str | None:
+        t = _plain_number(t_s)
+        if (
+            t is None
+            or not self._text_ok
+            or (board is not None and type(board) is not str)
+            or (seq is not None and type(seq) is not int)
+            or (joints_stale is not None and type(joints_stale) is not bool)
+            or not all(map(_is_str, columns[5]))
+        ):
+            return None
+        _, c, base, prox, contact, mode, degraded, disagree = columns
+        if not all(type(p) is float and p - p == 0 for p in prox):
+            return None
+        num = _json_or_null
+        tf = _JSON_BOOL
+        strings = self._string
+        if fl is None:
+            body = ",".join(
+                f'{key}{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},"contact":{tf[ct]},'
+                f'"mode":{strings(m)},"degraded":{tf[dg]},"disagree":{tf[ds]}}}'
+                for key, cv, bv, pv, ct, m, dg, ds in zip(
+                    self._keys, c, base, prox, contact, mode, degraded, disagree, strict=True
+                )
+            )
+        else:
+            if not all(type(f) is int for f in fl):
+                return None
+            body = ",".join(
+                f'{key}{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},"contact":{tf[ct]},'
+                f'"mode":{strings(m)},"degraded":{tf[dg]},"flags":{int.__repr__(f)},'
+                f'"device_moving":{tf[(f & MOVING) != 0]},"disagree":{tf[ds]}}}'
+                for key, cv, bv, pv, ct, m, dg, f, ds in zip(
+                    self._keys, c, base, prox, contact, mode, degraded, fl, disagree, strict=True
+                )
+            )
+        head = f'{{"timestamp":{t},"t":{t}'
+        if board is not None:
+            head += f',"board":{strings(board)}'
+        if seq is not None:
+            head += f',"seq":{int.__repr__(seq)}'
+        tail = "}" if joints_stale is None else f',"joints_stale":{tf[joints_stale]}}}'
+        return f'{head},"sensors":{{{body}}}{tail}'
+
+
+def _is_str(v: Any) -> bool:
+    return type(v) is str
+
+
+def _json_or_null(v: float | None) -> str:
+    """c and base: a finite float (the columns hold no other) or None."""
+    return "null" if v is None else float.__repr__(v)

@@ -2,7 +2,8 @@
 
 Data sits in memory at most `flush_s` (the chunk in progress is finished and written), so after a
 `kill -9` the file is readable up to the last flush with `capskin.record.mcap_reader`. Every part
-of a rotated recording is a complete file with its own schemas, channels and metadata.
+of a rotated recording is a complete file with its own schemas, channels and metadata. The file is
+written by `mcap_chunks.ChunkedWriter`: the bytes of the `mcap` library's Writer, a cheaper message path.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from pathlib import Path
 from typing import IO, Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
 
 from capskin import __version__
 from capskin.record import schemas
+from capskin.record.mcap_chunks import ChunkedWriter
 
 log = logging.getLogger(__name__)
 # json.dumps with options builds an encoder per call; one encoder, the same bytes
@@ -53,13 +54,13 @@ class Recorder:
         self._metadata: dict[str, dict[str, str]] = {}
         self._kept: dict[str, tuple[bytes, int]] = {}  # topic -> message repeated in every new part
         self._fh: IO[bytes] | None = None
-        self._writer: Writer | None = None
+        self._writer: ChunkedWriter | None = None
         self._open_part()
 
     def _open_part(self) -> None:
         p = part_path(self.path, len(self.parts))
         self._fh = open(p, "wb")  # noqa: SIM115 - closed in close()/_close_part()
-        self._writer = Writer(self._fh, chunk_size=self.chunk_bytes, compression=CompressionType.ZSTD)
+        self._writer = ChunkedWriter(self._fh, chunk_size=self.chunk_bytes)
         self._writer.start(profile=self.profile, library=f"capskin/{__version__}")
         self._channels: dict[str, int] = {}
         self._seq: dict[int, int] = {}
