@@ -1,7 +1,10 @@
 """The one interface every output implements, and the fan-out the daemon writes to.
 
 Messages are addressed by topic (`capskin.record.schemas`): device topics carry CBOR payload bytes,
-the others JSON-able dicts with a top-level `timestamp` in float seconds. An output that fails is
+the others JSON-able dicts with a top-level `timestamp` in float seconds. A sender that has the
+dict's JSON text already (json.dumps(msg, separators=(",", ":"), allow_nan=False), made from the
+same values) passes it as `text`; a sink with `send_text` (the recorder, JSON lines) writes it
+instead of encoding the dict again, the others get the dict. An output that fails is
 logged and counted, never allowed to stop the daemon or the recording.
 """
 
@@ -35,6 +38,10 @@ class RecorderSink:
         else:
             self.recorder.write_json(topic, msg, log_time_ns)
 
+    def send_text(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
+        """A JSON message as its text: the bytes write_json writes for the dict."""
+        self.recorder.write_bytes(topic, text.encode(), log_time_ns)
+
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.recorder.metadata(name, data)
 
@@ -67,14 +74,19 @@ class Fanout:
         log_time_ns: int,
         publish_time_ns: int | None = None,
         record: bool = True,
+        text: str | None = None,
     ):
-        """`record=False`: the live outputs only (not the recording), e.g. "unknown" records."""
+        """`record=False`: the live outputs only (not the recording), e.g. "unknown" records;
+        `text`: the dict's JSON text, for the sinks that write JSON text (`send_text`)."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         for sink in self.sinks:
             if not record and isinstance(sink, RecorderSink):
                 continue
             try:
-                sink.send(topic, msg, log_time_ns, pub)
+                if text is not None and (send_text := getattr(sink, "send_text", None)) is not None:
+                    send_text(topic, text, log_time_ns, pub)
+                else:
+                    sink.send(topic, msg, log_time_ns, pub)
             except Exception as exc:  # an output must never take the daemon down
                 name = type(sink).__name__
                 self.errors[name] = self.errors.get(name, 0) + 1

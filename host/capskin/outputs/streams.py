@@ -134,6 +134,11 @@ class JsonlSink:
         if topic in self.topics and not isinstance(msg, bytes):
             self.lines.write(msg)
 
+    def send_text(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
+        """A message as its JSON text (Fanout's `text`): the line `send` writes for the dict."""
+        if topic in self.topics:
+            self.lines.write_line(text)
+
     def close(self) -> None:
         if not self.lines.ended:
             try:

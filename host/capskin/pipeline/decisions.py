@@ -11,11 +11,13 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
 
 from capskin.model.fusion import Decisions
+from capskin.pipeline.json_text import plain_number
 from capskin.pipeline.policy import MOVING
 
 MODE_UNKNOWN = "unknown"  # no usable frame: every value null, degraded
@@ -221,16 +223,6 @@ class FusedJson:
         return f'{head},"sensors":{{{sensors}}}{tail}'
 
 
-def _plain_number(v: Any) -> str | None:
-    """A float or int as the JSON encoder writes it; None for what it refuses or writes otherwise."""
-    t = type(v)
-    if t is float:
-        return float.__repr__(v) if v - v == 0 else None
-    if t is int:
-        return int.__repr__(v)
-    return None
-
-
 class FusedRecords:
     """The live pipeline's decision record for a frame decided by Fusion, and its JSON text, from the
     same columns: `decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=,
@@ -242,8 +234,8 @@ class FusedRecords:
 
     def __init__(self, names: Sequence[str]) -> None:
         self.names = list(names)
-        self._keys = [json.dumps(n) + ':{"c":' for n in self.names]
-        self._strings: dict[str, str] = {}
+        self._strings: dict[str, str] = {}  # a mode's JSON text
+        self._formats: dict[tuple[bool, str | None, bool, bool], str] = {}
         # the text keys sensors as the dict does: by distinct names (every config's), as strings
         self._text_ok = len(set(self.names)) == len(self.names) and all(map(_is_str, self.names))
 
@@ -276,7 +268,7 @@ class FusedRecords:
         disagree = np.asarray(d.disagree, dtype=bool).tolist()
         names = self.names
         columns = (names, c, base, prox, contact, mode, degraded, disagree)
-        fl = None
+        fl = moving = None
         if flags is None:
             sensors = {
                 n: {
@@ -308,59 +300,73 @@ class FusedRecords:
                 for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
             }
         msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
-        return msg, self._text(t_s, columns, fl, board, seq, joints_stale)
+        return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale)
 
     def _text(
         self,
         t_s: float,
         columns: tuple[list[Any], ...],
         fl: list[int] | None,
+        moving: list[bool] | None,
         board: str | None,
         seq: int | None,
         joints_stale: bool | None,
     ) -> str | None:
-        t = _plain_number(t_s)
+        """One %-format of the values each turned to text by a C-level map (a float's repr is
+        most of the cost: ~0.4 µs each on the VM)."""
+        t = plain_number(t_s)
         if (
             t is None
             or not self._text_ok
             or (board is not None and type(board) is not str)
             or (seq is not None and type(seq) is not int)
             or (joints_stale is not None and type(joints_stale) is not bool)
-            or not all(map(_is_str, columns[5]))
         ):
             return None
         _, c, base, prox, contact, mode, degraded, disagree = columns
-        if not all(type(p) is float and p - p == 0 for p in prox):
-            return None
-        num = _json_or_null
-        tf = _JSON_BOOL
-        strings = self._string
-        if fl is None:
-            body = ",".join(
-                f'{key}{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},"contact":{tf[ct]},'
-                f'"mode":{strings(m)},"degraded":{tf[dg]},"disagree":{tf[ds]}}}'
-                for key, cv, bv, pv, ct, m, dg, ds in zip(
-                    self._keys, c, base, prox, contact, mode, degraded, disagree, strict=True
-                )
-            )
-        else:
+        total = sum(prox)  # the columns are floats (tolist); a non-finite one makes the sum one
+        if not total - total == 0 and not all(map(math.isfinite, prox)):
+            return None  # json.dumps refuses it
+        try:
+            modes = list(map(self._strings.__getitem__, mode))
+        except KeyError:
+            if not all(map(_is_str, mode)):
+                return None
+            modes = [self._string(m) for m in mode]
+        r, tf = float.__repr__, _JSON_BOOL.__getitem__
+        cols = [
+            map(r, c) if None not in c else map(_json_or_null, c),
+            map(r, base) if None not in base else map(_json_or_null, base),
+            map(r, prox),
+            map(tf, contact),
+            modes,
+            map(tf, degraded),
+        ]
+        if fl is not None and moving is not None:
             if not all(type(f) is int for f in fl):
                 return None
-            body = ",".join(
-                f'{key}{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},"contact":{tf[ct]},'
-                f'"mode":{strings(m)},"degraded":{tf[dg]},"flags":{int.__repr__(f)},'
-                f'"device_moving":{tf[(f & MOVING) != 0]},"disagree":{tf[ds]}}}'
-                for key, cv, bv, pv, ct, m, dg, f, ds in zip(
-                    self._keys, c, base, prox, contact, mode, degraded, fl, disagree, strict=True
-                )
-            )
-        head = f'{{"timestamp":{t},"t":{t}'
+            cols += [map(int.__repr__, fl), map(tf, moving)]
+        cols.append(map(tf, disagree))
+        key = (fl is not None, board, seq is not None, joints_stale is not None)
+        fmt = self._formats.get(key)
+        if fmt is None:
+            fmt = self._formats[key] = self._format(*key)
+        head = (t, t) if seq is None else (t, t, int.__repr__(seq))
+        tail = () if joints_stale is None else (_JSON_BOOL[joints_stale],)
+        return fmt % (*head, *chain.from_iterable(zip(*cols, strict=True)), *tail)
+
+    def _format(self, flags: bool, board: str | None, seq: bool, stale: bool) -> str:
+        """The record's text with %s for each value, the keys (names, board) written in."""
+        fields = ["c", "base", "proximity", "contact", "mode", "degraded"]
+        fields += ["flags", "device_moving", "disagree"] if flags else ["disagree"]
+        inner = ",".join(f'"{f}":%s' for f in fields)
+        rows = ",".join(json.dumps(n).replace("%", "%%") + ":{" + inner + "}" for n in self.names)
+        head = '{"timestamp":%s,"t":%s'
         if board is not None:
-            head += f',"board":{strings(board)}'
-        if seq is not None:
-            head += f',"seq":{int.__repr__(seq)}'
-        tail = "}" if joints_stale is None else f',"joints_stale":{tf[joints_stale]}}}'
-        return f'{head},"sensors":{{{body}}}{tail}'
+            head += ',"board":' + json.dumps(board).replace("%", "%%")
+        if seq:
+            head += ',"seq":%s'
+        return head + ',"sensors":{' + rows + "}" + (',"joints_stale":%s}' if stale else "}")
 
 
 def _is_str(v: Any) -> bool:

@@ -54,8 +54,14 @@ from capskin.model.contact import ProximityDebouncer
 from capskin.model.fusion import JUSTIFIED_REASONS, Fusion
 from capskin.model.store import ModelStore
 from capskin.outputs.base import Fanout
-from capskin.pipeline.decisions import decision_record, device_sensors, fused_sensors, unknown_sensors
+from capskin.pipeline.decisions import (
+    FusedRecords,
+    decision_record,
+    device_sensors,
+    unknown_sensors,
+)
 from capskin.pipeline.device_view import DeviceView, device_view
+from capskin.pipeline.json_text import JointsJson
 from capskin.pipeline.policy import (
     RECAL_MIN_INTERVAL_S,
     BoardPolicy,
@@ -110,6 +116,8 @@ class _Board:
     last_unknown_s: float = -math.inf  # when the last "unknown" record went out
     first_t_s: float | None = None  # time of the first and the last sample decided (run length)
     last_t_s: float | None = None
+    names: list[str] = field(default_factory=list)  # the sensors' names, in order
+    records: FusedRecords | None = None  # a fused frame's decision record and its JSON text
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -157,7 +165,12 @@ class Pipeline:
         self.commands_sent: dict[str, int] = {}  # command name -> count
         self.boards = {
             b.name: _Board(
-                b.name, b.sensors, DeviceClock(own_time=b.clock == "device"), sent_params=dict(b.params)
+                b.name,
+                b.sensors,
+                DeviceClock(own_time=b.clock == "device"),
+                sent_params=dict(b.params),
+                names=[s.name for s in b.sensors],
+                records=FusedRecords([s.name for s in b.sensors]),
             )
             for b in cfg.boards
         }
@@ -166,6 +179,7 @@ class Pipeline:
         self.n_decisions = 0
         self.n_unknown = 0  # "unknown" records sent (link down, frames late, a frame not usable)
         self.faults = Faults("pipeline")
+        self._joints_json = JointsJson(joints.names if joints is not None else ())
         if joints is not None:
             joints.on_push = self._joint_pushed
 
@@ -176,8 +190,9 @@ class Pipeline:
 
     def _joint_pushed(self, t_s: float, angles: list[float]) -> None:
         assert self.joints is not None
-        msg = {"timestamp": t_s, "angles_rad": dict(zip(self.joints.names, angles, strict=True))}
-        self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s))
+        names = self.joints.names
+        msg = {"timestamp": t_s, "angles_rad": dict(zip(names, angles, strict=True))}
+        self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s), text=self._joints_json(t_s, angles))
 
     def on_event(self, ev: LinkEvent) -> None:
         msg: dict[str, Any] = {"timestamp": ev.arrival_ns * 1e-9, "event": ev.event, "detail": ev.detail}
@@ -219,7 +234,7 @@ class Pipeline:
         return n
 
     def _send_unknown(self, board: _Board, now_s: float, link: str) -> None:
-        sensors = unknown_sensors([s.name for s in board.sensors])
+        sensors = unknown_sensors(board.names)
         board.last_unknown_s = now_s
         self.latest.update(sensors)
         self.n_unknown += 1
@@ -331,20 +346,26 @@ class Pipeline:
             js = self.joints.buffer.at(t_s)
             joints_stale, angles = js.stale, js.angles_rad
         self.joints_stale = joints_stale if self.joints is not None else None
+        stale = joints_stale if self.joints is not None else None
+        text = None  # the record's JSON text, where it is made with the record
         if board.fusion is not None and not joints_stale and angles is not None:
-            sensors = self._fuse(board, view, t_s, angles)
+            d = self._fuse(board, view, t_s, angles)
+            assert board.records is not None
+            msg, text = board.records(
+                t_s, view["c_pf"], d, view["flags"], board=board.name, seq=sample.seq, joints_stale=stale
+            )
+            sensors = msg["sensors"]
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
             sensors = self._decide(board, view, joints_stale)
             if board.fusion is not None:
                 self._act(board, None, t_s)
+            msg = decision_record(t_s, sensors, board=board.name, seq=sample.seq, joints_stale=stale)
         self.latest.update(sensors)
         if board.first_t_s is None:
             board.first_t_s = t_s
         board.last_t_s = t_s
-        stale = joints_stale if self.joints is not None else None
-        msg = decision_record(t_s, sensors, board=board.name, seq=sample.seq, joints_stale=stale)
         self.n_decisions += 1
-        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(t_s))
+        self.out.send(schemas.DECISIONS_TOPIC, msg, _ns(t_s), text=text)
         return msg
 
     def _fusion(self, board: _Board, params: Mapping[str, int]) -> Fusion:
@@ -374,8 +395,9 @@ class Pipeline:
             )
         return fused
 
-    def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray):
-        """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there."""
+    def _fuse(self, board: _Board, v: dict[str, np.ndarray], t_s: float, angles: np.ndarray) -> Any:
+        """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there.
+        Returns Fusion's Decisions (the record is made from them with the frame's c_pf and flags)."""
         assert board.fusion is not None
         justified = np.zeros(len(board.sensors), dtype=bool)  # the usual case: no reference_update since
         if board.justified:
@@ -387,7 +409,7 @@ class Pipeline:
             c = np.where(np.isfinite(c), c, np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)
-        return fused_sensors([s.name for s in board.sensors], v["c_pf"], d, v["flags"])
+        return d
 
     def _act(self, board: _Board, d: Any, t_s: float) -> None:
         """The policy's requests to the device (None: joints stale, motion unknown), sent on its link."""
@@ -421,7 +443,7 @@ class Pipeline:
             board.prox_debounce = ProximityDebouncer(len(sensors), fusion.prox_debounce)
         a = device_answer(v["flags"], v["c_pf"], v["base_pf"], v["prox"], board.prox_debounce)
         return device_sensors(
-            [s.name for s in sensors],
+            board.names,
             v["c_pf"],
             v["base_pf"],
             a.proximity,

@@ -1,13 +1,16 @@
-"""FusedJson writes the decision record's JSON text without building it: the same text as json.dumps."""
+"""The decision record's JSON text written from the arrays (FusedJson, FusedRecords) and the joint
+record's (JointsJson) is the text json.dumps writes for the dict."""
 
 from __future__ import annotations
 
 import json
+import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from capskin.pipeline.decisions import FusedJson, decision_record, fused_sensors
+from capskin.pipeline.decisions import FusedJson, FusedRecords, decision_record, fused_sensors
+from capskin.pipeline.json_text import JointsJson
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -62,3 +65,61 @@ def test_a_value_json_cannot_write_is_refused_as_json_dumps_does():
         json.dumps(decision_record(0.0, fused_sensors(["a"], [1.0], d)), allow_nan=False)
     with pytest.raises(ValueError, match="not JSON compliant"):
         FusedJson(["a"])(0.0, [1.0], d)
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames())
+def test_fused_records_give_the_record_and_its_json_dumps_text(frame):
+    """The live pipeline's FusedRecords: the dict decision_record(fused_sensors(...)) builds, and
+    json.dumps of it as the text (None only where json.dumps refuses the record)."""
+    sensor_names, t, c, d, flags, extra = frame
+    if len(set(sensor_names)) < len(sensor_names):
+        return
+    want = decision_record(t, fused_sensors(sensor_names, c, d, flags), **extra)
+    msg, text = FusedRecords(sensor_names)(t, c, d, flags, **extra)
+    assert msg == want and json.dumps(msg) == json.dumps(want)  # the same keys in the same order
+    try:
+        want_text = json.dumps(want, separators=(",", ":"), allow_nan=False)
+    except ValueError:
+        assert text is None
+        return
+    assert text == want_text
+
+
+def test_fused_records_leave_what_they_cannot_write_to_the_encoder():
+    """Values json.dumps writes otherwise (a numpy float time, a numpy bool) or refuses: no text."""
+    d = SimpleNamespace(
+        base_pf=np.array([1.0]),
+        proximity=np.array([0.5]),
+        contact=np.array([False]),
+        mode=("moving",),
+        degraded=np.array([False]),
+        disagree=np.array([False]),
+    )
+    records = FusedRecords(["a"])
+    assert records(0.5, [1.0], d)[1] == json.dumps(records(0.5, [1.0], d)[0], separators=(",", ":"))
+    assert records(np.float64(0.5), [1.0], d)[1] is None
+    assert records(0.5, [1.0], d, joints_stale=np.True_)[1] is None
+    assert records(math.inf, [1.0], d)[1] is None
+    d.proximity = np.array([np.nan])
+    assert records(0.5, [1.0], d)[1] is None
+
+
+angles = st.floats(allow_nan=True, allow_infinity=True) | st.integers(-(10**20), 10**20) | st.booleans()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(names, min_size=1, max_size=4, unique=True), st.data())
+def test_joints_text_is_json_dumps_of_the_joint_record(joint_names, data):
+    t = data.draw(st.floats(allow_nan=True, allow_infinity=True) | st.integers(0, 10**12))
+    values = data.draw(st.lists(angles, min_size=len(joint_names), max_size=len(joint_names)))
+    record = {"timestamp": t, "angles_rad": dict(zip(joint_names, values, strict=True))}
+    text = JointsJson(joint_names)(t, values)
+    try:
+        want = json.dumps(record, separators=(",", ":"), allow_nan=False)
+    except ValueError:
+        assert text is None
+        return
+    assert text is None or text == want
+    if all(type(v) is float for v in values) and type(t) in (float, int):
+        assert text == want  # what the pipeline passes (floats from JointInput.push): always written
