@@ -1,9 +1,9 @@
 """The live daemon loop: every board session, the joint source, the pipeline and the outputs.
 
-One thread, non-blocking polls; when nothing arrived it waits in select() on every link (and joint
-socket) for at most WAIT_MAX_S, so an idle daemon costs next to nothing. An input with no descriptor
-to wait on (pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S
-instead. SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and
+One thread, non-blocking polls; after each pass it waits in select() on every link (and joint
+socket) for at most WAIT_MAX_S (returning at once when more bytes are there), so an idle daemon
+costs next to nothing and a frame costs one pass. An input with no descriptor to wait on
+(pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S instead. SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and
 so the MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
 there is nothing left to serve and the run ends at once. Each input's poll is an isolation boundary:
@@ -122,7 +122,9 @@ class Daemon:
                 if self.out.ended:
                     log.debug("stdout closed by its reader: stopping")
                     break
-                if n == 0 and not self._stop:
+                # after messages too where select() can tell whether more came (it returns at
+                # once then): one pass a frame instead of a second one that finds nothing
+                if not self._stop and (n == 0 or self._wait_fds() is not None):
                     self.wait()
         finally:
             signal.set_wakeup_fd(old_wakeup)
@@ -157,8 +159,9 @@ class Daemon:
         return n
 
     def wait(self) -> None:
-        """Nothing arrived: wait until a link or joint socket is readable, a signal comes, or
-        WAIT_MAX_S passes; sleep IDLE_SLEEP_S instead if some input can only be polled."""
+        """Wait until a link or joint socket is readable, a signal comes, or WAIT_MAX_S passes;
+        sleep IDLE_SLEEP_S instead if some input can only be polled (the loop polls those again at
+        once after messages)."""
         fds = self._wait_fds()
         if fds is None:
             time.sleep(IDLE_SLEEP_S)

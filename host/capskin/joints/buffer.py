@@ -8,6 +8,7 @@ are marked degraded (never cleared).
 from __future__ import annotations
 
 import bisect
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -45,7 +46,7 @@ class JointBuffer:
         q = np.asarray(angles_rad, dtype=np.float64)
         if q.shape != (self.n_joints,):
             raise ValueError(f"joint sample has {q.size} angles, expected {self.n_joints}")
-        if not np.all(np.isfinite(q)):
+        if not all(map(math.isfinite, q.tolist())):  # (np.isfinite(q).all(): ~1.5 µs for a few joints)
             raise ValueError("joint sample has a non-finite angle")
         if self._t and t_s <= self._t[-1]:
             self.n_out_of_order += 1

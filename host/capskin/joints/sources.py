@@ -71,7 +71,7 @@ class JointInput:
 
     def push(self, t_host_s: float, values: Mapping[str, float] | Sequence[float]) -> None:
         """Raises JointMessageError when a joint is missing or not a finite number."""
-        if isinstance(values, Mapping):
+        if type(values) is not list and isinstance(values, Mapping):  # (a list: board frames, the sim arm)
             raw = []
             for m in self.maps:
                 if m.source not in values:
@@ -80,13 +80,14 @@ class JointInput:
         else:
             if len(values) != len(self.maps):
                 raise JointMessageError(f"{len(values)} angles, expected {len(self.maps)}")
-            raw = list(values)
+            raw = values
         out = []
         for m, v in zip(self.maps, raw, strict=True):
-            x = _number(v)
-            if x is None or not math.isfinite(m.scale * x + m.offset_rad):
+            x = v if type(v) is float else _number(v)  # a float: the mapped value's check below covers it
+            y = None if x is None else m.scale * x + m.offset_rad
+            if y is None or not math.isfinite(y):
                 raise JointMessageError(f"joint {m.source!r} is not a finite number: {_show(v)}")
-            out.append(m.scale * x + m.offset_rad)
+            out.append(y)
         before = self.buffer.n_pushed
         self.buffer.push(t_host_s, out)
         if self.on_push is not None and self.buffer.n_pushed > before:

@@ -103,10 +103,12 @@ class Recorder:
             raise ValueError(f"recorder for {self.path} is closed")
         if _keep:
             self._kept[topic] = (data, log_time_ns)
-        cid = self._channel(topic)
-        self._seq[cid] += 1
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self._channel(topic)
+        seq = self._seq[cid] = self._seq[cid] + 1
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        self._writer.add_message(cid, log_time_ns, data, pub, sequence=self._seq[cid])
+        self._writer.add_message(cid, log_time_ns, data, pub, seq)
         self.n_messages += 1
         self._after_write()
 
