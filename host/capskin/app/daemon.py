@@ -3,8 +3,9 @@
 One thread, non-blocking polls; after each pass it waits in select() on every link (and joint
 socket) for at most WAIT_MAX_S (returning at once when more bytes are there), so an idle daemon
 costs next to nothing and a frame costs one pass. An input with no descriptor to wait on
-(pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S instead. SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and
-so the MCAP file) are closed in `finally`, so both leave a complete file.
+(pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S instead.
+SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and so the
+MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
 there is nothing left to serve and the run ends at once. Each input's poll is an isolation boundary:
 an exception from one board or joint source is counted (`faults`) and the loop goes on; boards that
