@@ -60,10 +60,12 @@ def to_pf(raw, base, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, base_pf
 
 
 @numba.njit(cache=True, error_model="numpy")
-def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, out, flags):  # noqa: ANN001, ANN201
+def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, out, flags, bits):  # noqa: ANN001, ANN201
     """DeviceView of one frame (rows raw, base, prox, flags per channel) for the sensors' channels
     `idx` (constants per sensor): out rows c_pf (inf for raw <= 0: no oscillation), base_pf (NaN for
-    base <= 0: no reference yet), prox 0..1 (the wire allows up to 0xFFFF); flags as sent."""
+    base <= 0: no reference yet), prox 0..1 (the wire allows up to 0xFFFF), base_pf where flag bit
+    masks[0] is set (NaN elsewhere); flags as sent; bits[r] = flags & masks[r] != 0 (the flag rows
+    policy.device_result makes, here with the frame instead of in numpy calls)."""
     for s in range(idx.shape[0]):
         ch = idx[s]
         raw, base = frame[0, ch], frame[1, ch]
@@ -71,3 +73,6 @@ def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, out, flags)
         out[1, s] = _pf(base, l_nh[s], c_tank_ff[s], f_ref_hz[s], fin_sel[s]) if base > 0 else np.nan
         out[2, s] = min(frame[2, ch], prox_scale) / prox_scale
         flags[s] = frame[3, ch]
+        for r in range(masks.shape[0]):
+            bits[r, s] = (flags[s] & masks[r]) != 0
+        out[3, s] = out[1, s] if bits[0, s] else np.nan

@@ -17,6 +17,7 @@ import numpy as np
 
 from capskin.config import SensorConfig
 from capskin.pipeline import counts_kernel
+from capskin.pipeline.policy import RESULT_BITS
 from capskin.protocol import ChannelConfig, Hello, Sample
 from capskin.protocol.keys import PROX_SCALE
 
@@ -58,15 +59,29 @@ class DeviceView:
         self._consts = channel_arrays([hello.channels[i] for i in self.idx])
 
     def __call__(self, sample: Sample) -> dict[str, np.ndarray]:
+        """c_pf, base_pf, prox, flags; and "device" (policy.device_result's base_pf and flag rows,
+        made in the same pass: numpy calls cost several µs each on a frame that arrives cold)."""
         if self.need > len(sample.raw):
             raise ValueError(f"sample has {len(sample.raw)} channels, sensors need channel {self.need - 1}")
         frame = np.array((sample.raw, sample.base, sample.prox, sample.flags), dtype=np.int64)
-        out, flags = np.empty((3, len(self.idx))), np.empty(len(self.idx), dtype=np.int64)
+        k = len(self.idx)
+        out, flags = np.empty((4, k)), np.empty(k, dtype=np.int64)
+        bits = np.empty((len(RESULT_BITS), k), dtype=np.bool_)
         ch = self._consts
         counts_kernel.view(
-            frame, self.idx, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, PROX_SCALE, out, flags
+            frame,
+            self.idx,
+            ch.l_nh,
+            ch.c_tank_ff,
+            ch.f_ref_hz,
+            ch.fin_sel,
+            PROX_SCALE,
+            RESULT_BITS,
+            out,
+            flags,
+            bits,
         )  # one compiled pass; base 0 = no reference yet (NaN), prox at most 1
-        return {"c_pf": out[0], "base_pf": out[1], "prox": out[2], "flags": flags}
+        return {"c_pf": out[0], "base_pf": out[1], "prox": out[2], "flags": flags, "device": (out[3], bits)}
 
 
 def device_view(hello: Hello, sample: Sample, sensors: Sequence[SensorConfig]) -> dict[str, np.ndarray]:

@@ -66,7 +66,7 @@ from capskin.pipeline.policy import (
     RECAL_MIN_INTERVAL_S,
     BoardPolicy,
     device_answer,
-    device_result,
+    device_result_of_view,
 )
 from capskin.protocol import (
     Hello,
@@ -403,9 +403,10 @@ class Pipeline:
         if board.justified:
             justified = np.array([s.channel in board.justified for s in board.sensors], dtype=bool)
             board.justified.clear()
-        device = device_result(v["flags"], v["base_pf"], v["prox"], justified)
+        device = device_result_of_view(v, justified)  # device_result(flags, base_pf, prox, justified)
         c = v["c_pf"]
-        if not np.isfinite(c).all():
+        total = sum(c.tolist())  # finite unless a value is not (or the sum overflows: then np checks)
+        if not total - total == 0 and not np.isfinite(c).all():
             c = np.where(np.isfinite(c), c, np.nan)
         d = board.fusion.step(t_s, c, angles, device)
         self._act(board, d, t_s)

@@ -31,7 +31,8 @@ UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)  # de
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 BASE_VALID, CONTACT, STUCK = int(Flag.BASE_VALID), int(Flag.CONTACT), int(Flag.DEGRADED)
 # device_result's bits, one row each: base valid, contact, a hardware fault, a stuck reference
-_RESULT_BITS = np.array([BASE_VALID, CONTACT, HARDWARE_FAULTS, STUCK], dtype=np.int64)[:, None]
+RESULT_BITS = np.array([BASE_VALID, CONTACT, HARDWARE_FAULTS, STUCK], dtype=np.int64)
+_RESULT_BITS = RESULT_BITS[:, None]
 
 
 def device_result(
@@ -46,6 +47,22 @@ def device_result(
         contact=bits[1],
         degraded=bits[2],
         ref_degraded=bits[3],  # stuck reference: matters only where the device is in charge
+        justified=justified,
+    )
+    return result
+
+
+def device_result_of_view(view: dict[str, np.ndarray], justified: np.ndarray | None = None) -> DeviceResult:
+    """device_result(view["flags"], view["base_pf"], view["prox"], justified) from the rows the
+    DeviceView made with the frame (its "device": base_pf where valid, the RESULT_BITS rows)."""
+    base_pf, bits = view["device"]
+    result = object.__new__(DeviceResult)
+    result.__dict__.update(
+        base_pf=base_pf,
+        proximity=view["prox"],
+        contact=bits[1],
+        degraded=bits[2],
+        ref_degraded=bits[3],
         justified=justified,
     )
     return result

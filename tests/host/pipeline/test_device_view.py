@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from capskin.config import SensorConfig
 from capskin.pipeline.device_view import DeviceView, device_view
+from capskin.pipeline.policy import device_result, device_result_of_view
 from capskin.protocol import ChannelConfig, Hello, Sample, counts_to_pf
 from capskin.protocol.keys import PROX_SCALE
 from hypothesis import given, settings
@@ -72,3 +73,20 @@ def test_a_sensor_beyond_the_board_or_the_frame_is_an_error():
     short = Sample(0, 0, (1, 2), (1, 2), (0, 0), (0, 0))
     with pytest.raises(ValueError, match="sample has 2 channels, sensors need channel 3"):
         device_view(_hello([ch] * 4), short, [SensorConfig("s0", 3)])
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames(), st.booleans())
+def test_the_device_result_made_with_the_view_is_device_results(case, with_justified):
+    """policy.device_result_of_view (the rows DeviceView makes in its compiled pass) gives the
+    arrays policy.device_result makes from the view's flags, base_pf and prox: values, NaNs, dtypes."""
+    hello, sample, sensors = case
+    v = DeviceView(hello, sensors)(sample)
+    justified = np.arange(len(sensors)) % 2 == 0 if with_justified else None
+    got = device_result_of_view(v, justified)
+    want = device_result(v["flags"], v["base_pf"], v["prox"], justified)
+    for name in ("base_pf", "proximity", "contact", "degraded", "ref_degraded"):
+        a, b = getattr(got, name), getattr(want, name)
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        assert np.array_equal(a, b, equal_nan=True), name
+    assert got.justified is justified and type(got) is type(want)
