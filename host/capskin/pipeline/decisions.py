@@ -257,15 +257,13 @@ class FusedRecords:
         joints_stale: bool | None = None,
     ) -> tuple[dict[str, Any], str | None]:
         isfinite = math.isfinite
-        c = [v if isfinite(v) else None for v in np.asarray(c_pf, dtype=float).tolist()]
-        base = [v if isfinite(v) else None for v in np.asarray(d.base_pf, dtype=float).tolist()]
-        prox = np.asarray(d.proximity, dtype=float).tolist()
-        contact = np.asarray(d.contact, dtype=bool).tolist()
+        c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
+        base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
+        prox = _values(d.proximity, _FLOAT)
+        contact = _values(d.contact, _BOOL)
         mode = d.mode
-        degraded = [
-            g or v is None for g, v in zip(np.asarray(d.degraded, dtype=bool).tolist(), c, strict=True)
-        ]
-        disagree = np.asarray(d.disagree, dtype=bool).tolist()
+        degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
+        disagree = _values(d.disagree, _BOOL)
         names = self.names
         columns = (names, c, base, prox, contact, mode, degraded, disagree)
         fl = moving = None
@@ -367,6 +365,16 @@ class FusedRecords:
         if seq:
             head += ',"seq":%s'
         return head + ',"sensors":{' + rows + "}" + (',"joints_stale":%s}' if stale else "}")
+
+
+_FLOAT, _BOOL = np.dtype(float), np.dtype(bool)
+
+
+def _values(x: Any, dtype: np.dtype) -> list[Any]:
+    """np.asarray(x, dtype=dtype).tolist(), without the call for an array of that dtype already."""
+    if type(x) is np.ndarray and x.dtype is dtype:
+        return x.tolist()
+    return np.asarray(x, dtype=dtype).tolist()
 
 
 def _is_str(v: Any) -> bool:

@@ -120,6 +120,9 @@ class Requests:
     recalibrate: tuple[int, ...]
 
 
+NOTHING = Requests(None, ())  # the usual answer (frozen: one shared instance)
+
+
 class BoardPolicy:
     """One board's host side: builds its Fusion and decides the requests to it."""
 
@@ -173,12 +176,14 @@ class BoardPolicy:
         known joints) and the recalibrations Fusion asks for, rate-limited per sensor (counted as
         sent: a repeat waits for the board's answer)."""
         if d is None:
-            return Requests(self.motion_request(MotionMode.UNKNOWN), ())
+            motion = self.motion_request(MotionMode.UNKNOWN)
+            return NOTHING if motion is None else Requests(motion, ())
         mode = (MotionMode.MOVING if d.moving else MotionMode.STILL) if joints_known else MotionMode.UNKNOWN
         recal: list[int] = []
-        for i in np.flatnonzero(d.recalibrate) if d.recalibrate.any() else ():
+        for i in np.flatnonzero(d.recalibrate) if any(d.recalibrate.tolist()) else ():  # (.any(): numpy)
             if t_s - self._recal_sent_s[i] < self.recal_min_interval_s:
                 continue
             self._recal_sent_s[i] = t_s
             recal.append(int(i))
-        return Requests(self.motion_request(mode), tuple(recal))
+        motion = self.motion_request(mode)
+        return NOTHING if motion is None and not recal else Requests(motion, tuple(recal))
