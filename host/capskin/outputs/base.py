@@ -63,6 +63,11 @@ class Fanout:
         self.sinks.append(sink)
 
     @property
+    def wants_text(self) -> bool:
+        """Some sink writes JSON text (`send_text`): worth making a message's text with it."""
+        return any(hasattr(sink, "send_text") for sink in self.sinks)
+
+    @property
     def ended(self) -> bool:
         """An output that ends the run has ended (stdout's reader closed the pipe)."""
         return any(getattr(sink, "ended", False) for sink in self.sinks)

@@ -255,7 +255,9 @@ class FusedRecords:
         board: str | None = None,
         seq: int | None = None,
         joints_stale: bool | None = None,
+        text: bool = True,
     ) -> tuple[dict[str, Any], str | None]:
+        """(the record, its JSON text); `text=False`: no output takes text, None for it."""
         isfinite = math.isfinite
         c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
         base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
@@ -298,7 +300,7 @@ class FusedRecords:
                 for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
             }
         msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
-        return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale)
+        return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale) if text else None
 
     def _text(
         self,

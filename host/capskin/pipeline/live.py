@@ -192,7 +192,8 @@ class Pipeline:
         assert self.joints is not None
         names = self.joints.names
         msg = {"timestamp": t_s, "angles_rad": dict(zip(names, angles, strict=True))}
-        self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s), text=self._joints_json(t_s, angles))
+        text = self._joints_json(t_s, angles) if self.out.wants_text else None
+        self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s), text=text)
 
     def on_event(self, ev: LinkEvent) -> None:
         msg: dict[str, Any] = {"timestamp": ev.arrival_ns * 1e-9, "event": ev.event, "detail": ev.detail}
@@ -352,7 +353,14 @@ class Pipeline:
             d = self._fuse(board, view, t_s, angles)
             assert board.records is not None
             msg, text = board.records(
-                t_s, view["c_pf"], d, view["flags"], board=board.name, seq=sample.seq, joints_stale=stale
+                t_s,
+                view["c_pf"],
+                d,
+                view["flags"],
+                board=board.name,
+                seq=sample.seq,
+                joints_stale=stale,
+                text=self.out.wants_text,
             )
             sensors = msg["sensors"]
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
