@@ -11,11 +11,13 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
+from itertools import chain
 from typing import Any
 
 import numpy as np
 
 from capskin.model.fusion import Decisions
+from capskin.pipeline.json_text import plain_number
 from capskin.pipeline.policy import MOVING
 
 MODE_UNKNOWN = "unknown"  # no usable frame: every value null, degraded
@@ -219,3 +221,168 @@ class FusedJson:
             head += f',"seq":{int.__repr__(seq)}'
         tail = "}" if joints_stale is None else f',"joints_stale":{tf[bool(joints_stale)]}}}'
         return f'{head},"sensors":{{{sensors}}}{tail}'
+
+
+class FusedRecords:
+    """The live pipeline's decision record for a frame decided by Fusion, and its JSON text, from the
+    same columns: `decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=,
+    joints_stale=)` and what json.dumps(separators=(",", ":"), allow_nan=False) writes for it, so
+    the recorder does not encode the dict again. The text is None where json.dumps would refuse a
+    value (a non-finite proximity or time) or a value is not a plain float: the outputs then encode
+    the dict, and fail, as before. One pass over Python lists (numpy calls on 4-element arrays cost
+    about 1 µs each); tests/host/pipeline/test_decision_json.py checks both against the reference."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        self.names = list(names)
+        self._strings: dict[str, str] = {}  # a mode's JSON text
+        self._formats: dict[tuple[bool, str | None, bool, bool], str] = {}
+        # the text keys sensors as the dict does: by distinct names (every config's), as strings
+        self._text_ok = len(set(self.names)) == len(self.names) and all(map(_is_str, self.names))
+
+    def _string(self, text: str) -> str:
+        got = self._strings.get(text)
+        if got is None:
+            got = self._strings[text] = json.dumps(text)
+        return got
+
+    def __call__(
+        self,
+        t_s: float,
+        c_pf: Any,
+        d: Decisions,
+        flags: np.ndarray | None = None,
+        *,
+        board: str | None = None,
+        seq: int | None = None,
+        joints_stale: bool | None = None,
+        text: bool = True,
+    ) -> tuple[dict[str, Any], str | None]:
+        """(the record, its JSON text); `text=False`: no output takes text, None for it."""
+        isfinite = math.isfinite
+        c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
+        base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
+        prox = _values(d.proximity, _FLOAT)
+        contact = _values(d.contact, _BOOL)
+        mode = d.mode
+        degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
+        disagree = _values(d.disagree, _BOOL)
+        names = self.names
+        columns = (names, c, base, prox, contact, mode, degraded, disagree)
+        fl = moving = None
+        if flags is None:
+            sensors = {
+                n: {
+                    "c": cv,
+                    "base": bv,
+                    "proximity": pv,
+                    "contact": ct,
+                    "mode": m,
+                    "degraded": dg,
+                    "disagree": ds,
+                }
+                for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
+            }
+        else:
+            fl = flags.tolist()
+            moving = [(f & MOVING) != 0 for f in fl]
+            sensors = {
+                n: {
+                    "c": cv,
+                    "base": bv,
+                    "proximity": pv,
+                    "contact": ct,
+                    "mode": m,
+                    "degraded": dg,
+                    "flags": f,
+                    "device_moving": mv,
+                    "disagree": ds,
+                }
+                for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
+            }
+        msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
+        return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale) if text else None
+
+    def _text(
+        self,
+        t_s: float,
+        columns: tuple[list[Any], ...],
+        fl: list[int] | None,
+        moving: list[bool] | None,
+        board: str | None,
+        seq: int | None,
+        joints_stale: bool | None,
+    ) -> str | None:
+        """One %-format of the values each turned to text by a C-level map (a float's repr is
+        most of the cost: ~0.4 µs each on the VM)."""
+        t = plain_number(t_s)
+        if (
+            t is None
+            or not self._text_ok
+            or (board is not None and type(board) is not str)
+            or (seq is not None and type(seq) is not int)
+            or (joints_stale is not None and type(joints_stale) is not bool)
+        ):
+            return None
+        _, c, base, prox, contact, mode, degraded, disagree = columns
+        total = sum(prox)  # the columns are floats (tolist); a non-finite one makes the sum one
+        if not total - total == 0 and not all(map(math.isfinite, prox)):
+            return None  # json.dumps refuses it
+        try:
+            modes = list(map(self._strings.__getitem__, mode))
+        except KeyError:
+            if not all(map(_is_str, mode)):
+                return None
+            modes = [self._string(m) for m in mode]
+        r, tf = float.__repr__, _JSON_BOOL.__getitem__
+        cols = [
+            map(r, c) if None not in c else map(_json_or_null, c),
+            map(r, base) if None not in base else map(_json_or_null, base),
+            map(r, prox),
+            map(tf, contact),
+            modes,
+            map(tf, degraded),
+        ]
+        if fl is not None and moving is not None:
+            if not all(type(f) is int for f in fl):
+                return None
+            cols += [map(int.__repr__, fl), map(tf, moving)]
+        cols.append(map(tf, disagree))
+        key = (fl is not None, board, seq is not None, joints_stale is not None)
+        fmt = self._formats.get(key)
+        if fmt is None:
+            fmt = self._formats[key] = self._format(*key)
+        head = (t, t) if seq is None else (t, t, int.__repr__(seq))
+        tail = () if joints_stale is None else (_JSON_BOOL[joints_stale],)
+        return fmt % (*head, *chain.from_iterable(zip(*cols, strict=True)), *tail)
+
+    def _format(self, flags: bool, board: str | None, seq: bool, stale: bool) -> str:
+        """The record's text with %s for each value, the keys (names, board) written in."""
+        fields = ["c", "base", "proximity", "contact", "mode", "degraded"]
+        fields += ["flags", "device_moving", "disagree"] if flags else ["disagree"]
+        inner = ",".join(f'"{f}":%s' for f in fields)
+        rows = ",".join(json.dumps(n).replace("%", "%%") + ":{" + inner + "}" for n in self.names)
+        head = '{"timestamp":%s,"t":%s'
+        if board is not None:
+            head += ',"board":' + json.dumps(board).replace("%", "%%")
+        if seq:
+            head += ',"seq":%s'
+        return head + ',"sensors":{' + rows + "}" + (',"joints_stale":%s}' if stale else "}")
+
+
+_FLOAT, _BOOL = np.dtype(float), np.dtype(bool)
+
+
+def _values(x: Any, dtype: np.dtype) -> list[Any]:
+    """np.asarray(x, dtype=dtype).tolist(), without the call for an array of that dtype already."""
+    if type(x) is np.ndarray and x.dtype is dtype:
+        return x.tolist()
+    return np.asarray(x, dtype=dtype).tolist()
+
+
+def _is_str(v: Any) -> bool:
+    return type(v) is str
+
+
+def _json_or_null(v: float | None) -> str:
+    """c and base: a finite float (the columns hold no other) or None."""
+    return "null" if v is None else float.__repr__(v)

@@ -31,7 +31,8 @@ UNTRUSTED = int(Flag.DEGRADED | Flag.ERR_WD | Flag.STALE | Flag.SATURATED)  # de
 MOVING = int(Flag.MOVING)  # the device holds standstill updates: the host told it the arm moves
 BASE_VALID, CONTACT, STUCK = int(Flag.BASE_VALID), int(Flag.CONTACT), int(Flag.DEGRADED)
 # device_result's bits, one row each: base valid, contact, a hardware fault, a stuck reference
-_RESULT_BITS = np.array([BASE_VALID, CONTACT, HARDWARE_FAULTS, STUCK], dtype=np.int64)[:, None]
+RESULT_BITS = np.array([BASE_VALID, CONTACT, HARDWARE_FAULTS, STUCK], dtype=np.int64)
+_RESULT_BITS = RESULT_BITS[:, None]
 
 
 def device_result(
@@ -46,6 +47,22 @@ def device_result(
         contact=bits[1],
         degraded=bits[2],
         ref_degraded=bits[3],  # stuck reference: matters only where the device is in charge
+        justified=justified,
+    )
+    return result
+
+
+def device_result_of_view(view: dict[str, np.ndarray], justified: np.ndarray | None = None) -> DeviceResult:
+    """device_result(view["flags"], view["base_pf"], view["prox"], justified) from the rows the
+    DeviceView made with the frame (its "device": base_pf where valid, the RESULT_BITS rows)."""
+    base_pf, bits = view["device"]
+    result = object.__new__(DeviceResult)
+    result.__dict__.update(
+        base_pf=base_pf,
+        proximity=view["prox"],
+        contact=bits[1],
+        degraded=bits[2],
+        ref_degraded=bits[3],
         justified=justified,
     )
     return result
@@ -103,6 +120,9 @@ class Requests:
     recalibrate: tuple[int, ...]
 
 
+NOTHING = Requests(None, ())  # the usual answer (frozen: one shared instance)
+
+
 class BoardPolicy:
     """One board's host side: builds its Fusion and decides the requests to it."""
 
@@ -156,12 +176,14 @@ class BoardPolicy:
         known joints) and the recalibrations Fusion asks for, rate-limited per sensor (counted as
         sent: a repeat waits for the board's answer)."""
         if d is None:
-            return Requests(self.motion_request(MotionMode.UNKNOWN), ())
+            motion = self.motion_request(MotionMode.UNKNOWN)
+            return NOTHING if motion is None else Requests(motion, ())
         mode = (MotionMode.MOVING if d.moving else MotionMode.STILL) if joints_known else MotionMode.UNKNOWN
         recal: list[int] = []
-        for i in np.flatnonzero(d.recalibrate) if d.recalibrate.any() else ():
+        for i in np.flatnonzero(d.recalibrate) if any(d.recalibrate.tolist()) else ():  # (.any(): numpy)
             if t_s - self._recal_sent_s[i] < self.recal_min_interval_s:
                 continue
             self._recal_sent_s[i] = t_s
             recal.append(int(i))
-        return Requests(self.motion_request(mode), tuple(recal))
+        motion = self.motion_request(mode)
+        return NOTHING if motion is None and not recal else Requests(motion, tuple(recal))
