@@ -60,6 +60,7 @@ def test_killed_virtual_board_is_restarted_and_frames_resume():
         out, err = stop(p, signal.SIGINT)
     assert p.returncode == 0, err[-3000:]
     assert "restarting it" in err
+    assert "restart failed" not in err, err[-3000:]  # the first restart works (a retry hid a failing one)
     unknown = [r for r in records[killed_at:] if "link" in r]
     assert unknown and all(
         s["mode"] == "unknown" and s["degraded"] for r in unknown for s in r["sensors"].values()

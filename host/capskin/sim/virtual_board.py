@@ -184,7 +184,10 @@ class VirtualBoard:
             self._proc.wait(timeout=5)
             for stream in (self._proc.stdin, self._proc.stdout, self._proc.stderr):
                 if stream is not None:
-                    stream.close()
+                    try:  # closing flushes: a killed bridge's stdin raises BrokenPipeError
+                        stream.close()
+                    except OSError:
+                        pass
         self.mode = "off"
 
     def __enter__(self) -> VirtualBoard:
