@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from capskin.model import kernel as compiled
+from capskin.model.arena import Arena, slots
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
@@ -139,7 +140,7 @@ class PoseModelBank:
         self.score_new = np.zeros(k, dtype=np.int64)
         self.score_draw = np.zeros(k, dtype=np.int64)
         self.theta_old = np.zeros((k, p))
-        self.old = FitStats(
+        self.old = _FrozenFit(
             np.zeros((k, p, p)),
             np.zeros((k, p)),
             np.zeros(k),
@@ -165,14 +166,15 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.zeros(4 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
+        self._fpar = np.zeros(5 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
         self._set_fpar()
         self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
         self._k_zero = np.zeros(k)
         degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
-        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma, cfg.rise_every, 0)
-        self._ipar = np.array(ipar, dtype=np.int64)
+        ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma, cfg.rise_every)
+        self._ipar = np.array(ipar, dtype=np.int64)  # compiled.Q_*
         self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
+        self._arena = self._pack(nb, ring, nx)
 
     def update(
         self,
@@ -339,51 +341,45 @@ class PoseModelBank:
         release: np.ndarray | None,
         hold_candidate: np.ndarray | None,
     ) -> ModelStep:
-        """`update` by the compiled kernels (same arithmetic and decisions as the numpy path)."""
-        b, fits, k = self.basis, self.fits, self.n_sensors
+        """`update` by the compiled kernels (same arithmetic and decisions as the numpy path), over
+        the arena's four buffers (a call with ~50 arrays cost 5 us in numba's dispatch alone)."""
+        fits, k = self.fits, self.n_sensors
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
-        p, nj = self.n_terms, self.n_joints  # buffers as compiled.float_views / int_views read them
-        fbuf, ibuf = np.empty(8 * k + p + nj), np.empty(7 * k + nj, np.int64)
-        bout = np.empty((7, k), np.bool_)
-        self._ipar[8] = self.i  # the frame index (rise_every)
-        use_hold = hold_above_pf is not None
+        fout, iout, bout = np.empty((2, k)), np.empty((5, k), np.int64), np.empty((7, k), np.bool_)
         every, none = self._k_true, self._k_false
         hold = self._k_zero if hold_above_pf is None else self._per_sensor(hold_above_pf, np.float64)
         wait = none if hold_candidate is None else self._per_sensor(hold_candidate, np.bool_)
         learn_k = every if learn is True else self._per_sensor(learn, np.bool_)
         release_k = every if release is None else self._per_sensor(release, np.bool_)
-        o = self.old
+        sf, si, sb, s32 = self._arena.buffers
         pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
-            c, q, self._fpar, self._ipar, self._exps, fits.tmask, b._cell_w,
-            b.joint_masks, self.c0_pf, self._has_c0, self.split, self.gap, self.score_old,
-            self.score_new, self.score_draw, self.theta_old, o.n, o.hist, o.cells, fits.theta,
-            fits.n, fits.hist, fits.cells, fits.box, self.old_box, self.old_chol, hold, use_hold, wait,
-            learn_k, release_k, fits.g, fbuf, ibuf, bout, not fits._dirty, fits._ng, fits.gc, fits.gs,
-            fits.gpinv, fits.gmask, fits.rc, fits._ring_phi, fits._ring_w, fits._ring_c, fits._ring_bin,
-            fits._ring_cell, fits._ring_slot, fits._ring_wl, fits._ring_x, fits._ring_pos,
+            c, q, sf, si, sb, s32, hold, hold_above_pf is not None, wait, learn_k, release_k,
+            fout, iout, bout, self.i, not fits._dirty, fits._ng, fits._ring_pos,
         )  # fmt: skip
         if ring_pos == -2:  # the pose left the fit range (nothing was touched): grow it, then again
-            self._rebase(b.observe(q))
+            self._rebase(self.basis.observe(q))
             if compiled.leaves_fit_range(q, self._fpar):  # observe covers the pose as the kernel reads it
+                b = self.basis
                 raise RuntimeError(f"fit range {b.fit_lo_rad} + {b.fit_span_rad} does not cover pose {q}")
             return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
-        fout = fbuf[: 6 * k].reshape(6, k)
-        iout = ibuf[: 6 * k].reshape(6, k)
+        ref, cand = fout
+        n_fit, n_cand, s_old, s_new, s_draw = iout
+        valid, ready, seen_, arb, above, trig, slow = bout
         step = _step(
-            ref_pf=fout[compiled.F_REF],
-            candidate_pf=fout[compiled.F_CAND],
-            valid=bout[compiled.B_VALID],
-            ready=bout[compiled.B_READY],
-            seen=bout[compiled.B_SEEN],
-            arbitrating=bout[compiled.B_ARB],
-            n_fit=iout[compiled.I_N_FIT],
-            n_candidate=iout[compiled.I_N_CAND],
-            score_old=iout[compiled.I_SCORE_OLD],
-            score_new=iout[compiled.I_SCORE_NEW],
-            score_draw=iout[compiled.I_SCORE_DRAW],
+            ref_pf=ref,
+            candidate_pf=cand,
+            valid=valid,
+            ready=ready,
+            seen=seen_,
+            arbitrating=arb,
+            n_fit=n_fit,
+            n_candidate=n_cand,
+            score_old=s_old,
+            score_new=s_new,
+            score_draw=s_draw,
             event=np.zeros(k, dtype=np.int8),
             pose_ok=bool(pose_ok),
-            above=bout[compiled.B_ABOVE],
+            above=above,
         )
         if ring_pos >= 0:  # learnt by `evaluate` already
             fits._ring_pos = ring_pos
@@ -393,31 +389,13 @@ class PoseModelBank:
                 fits._tick += 1
             self.i += 1
             return step
-        _, phi, u, cc, w = compiled.float_views(fbuf, k, self.n_terms, self.n_joints)
-        _, bins, cell = compiled.int_views(ibuf, k, self.n_joints)
         if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
-            self._transitions(bout[compiled.B_TRIG], step.event)
-            anyw, mixed = compiled.learn_weights(
-                step.valid,
-                self.split,
-                self.gap,
-                learn_k,
-                step.above,
-                release_k,
-                bout[compiled.B_SLOW],
-                fits.g,
-                w,
-            )
+            self._transitions(trig, step.event)
+            anyw, mixed = compiled.learn_weights_packed(sf, si, sb, s32, learn_k, release_k, bout)
         if mixed:
-            fits._split_mixed(w)
+            fits._split_mixed(self._arena.views["w"])
         ng = fits._index() if anyw else 0
-        fits._ring_pos = compiled.add(
-            phi, fits.tmask, bins, cell, cc, w, anyw, u, ng, fits.g, fits.gc, fits.gs, fits.gpinv,
-            fits.gmask, fits.rc, fits.theta, fits.n, fits.hist, fits.cells, fits.box, fits._ring_phi,
-            fits._ring_w, fits._ring_c, fits._ring_bin, fits._ring_cell, fits._ring_slot, fits._ring_wl,
-            fits._ring_x,
-            fits._ring_pos,
-        )  # fmt: skip
+        fits._ring_pos = compiled.add_packed(sf, si, sb, s32, anyw, ng, fits._ring_pos)
         fits._refresh_some(compiled=True)
         self.i += 1
         return step
@@ -449,7 +427,8 @@ class PoseModelBank:
         return rows
 
     def _set_fpar(self) -> None:
-        """c_limit_pf, beta_pf, the grid, the fit range and leverage_max (`compiled.evaluate`)."""
+        """c_limit_pf, beta_pf, the grid, the fit range, leverage_max, rise_band_pf and the ridge
+        (`compiled.evaluate`)."""
         b = self.basis
         cfg = self.config
         fpar = [
@@ -458,7 +437,7 @@ class PoseModelBank:
             b.span_rad,
             b.fit_lo_rad,
             b.fit_span_rad,
-            [cfg.leverage_max, cfg.rise_band_pf],
+            [cfg.leverage_max, cfg.rise_band_pf, cfg.ridge],
         ]
         self._fpar[:] = np.concatenate(fpar)
 
@@ -604,12 +583,7 @@ class PoseModelBank:
 
     def _split_off_compiled(self, t: np.ndarray) -> bool:
         """The frozen fits of sensors t by the compiled kernel (Cholesky solve); False: not done."""
-        f, o = self.fits, self.old
-        return compiled.split_off_solve(
-            t, f.g, f.gc, f.gs, f.rc, f.rs, f.n, f.hist, f.cells, f.tmask, f.ridge, f._ring_phi,
-            f._ring_w, f._ring_c, f._ring_bin, f._ring_cell, o.gd, o.r, o.n, o.hist, o.cells,
-            self.theta_old, self.old_chol,
-        )  # fmt: skip
+        return compiled.split_off_packed(t, *self._arena.buffers)
 
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0
@@ -645,9 +619,29 @@ class PoseModelBank:
         load_object_state(self, state, skip=_NOT_STATE)
         self.basis.rebuild_local_index()
         self._set_fpar()
+        self._copy_constants(self._arena)
+
+    def _pack(self, bins: int, ring: int, n_inputs: int) -> Arena:
+        """Move the arrays the kernels use into one buffer per dtype (capskin.model.arena): the
+        attributes become views into it, and a kernel call takes the four buffers."""
+        k, p, nj = self.n_sensors, self.n_terms, self.n_joints
+        shapes = compiled.state_shapes(k, p, nj, bins, self.basis.n_cells, ring, n_inputs, self.basis.n_poly)
+        arena = Arena(compiled.STATE_FIELDS, shapes)
+        owners = {"": self, "fits": self.fits, "old": self.old}
+        for name, (owner, attr) in _BOUND.items():
+            arena.bind(owners[owner], attr, name)
+        self._copy_constants(arena)
+        return arena
+
+    def _copy_constants(self, arena: Arena) -> None:
+        """The basis' arrays the kernels read, copied into the arena (a loaded state may set them)."""
+        self._exps[...] = self.basis.exps
+        arena.views["cell_w"][...] = self.basis._cell_w
+        arena.views["joint_masks"][...] = self.basis.joint_masks
 
 
 _NOT_STATE = (
+    "_arena",
     "config",
     "basis._local_groups",
     "basis._local_index",
@@ -658,6 +652,58 @@ _NOT_STATE = (
     "_ipar",
 )
 KERNELS = ("compiled", "numpy")
+
+# arena field (compiled.STATE_FIELDS): (owner: the bank "", its fits or its frozen fit "old", attribute)
+_BOUND = {
+    "fpar": ("", "_fpar"),
+    "tmask": ("fits", "tmask"),
+    "c0_pf": ("", "c0_pf"),
+    "theta_old": ("", "theta_old"),
+    "old_n": ("old", "n"),
+    "old_hist": ("old", "hist"),
+    "old_gd": ("old", "gd"),
+    "old_r": ("old", "r"),
+    "theta": ("fits", "theta"),
+    "n": ("fits", "n"),
+    "hist": ("fits", "hist"),
+    "box": ("fits", "box"),
+    "rc": ("fits", "rc"),
+    "rs": ("fits", "rs"),
+    "old_box": ("", "old_box"),
+    "old_chol": ("", "old_chol"),
+    "gc": ("fits", "gc"),
+    "gs": ("fits", "gs"),
+    "gpinv": ("fits", "gpinv"),
+    "gmask": ("fits", "gmask"),
+    "ring_phi": ("fits", "_ring_phi"),
+    "ring_w": ("fits", "_ring_w"),
+    "ring_c": ("fits", "_ring_c"),
+    "ring_wl": ("fits", "_ring_wl"),
+    "ring_x": ("fits", "_ring_x"),
+    "ipar": ("", "_ipar"),
+    "exps": ("", "_exps"),
+    "gap": ("", "gap"),
+    "score_old": ("", "score_old"),
+    "score_new": ("", "score_new"),
+    "score_draw": ("", "score_draw"),
+    "g": ("fits", "g"),
+    "ring_bin": ("fits", "_ring_bin"),
+    "ring_cell": ("fits", "_ring_cell"),
+    "ring_slot": ("fits", "_ring_slot"),
+    "has_c0": ("", "_has_c0"),
+    "split": ("", "split"),
+    "old_cells": ("old", "cells"),
+    "cells": ("fits", "cells"),
+}
+_BANK_SLOTS = tuple(attr for owner, attr in _BOUND.values() if owner == "")
+slots(PoseModelBank, _BANK_SLOTS)
+
+
+class _FrozenFit(FitStats):
+    """The bank's frozen fit f_{k;i_s,i_e^-}: FitStats whose arrays live in the arena."""
+
+
+slots(_FrozenFit, tuple(attr for owner, attr in _BOUND.values() if owner == "old"))
 
 
 def _step(**fields: object) -> ModelStep:

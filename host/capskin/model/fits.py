@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from capskin.model import kernel
+from capskin.model.arena import slots
 from capskin.model.state import StateValue, load_object_state, object_state
 
 
@@ -133,7 +134,7 @@ class GrowingFits:
         keep[idx] = False
         free = np.setdiff1d(np.arange(self.k), self.g[keep], assume_unique=False)
         if by_mask:
-            masks, which = np.unique(self.tmask[idx], axis=0, return_inverse=True)
+            masks, which = _unique_rows(self.tmask[idx])
             ids = free[: masks.shape[0]]
             new = ids[which.reshape(idx.size)]
             self.gmask[ids] = masks
@@ -386,6 +387,30 @@ class GrowingFits:
     def load_state(self, state: Mapping[str, StateValue]) -> None:
         """Restore a `state()` of fits built alike; checked whole first (ValueError), then assigned."""
         load_object_state(self, state, skip=("_buf",))
+
+
+# the arrays the compiled kernels read from the bank's arena (capskin.model.arena): assigning one
+# (rebase, _index, load_state) copies into its storage, so the arena's view of it stays the state
+slots(
+    GrowingFits,
+    (
+        "tmask", "gc", "rc", "rs", "theta", "n", "hist", "cells", "box", "g", "gs", "gpinv", "gmask",
+        "_ring_phi", "_ring_w", "_ring_c", "_ring_bin", "_ring_cell", "_ring_slot", "_ring_wl", "_ring_x",
+    ),
+)  # fmt: skip
+
+
+def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(rows, axis=0, return_inverse=True) for rows of 0/1 term masks, by one integer key
+    per row (the first column most significant, so the same sorted order): the axis=0 form sorts a
+    structured view, ~2 ms for 1024 sensors at a restart of all their candidates."""
+    m, p = rows.shape
+    if p > 62 or not np.all((rows == 0) | (rows == 1)):
+        masks, which = np.unique(rows, axis=0, return_inverse=True)
+        return masks, which.reshape(m)
+    keys = rows.astype(np.int64) @ (np.int64(1) << np.arange(p - 1, -1, -1, dtype=np.int64))
+    _, first, which = np.unique(keys, return_index=True, return_inverse=True)
+    return rows[first], which.reshape(m)
 
 
 def seen(

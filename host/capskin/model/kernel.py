@@ -18,49 +18,204 @@ protocol/batch.py), so a fresh process pays the compile once per machine.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 
-# Column indices of the float and integer step outputs (one (6, K) and one (6, K) array per frame)
-F_REF, F_CAND, F_D_OLD, F_D_NEW, F_PRED_G, F_PRED_O = range(6)
-I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
+# Rows of the step outputs: fout (2, K) floats, iout (5, K) integers, bout (7, K) flags
+F_REF, F_CAND = range(2)
+I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW = range(5)
 B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG, B_SLOW = range(7)
+# ipar: the kernels' integer parameters (PoseModelBank._ipar)
+Q_DEGREE, Q_BINS, Q_COMBO_BINS, Q_CELLS, Q_MIN_SEEN, Q_N_MIN, Q_GAMMA, Q_RISE_EVERY = range(8)
+N_IPAR = 8
+
+# The bank's state as the kernels see it (capskin.model.arena): one field per array, in this order,
+# each in the buffer of its dtype. The bank binds most to its own and its fits' attributes; phi, u,
+# cc, w, bins and cell are one frame's scratch, exps, cell_w and joint_masks copies of the basis'.
+STATE_FIELDS = (
+    ("fpar", np.float64),
+    ("tmask", np.float64),
+    ("c0_pf", np.float64),
+    ("theta_old", np.float64),
+    ("old_n", np.float64),
+    ("old_hist", np.float64),
+    ("old_gd", np.float64),
+    ("old_r", np.float64),
+    ("theta", np.float64),
+    ("n", np.float64),
+    ("hist", np.float64),
+    ("box", np.float64),
+    ("rc", np.float64),
+    ("rs", np.float64),
+    ("old_box", np.float64),
+    ("old_chol", np.float64),
+    ("gc", np.float64),
+    ("gs", np.float64),
+    ("gpinv", np.float64),
+    ("gmask", np.float64),
+    ("ring_phi", np.float64),
+    ("ring_w", np.float64),
+    ("ring_c", np.float64),
+    ("ring_wl", np.float64),
+    ("ring_x", np.float64),
+    ("phi", np.float64),
+    ("u", np.float64),
+    ("cc", np.float64),
+    ("w", np.float64),
+    ("ipar", np.int64),
+    ("exps", np.int64),
+    ("cell_w", np.int64),
+    ("gap", np.int64),
+    ("score_old", np.int64),
+    ("score_new", np.int64),
+    ("score_draw", np.int64),
+    ("g", np.int64),
+    ("ring_bin", np.int64),
+    ("ring_cell", np.int64),
+    ("ring_slot", np.int64),
+    ("bins", np.int64),
+    ("cell", np.int64),
+    ("joint_masks", np.bool_),
+    ("has_c0", np.bool_),
+    ("split", np.bool_),
+    ("old_cells", np.float32),
+    ("cells", np.float32),
+)
+State = namedtuple("State", [name for name, _ in STATE_FIELDS])  # noqa: PYI024 - numba builds it
+N_FIELDS = len(STATE_FIELDS)
 
 
 @numba.njit(cache=True)
-def _fviews(fbuf, k, p, nj):  # noqa: ANN001, ANN202
-    """fout (6, K), phi (P), u (L), cc (K), w (K) in the float buffer (also `float_views`)."""
-    o = 6 * k
-    return (
-        fbuf[:o].reshape((6, k)),
-        fbuf[o : o + p],
-        fbuf[o + p : o + p + nj],
-        fbuf[o + p + nj : o + p + nj + k],
-        fbuf[o + p + nj + k : o + p + nj + 2 * k],
-    )
+def _v1(buf, lay, i):  # noqa: ANN001, ANN202
+    o = lay[i, 0]
+    return buf[o : o + lay[i, 1]]
 
 
 @numba.njit(cache=True)
-def _iviews(ibuf, k, nj):  # noqa: ANN001, ANN202
-    """iout (6, K), bins (L), cell (K) in the integer buffer."""
-    o = 6 * k
-    return ibuf[:o].reshape((6, k)), ibuf[o : o + nj], ibuf[o + nj : o + nj + k]
+def _v2(buf, lay, i):  # noqa: ANN001, ANN202
+    """A C-ordered 2-d view (as_strided: numba's reshape costs ~25 ns a call, 1.7 us for the state)."""
+    o, d1, isz = lay[i, 0], lay[i, 2], buf.itemsize
+    return as_strided(buf[o:], shape=(lay[i, 1], d1), strides=(d1 * isz, isz))
 
 
-def float_views(fbuf: np.ndarray, k: int, p: int, nj: int) -> tuple[np.ndarray, ...]:
-    o = 6 * k
-    return (
-        fbuf[:o].reshape(6, k),
-        fbuf[o : o + p],
-        fbuf[o + p : o + p + nj],
-        fbuf[o + p + nj : o + p + nj + k],
-        fbuf[o + p + nj + k :],
+@numba.njit(cache=True)
+def _v3(buf, lay, i):  # noqa: ANN001, ANN202
+    o, d1, d2, isz = lay[i, 0], lay[i, 2], lay[i, 3], buf.itemsize
+    return as_strided(buf[o:], shape=(lay[i, 1], d1, d2), strides=(d1 * d2 * isz, d2 * isz, isz))
+
+
+@numba.njit(cache=True)
+def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
+    """The views of STATE_FIELDS (positions as listed there; tests check them against the arena's)."""
+    lay = si[: 4 * N_FIELDS].reshape((N_FIELDS, 4))
+    return State(
+        _v1(sf, lay, 0),
+        _v2(sf, lay, 1),
+        _v1(sf, lay, 2),
+        _v2(sf, lay, 3),
+        _v1(sf, lay, 4),
+        _v3(sf, lay, 5),
+        _v3(sf, lay, 6),
+        _v2(sf, lay, 7),
+        _v2(sf, lay, 8),
+        _v1(sf, lay, 9),
+        _v3(sf, lay, 10),
+        _v3(sf, lay, 11),
+        _v2(sf, lay, 12),
+        _v2(sf, lay, 13),
+        _v3(sf, lay, 14),
+        _v3(sf, lay, 15),
+        _v2(sf, lay, 16),
+        _v3(sf, lay, 17),
+        _v3(sf, lay, 18),
+        _v2(sf, lay, 19),
+        _v2(sf, lay, 20),
+        _v2(sf, lay, 21),
+        _v2(sf, lay, 22),
+        _v2(sf, lay, 23),
+        _v2(sf, lay, 24),
+        _v1(sf, lay, 25),
+        _v1(sf, lay, 26),
+        _v1(sf, lay, 27),
+        _v1(sf, lay, 28),
+        _v1(si, lay, 29),
+        _v2(si, lay, 30),
+        _v2(si, lay, 31),
+        _v1(si, lay, 32),
+        _v1(si, lay, 33),
+        _v1(si, lay, 34),
+        _v1(si, lay, 35),
+        _v1(si, lay, 36),
+        _v2(si, lay, 37),
+        _v2(si, lay, 38),
+        _v2(si, lay, 39),
+        _v1(si, lay, 40),
+        _v1(si, lay, 41),
+        _v2(sb, lay, 42),
+        _v1(sb, lay, 43),
+        _v1(sb, lay, 44),
+        _v2(s32, lay, 45),
+        _v2(s32, lay, 46),
     )
 
 
-def int_views(ibuf: np.ndarray, k: int, nj: int) -> tuple[np.ndarray, ...]:
-    o = 6 * k
-    return ibuf[:o].reshape(6, k), ibuf[o : o + nj], ibuf[o + nj :]
+def state_shapes(  # noqa: PLR0913
+    k: int, p: int, nj: int, bins: int, n_cells: int, ring: int, nx: int, n_poly: int
+) -> dict[str, tuple[int, ...]]:
+    """The shape of every STATE_FIELDS entry for a bank of k sensors, p terms (n_poly of them the
+    pose polynomial's), nj joints."""
+    return {
+        "fpar": (5 + 4 * nj,),
+        "tmask": (k, p),
+        "c0_pf": (k,),
+        "theta_old": (k, p),
+        "old_n": (k,),
+        "old_hist": (k, nj, bins),
+        "old_gd": (k, p, p),
+        "old_r": (k, p),
+        "theta": (k, p),
+        "n": (k,),
+        "hist": (k, nj, bins),
+        "box": (2, k, nj),
+        "rc": (k, p),
+        "rs": (k, p),
+        "old_box": (2, k, nj),
+        "old_chol": (k, p, p),
+        "gc": (p, p),
+        "gs": (k, p, p),
+        "gpinv": (k, p, p),
+        "gmask": (k, p),
+        "ring_phi": (ring, p),
+        "ring_w": (ring, k),
+        "ring_c": (ring, k),
+        "ring_wl": (ring, k),
+        "ring_x": (ring, nx),
+        "phi": (p,),
+        "u": (nj,),
+        "cc": (k,),
+        "w": (k,),
+        "ipar": (N_IPAR,),
+        "exps": (n_poly, nj),
+        "cell_w": (k, nj),
+        "gap": (k,),
+        "score_old": (k,),
+        "score_new": (k,),
+        "score_draw": (k,),
+        "g": (k,),
+        "ring_bin": (ring, nj),
+        "ring_cell": (ring, k),
+        "ring_slot": (ring, k),
+        "bins": (nj,),
+        "cell": (k,),
+        "joint_masks": (k, nj),
+        "has_c0": (k,),
+        "split": (k,),
+        "old_cells": (k, n_cells),
+        "cells": (k, n_cells),
+    }
 
 
 @numba.njit(cache=True)
@@ -291,89 +446,65 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
 
 
 @numba.njit(cache=True)
-def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state passed flat
+def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     c,
     q,
-    fpar,
-    ipar,
-    exps,
-    tmask,
-    cell_w,
-    joint_masks,
-    c0_pf,
-    has_c0,
-    split,
-    gap,
-    score_old,
-    score_new,
-    score_draw,
-    theta_old,
-    old_n,
-    old_hist,
-    old_cells,
-    theta,
-    n,
-    hist,
-    cells,
-    box,
-    old_box,
-    old_chol,
+    sf,
+    si,
+    sb,
+    s32,
     hold_above_pf,
     use_hold_above,
     hold_candidate,
     learn,
     release,
-    g,
-    fbuf,
-    ibuf,
+    fout,
+    iout,
     bout,
+    frame,
     add_now,
     ng,
-    gc,
-    gs,
-    gpinv,
-    gmask,
-    rc,
-    ring_phi,
-    ring_w,
-    ring_c,
-    ring_bin,
-    ring_cell,
-    ring_slot,
-    ring_wl,
-    ring_x,
     ring_pos,
 ):
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    fpar = (c_limit_pf, beta_pf, then per joint: the grid's lo_rad and span_rad, the fit range's lo
-    and span); ipar = (degree, coverage
-    bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `float_views` and
-    `int_views` read them (fbuf 8K + P + L floats, ibuf 7K + L integers): phi, u, cc
-    (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
-    fout, iout, bout (rows F_/I_/B_). With nothing for `_transitions` to do and no group to split
-    (and `add_now`: groups compact) the frame is learnt here too (`add`).
+    The bank's state is the arena's buffers sf, si, sb, s32 (`_state`). fpar = (c_limit_pf, beta_pf,
+    then per joint: the grid's lo_rad and span_rad, the fit range's lo and span, then leverage_max,
+    rise_band_pf, ridge); ipar = Q_*. Writes phi, u, cc (centred learnt value), w, bins and cell
+    (per sensor) into the state's scratch, the step outputs into fout, iout, bout (rows F_/I_/B_).
+    With nothing for `_transitions` to do and no group to split (and `add_now`: groups compact,
+    `ng` of them) the frame is learnt here too (`add`, ring at `ring_pos`); `frame` is the frame
+    index (rise_every).
 
     Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
     only if not), the ring's next position if learnt here, else -1), or, before touching any
     state, ring position -2 when a finite pose leaves the fit range (`leaves_fit_range`: the bank
     grows the range, then calls again).
     """
+    st = _state(sf, si, sb, s32)
+    fpar, ipar = st.fpar, st.ipar
     if leaves_fit_range(q, fpar):
         return False, False, False, False, -2
+    exps, tmask, cell_w, joint_masks = st.exps, st.tmask, st.cell_w, st.joint_masks
+    c0_pf, has_c0, split, gap = st.c0_pf, st.has_c0, st.split, st.gap
+    score_old, score_new, score_draw = st.score_old, st.score_new, st.score_draw
+    theta_old, old_n, old_hist, old_cells = st.theta_old, st.old_n, st.old_hist, st.old_cells
+    theta, n, hist, cells, box = st.theta, st.n, st.hist, st.cells, st.box
+    old_box, old_chol = st.old_box, st.old_chol
+    g, gpinv = st.g, st.gpinv
+    phi, u, cc, w, bins, cell = st.phi, st.u, st.cc, st.w, st.bins, st.cell
     k_n, nj = c.shape[0], q.shape[0]
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
     leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
-    rise_skip = ipar[7] > 1 and ipar[8] % ipar[7] != 0  # a rise above the trusted fit is not learnt now
+    every = ipar[Q_RISE_EVERY]
+    rise_skip = every > 1 and frame % every != 0  # a rise above the trusted fit is not learnt now
     lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
     lev_y = np.empty(tmask.shape[1])
-    degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
-    min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
-    fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
-    iout, bins, cell = _iviews(ibuf, k_n, nj)
+    degree, n_bins, combo_bins, n_cells = ipar[Q_DEGREE], ipar[Q_BINS], ipar[Q_COMBO_BINS], ipar[Q_CELLS]
+    min_seen, n_min, gamma = ipar[Q_MIN_SEEN], ipar[Q_N_MIN], ipar[Q_GAMMA]
     pose_ok = True
     for j in range(nj):
         if not np.isfinite(q[j]):
@@ -491,10 +622,6 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         ref = pred_o if sp else pred_g
         fout[F_REF, k] = ref
         fout[F_CAND, k] = pred_g if growing else ref
-        fout[F_D_OLD, k] = d_old
-        fout[F_D_NEW, k] = d_new
-        fout[F_PRED_G, k] = pred_g
-        fout[F_PRED_O, k] = pred_o
         bout[B_VALID, k] = valid
         bout[B_READY, k] = (old_n[k] >= n_min) if sp else ready_g
         bout[B_SEEN, k] = seen_o if sp else seen_g
@@ -507,7 +634,6 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         iout[I_SCORE_OLD, k] = score_old[k]
         iout[I_SCORE_NEW, k] = score_new[k]
         iout[I_SCORE_DRAW, k] = score_draw[k]
-        iout[I_EVENT, k] = 0
         won = score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma
         if trig or (sp and gap[k] > 0) or won:
             busy = True
@@ -516,11 +642,29 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
     anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w)
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
-    pos = add(
-        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells, box,
-        ring_phi, ring_w, ring_c, ring_bin, ring_cell, ring_slot, ring_wl, ring_x, ring_pos,
+    return pose_ok, busy, anyw, mixed, _add_state(st, anyw, ng, ring_pos)
+
+
+@numba.njit(cache=True)
+def _add_state(s, anyw, ng, ring_pos):  # noqa: ANN001, ANN202
+    return add(
+        s.phi, s.tmask, s.bins, s.cell, s.cc, s.w, anyw, s.u, ng, s.g, s.gc, s.gs, s.gpinv, s.gmask, s.rc,
+        s.theta, s.n, s.hist, s.cells, s.box, s.ring_phi, s.ring_w, s.ring_c, s.ring_bin, s.ring_cell,
+        s.ring_slot, s.ring_wl, s.ring_x, ring_pos,
     )  # fmt: skip
-    return pose_ok, busy, anyw, mixed, pos
+
+
+@numba.njit(cache=True)
+def add_packed(sf, si, sb, s32, anyw, ng, ring_pos):  # noqa: ANN001, ANN201
+    """`add` over the arena's state (the frame's phi, u, cc, w, bins, cell in its scratch)."""
+    return _add_state(_state(sf, si, sb, s32), anyw, ng, ring_pos)
+
+
+@numba.njit(cache=True)
+def learn_weights_packed(sf, si, sb, s32, learn, release, bout):  # noqa: ANN001, ANN201
+    """`learn_weights` over the arena's state and this frame's flags (bout rows B_*)."""
+    s = _state(sf, si, sb, s32)
+    return learn_weights(bout[B_VALID], s.split, s.gap, learn, bout[B_ABOVE], release, bout[B_SLOW], s.g, s.w)
 
 
 @numba.njit(cache=True)
@@ -671,6 +815,17 @@ def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state pas
         theta_old[k] = out
         old_chol[k] = low  # the frozen fit's factor, for its leverage
     return True
+
+
+@numba.njit(cache=True)
+def split_off_packed(t, sf, si, sb, s32):  # noqa: ANN001, ANN201
+    """`split_off_solve` for sensors t over the arena's state (ridge: the last of fpar)."""
+    s = _state(sf, si, sb, s32)
+    return split_off_solve(
+        t, s.g, s.gc, s.gs, s.rc, s.rs, s.n, s.hist, s.cells, s.tmask, s.fpar[s.fpar.shape[0] - 1],
+        s.ring_phi, s.ring_w, s.ring_c, s.ring_bin, s.ring_cell, s.old_gd, s.old_r, s.old_n, s.old_hist,
+        s.old_cells, s.theta_old, s.old_chol,
+    )  # fmt: skip
 
 
 @numba.njit(cache=True)
