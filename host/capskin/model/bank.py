@@ -541,20 +541,20 @@ class PoseModelBank:
         cfg, fits, i = self.config, self.fits, self.i
         waiting = np.flatnonzero(self.split & (self.gap > 0))
         self.gap[waiting] -= 1
-        fits.reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
+        self._reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
         t = np.flatnonzero(trig)
         if t.size:  # eqs. (12)-(13): freeze f_{k;i_s,i_e^-}, open the split
-            if not (self._compiled and self._split_off_compiled(t)):
+            if not (self._compiled and self._split_off_compiled(t)):  # the kernel does all of this
                 st = fits.split_off(t)
                 self.theta_old[t], _ = fits.solve(t, st)
                 self.old_chol[t] = fits.cholesky(t, st)
                 self.old.gd[t], self.old.r[t], self.old.n[t], self.old.hist[t] = st.gd, st.r, st.n, st.hist
                 self.old.cells[t] = st.cells
                 self.old.lc_n[t], self.old.lc_c[t], self.old.lc_x[t] = st.lc_n, st.lc_c, st.lc_x
-            self.old_box[:, t] = fits.box[:, t]  # the box then (with the ring's last eps - 1 poses)
-            self.split[t] = True
-            self.gap[t] = cfg.epsilon
-            self._clear_scores(t)
+                self.old_box[:, t] = fits.box[:, t]  # the box then (with the ring's last eps - 1 poses)
+                self.split[t] = True
+                self.gap[t] = cfg.epsilon
+                self._clear_scores(t)
             self.i_e_minus[t] = i - cfg.epsilon
             self.i_e_plus[t] = i + cfg.epsilon
             event[t] = EVENT_TRIGGER
@@ -576,14 +576,25 @@ class PoseModelBank:
             self._clear_scores(won_old)
             event[won_old] = EVENT_KEPT
         if draw.size:  # draw: the candidate restarts at i_e^{++} = i
-            fits.reset(draw)
+            self._reset(draw)
             self.i_e_plus[draw] = i
             self._clear_scores(draw)
             event[draw] = EVENT_DRAW
 
+    def _reset(self, idx: np.ndarray) -> None:
+        """`GrowingFits.reset`; on the compiled path its array work in one kernel call (1024
+        candidates restarting at i_e^+ cost ~0.3 ms of numpy indexing)."""
+        fits = self.fits
+        if not (self._compiled and idx.size) or fits.n_local:
+            fits.reset(idx)
+            return
+        new = np.unique(fits._regroup(idx, by_mask=True))  # same start, same mask: one group
+        compiled.reset_packed(idx, new, *self._arena.buffers)
+
     def _split_off_compiled(self, t: np.ndarray) -> bool:
-        """The frozen fits of sensors t by the compiled kernel (Cholesky solve); False: not done."""
-        return compiled.split_off_packed(t, *self._arena.buffers)
+        """The frozen fits of sensors t by the compiled kernel (Cholesky solve), their boxes, and the
+        splits opened (split, gap = epsilon, scores 0); False: not done."""
+        return compiled.split_off_packed(t, self.config.epsilon, *self._arena.buffers)
 
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0

@@ -132,7 +132,9 @@ class GrowingFits:
         idx = np.asarray(idx, dtype=np.int64)
         keep = np.ones(self.k, dtype=bool)
         keep[idx] = False
-        free = np.setdiff1d(np.arange(self.k), self.g[keep], assume_unique=False)
+        taken = np.zeros(self.k, dtype=bool)
+        taken[self.g[keep]] = True
+        free = np.flatnonzero(~taken)  # group ids no other sensor uses, ascending
         if by_mask:
             masks, which = _unique_rows(self.tmask[idx])
             ids = free[: masks.shape[0]]
@@ -405,10 +407,10 @@ def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     per row (the first column most significant, so the same sorted order): the axis=0 form sorts a
     structured view, ~2 ms for 1024 sensors at a restart of all their candidates."""
     m, p = rows.shape
-    if p > 62 or not np.all((rows == 0) | (rows == 1)):
+    if p > 52 or not np.all((rows == 0) | (rows == 1)):
         masks, which = np.unique(rows, axis=0, return_inverse=True)
         return masks, which.reshape(m)
-    keys = rows.astype(np.int64) @ (np.int64(1) << np.arange(p - 1, -1, -1, dtype=np.int64))
+    keys = rows @ 2.0 ** np.arange(p - 1, -1, -1)  # exact: distinct powers of two below 2^53
     _, first, which = np.unique(keys, return_index=True, return_inverse=True)
     return rows[first], which.reshape(m)
 

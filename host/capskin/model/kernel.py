@@ -22,7 +22,9 @@ from collections import namedtuple
 
 import numba
 import numpy as np
-from numpy.lib.stride_tricks import as_strided
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 # Rows of the step outputs: fout (2, K) floats, iout (5, K) integers, bout (7, K) flags
 F_REF, F_CAND = range(2)
@@ -88,29 +90,55 @@ State = namedtuple("State", [name for name, _ in STATE_FIELDS])  # noqa: PYI024 
 N_FIELDS = len(STATE_FIELDS)
 
 
+@intrinsic
+def _borrow(typingctx, buf, off, shape):  # noqa: ANN001, ANN202
+    """buf[off : off + prod(shape)] as a C-ordered array of that shape (shape: a tuple of intp),
+    without a reference to buf's memory: a view of the arena that only lives inside one kernel call
+    (the caller holds the buffers), so taking it costs no atomic reference count. numba's reshape
+    (~25 ns) or as_strided with its counts (~17 ns) made the 47 views of the state ~0.8 us."""
+    ndim = len(shape)
+    ret = types.Array(buf.dtype, ndim, "C")
+
+    def codegen(context, builder, sig, args):  # noqa: ANN001, ANN202
+        src = make_array(sig.args[0])(context, builder, args[0])
+        dims = cgutils.unpack_tuple(builder, args[2], ndim)
+        item = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(buf.dtype)))
+        strides = [item]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        out = make_array(ret)(context, builder)
+        populate_array(
+            out,
+            data=builder.gep(src.data, [args[1]]),
+            shape=cgutils.pack_array(builder, dims),
+            strides=cgutils.pack_array(builder, strides),
+            itemsize=item,
+            meminfo=None,
+        )
+        return out._getvalue()
+
+    return ret(buf, off, shape), codegen
+
+
 @numba.njit(cache=True)
 def _v1(buf, lay, i):  # noqa: ANN001, ANN202
-    o = lay[i, 0]
-    return buf[o : o + lay[i, 1]]
+    return _borrow(buf, lay[i, 0], (lay[i, 1],))
 
 
 @numba.njit(cache=True)
 def _v2(buf, lay, i):  # noqa: ANN001, ANN202
-    """A C-ordered 2-d view (as_strided: numba's reshape costs ~25 ns a call, 1.7 us for the state)."""
-    o, d1, isz = lay[i, 0], lay[i, 2], buf.itemsize
-    return as_strided(buf[o:], shape=(lay[i, 1], d1), strides=(d1 * isz, isz))
+    return _borrow(buf, lay[i, 0], (lay[i, 1], lay[i, 2]))
 
 
 @numba.njit(cache=True)
 def _v3(buf, lay, i):  # noqa: ANN001, ANN202
-    o, d1, d2, isz = lay[i, 0], lay[i, 2], lay[i, 3], buf.itemsize
-    return as_strided(buf[o:], shape=(lay[i, 1], d1, d2), strides=(d1 * d2 * isz, d2 * isz, isz))
+    return _borrow(buf, lay[i, 0], (lay[i, 1], lay[i, 2], lay[i, 3]))
 
 
 @numba.njit(cache=True)
 def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
     """The views of STATE_FIELDS (positions as listed there; tests check them against the arena's)."""
-    lay = si[: 4 * N_FIELDS].reshape((N_FIELDS, 4))
+    lay = _borrow(si, 0, (N_FIELDS, 4))
     return State(
         _v1(sf, lay, 0),
         _v2(sf, lay, 1),
@@ -733,99 +761,195 @@ def spd_solve(a, r, low, y, out):  # noqa: ANN001, ANN201
     return True
 
 
+LANES = 8  # sensors factored side by side in `split_off_packed` (one SIMD lane each)
+
+
 @numba.njit(cache=True)
-def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
-    t,
-    g,
-    gc,
-    gs,
-    rc,
-    rs,
-    n,
-    hist,
-    cells,
-    tmask,
-    ridge,
-    ring_phi,
-    ring_w,
-    ring_c,
-    ring_bin,
-    ring_cell,
-    old_gd,
-    old_r,
-    old_n,
-    old_hist,
-    old_cells,
-    theta_old,
-    old_chol,
-):
-    """Eqs. (12)-(13) for the sensors t that trigger: the window without its last ring samples
-    (GrowingFits.split_off) becomes the frozen fit (old_*), and theta_old its exact ridge solution by
-    Cholesky (its factor kept in old_chol). Returns False if a matrix is not positive definite (the
-    caller redoes t in numpy)."""
-    p_n = tmask.shape[1]
-    r_n, nj = ring_w.shape[0], hist.shape[1]
-    a = np.empty((p_n, p_n))
-    r = np.empty(p_n)
-    low = np.empty((p_n, p_n))
-    y = np.empty(p_n)
-    out = np.empty(p_n)
-    ring_all = np.zeros((p_n, p_n))  # the ring's sum phi phi^T at weight 1 (the pose is shared)
-    for m in range(r_n):
-        for i in range(p_n):
-            for j in range(i + 1):
-                ring_all[i, j] += ring_phi[m, i] * ring_phi[m, j]
-    for k in t:
-        gi = g[k]
-        for i in range(p_n):  # lower half; mirrored into old_gd below
-            for j in range(i + 1):
-                a[i, j] = gc[i, j] - gs[gi, i, j] - ring_all[i, j]
-        for i in range(p_n):
-            r[i] = rc[k, i] - rs[k, i]
-        nk = n[k]
-        old_hist[k] = hist[k]
-        old_cells[k] = cells[k]
-        for m in range(r_n):
-            wm = ring_w[m, k]
-            if wm != 1.0:  # this sample entered with another weight (0: not learnt)
-                back = 1.0 - wm
-                for i in range(p_n):
-                    bi = back * ring_phi[m, i]
-                    for j in range(i + 1):
-                        a[i, j] += bi * ring_phi[m, j]
-            if wm == 0.0:
-                continue
-            wc = wm * ring_c[m, k]
-            for i in range(p_n):
-                r[i] -= wc * ring_phi[m, i] * tmask[k, i]
-            nk -= wm
-            for j in range(nj):
-                old_hist[k, j, ring_bin[m, j]] -= wm
-            old_cells[k, ring_cell[m, k]] -= wm
-        for i in range(p_n):
-            for j in range(i + 1):
-                old_gd[k, i, j] = a[i, j]
-                old_gd[k, j, i] = a[i, j]
-                a[i, j] *= tmask[k, i] * tmask[k, j]
-            a[i, i] += ridge
-        old_r[k] = r
-        old_n[k] = nk
-        if not spd_solve(a, r, low, y, out):
-            return False
-        theta_old[k] = out
-        old_chol[k] = low  # the frozen fit's factor, for its leverage
+def _cholesky_lanes(a, low, inv_d, v):  # noqa: ANN001, ANN202
+    """For each lane b: low[:, :, b] = L with a[:, :, b] = L L^T (lower halves), inv_d = 1 / diag L.
+
+    `_cholesky`'s arithmetic in its order, lane by lane, with the lanes innermost: the small dot
+    products of one 15 x 15 factor wait on each add, LANES factors at once fill the vector unit.
+    False if a lane's matrix is not positive definite."""
+    p_n = a.shape[0]
+    for j in range(p_n):
+        for i in range(j, p_n):
+            for b in range(LANES):
+                v[b] = a[i, j, b]
+            for m in range(j):
+                for b in range(LANES):
+                    v[b] -= low[i, m, b] * low[j, m, b]
+            if i == j:
+                for b in range(LANES):
+                    if not v[b] > 0.0:
+                        return False
+                for b in range(LANES):
+                    d = np.sqrt(v[b])
+                    low[j, j, b] = d
+                    inv_d[j, b] = 1.0 / d
+            else:
+                for b in range(LANES):
+                    low[i, j, b] = v[b] * inv_d[j, b]
     return True
 
 
 @numba.njit(cache=True)
-def split_off_packed(t, sf, si, sb, s32):  # noqa: ANN001, ANN201
-    """`split_off_solve` for sensors t over the arena's state (ridge: the last of fpar)."""
-    s = _state(sf, si, sb, s32)
-    return split_off_solve(
-        t, s.g, s.gc, s.gs, s.rc, s.rs, s.n, s.hist, s.cells, s.tmask, s.fpar[s.fpar.shape[0] - 1],
-        s.ring_phi, s.ring_w, s.ring_c, s.ring_bin, s.ring_cell, s.old_gd, s.old_r, s.old_n, s.old_hist,
-        s.old_cells, s.theta_old, s.old_chol,
+def _solve_lanes(low, inv_d, r, v):  # noqa: ANN001, ANN202
+    """r[:, b] <- (L L^T)^-1 r[:, b] for each lane (forward, then back substitution)."""
+    p_n = low.shape[0]
+    for i in range(p_n):  # L y = r
+        for b in range(LANES):
+            v[b] = r[i, b]
+        for m in range(i):
+            for b in range(LANES):
+                v[b] -= low[i, m, b] * r[m, b]
+        for b in range(LANES):
+            r[i, b] = v[b] * inv_d[i, b]
+    for i in range(p_n - 1, -1, -1):  # L^T x = y
+        for b in range(LANES):
+            v[b] = r[i, b]
+        for m in range(i + 1, p_n):
+            for b in range(LANES):
+                v[b] -= low[m, i, b] * r[m, b]
+        for b in range(LANES):
+            r[i, b] = v[b] * inv_d[i, b]
+
+
+@numba.njit(cache=True)
+def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0912, PLR0915
+    """Eqs. (12)-(13) for the sensors t that trigger, over the arena's state: the window without its
+    last ring samples (GrowingFits.split_off) becomes the frozen fit (old_*), theta_old its exact ridge
+    solution by Cholesky, the factor kept in old_chol (lower, zeros above: the numpy path solves
+    with it whole). The all-trigger frame of 1024 sensors is mostly this: the statistics are
+    written into the state's rows directly, and the factors and solves run LANES sensors at a time
+    (`_cholesky_lanes`). Then the splits open: the frozen fit's box is the growing fit's, split set,
+    gap = epsilon, scores 0. Returns False if a matrix is not positive definite (the caller redoes
+    t in numpy, all of it)."""
+    st = _state(sf, si, sb, s32)
+    g, gc, gs, rc, rs, n, tmask = st.g, st.gc, st.gs, st.rc, st.rs, st.n, st.tmask
+    hist, cells, ring_phi, ring_w, ring_c = st.hist, st.cells, st.ring_phi, st.ring_w, st.ring_c
+    ring_bin, ring_cell = st.ring_bin, st.ring_cell
+    old_gd, old_r, old_n, old_hist, old_cells = st.old_gd, st.old_r, st.old_n, st.old_hist, st.old_cells
+    theta_old, old_chol = st.theta_old, st.old_chol
+    ridge = st.fpar[st.fpar.shape[0] - 1]
+    p_n = tmask.shape[1]
+    r_n, nj, nb, n_c = ring_w.shape[0], hist.shape[1], hist.shape[2], cells.shape[1]
+    a = np.empty((p_n, p_n))
+    r = np.empty(p_n)
+    lane_a = np.empty((p_n, p_n, LANES))
+    lane_low = np.zeros((p_n, p_n, LANES))
+    lane_r = np.empty((p_n, LANES))
+    inv_d = np.empty((p_n, LANES))
+    v = np.empty(LANES)
+    base = np.zeros((p_n, p_n))  # gc less the ring's sum phi phi^T at weight 1 (the pose is shared)
+    for m in range(r_n):
+        for i in range(p_n):
+            for j in range(p_n):
+                base[i, j] -= ring_phi[m, i] * ring_phi[m, j]
+    for i in range(p_n):
+        for j in range(p_n):
+            base[i, j] += gc[i, j]
+    for start in range(0, t.shape[0], LANES):
+        used = min(LANES, t.shape[0] - start)
+        for lane in range(used):
+            k = t[start + lane]
+            gsk = gs[g[k]]
+            for i in range(p_n):  # whole rows (contiguous: old_gd is written as it is built)
+                for j in range(p_n):
+                    a[i, j] = base[i, j] - gsk[i, j]
+                r[i] = rc[k, i] - rs[k, i]
+            nk = n[k]
+            for j in range(nj):
+                for b in range(nb):
+                    old_hist[k, j, b] = hist[k, j, b]
+            for b in range(n_c):
+                old_cells[k, b] = cells[k, b]
+            for m in range(r_n):
+                wm = ring_w[m, k]
+                if wm != 1.0:  # this sample entered with another weight (0: not learnt)
+                    back = 1.0 - wm
+                    for i in range(p_n):
+                        bi = back * ring_phi[m, i]
+                        for j in range(p_n):
+                            a[i, j] += bi * ring_phi[m, j]
+                if wm == 0.0:
+                    continue
+                wc = wm * ring_c[m, k]
+                for i in range(p_n):
+                    r[i] -= wc * ring_phi[m, i] * tmask[k, i]
+                nk -= wm
+                for j in range(nj):
+                    old_hist[k, j, ring_bin[m, j]] -= wm
+                old_cells[k, ring_cell[m, k]] -= wm
+            gdk = old_gd[k]
+            for i in range(p_n):
+                for j in range(p_n):
+                    gdk[i, j] = a[i, j]
+                ti = tmask[k, i]
+                for j in range(i + 1):
+                    lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
+                lane_a[i, i, lane] += ridge
+                old_r[k, i] = r[i]
+                lane_r[i, lane] = r[i]
+            old_n[k] = nk
+        for lane in range(used, LANES):  # idle lanes: the identity
+            for i in range(p_n):
+                for j in range(i + 1):
+                    lane_a[i, j, lane] = 1.0 if i == j else 0.0
+                lane_r[i, lane] = 0.0
+        if not _cholesky_lanes(lane_a, lane_low, inv_d, v):
+            return False
+        _solve_lanes(lane_low, inv_d, lane_r, v)
+        for lane in range(used):
+            k = t[start + lane]
+            for i in range(p_n):
+                theta_old[k, i] = lane_r[i, lane]
+                for j in range(i + 1):
+                    old_chol[k, i, j] = lane_low[i, j, lane]
+                for j in range(i + 1, p_n):
+                    old_chol[k, i, j] = 0.0
+    box, old_box = st.box, st.old_box
+    for k in t:
+        for j in range(box.shape[2]):
+            old_box[0, k, j] = box[0, k, j]
+            old_box[1, k, j] = box[1, k, j]
+        st.split[k] = True
+        st.gap[k] = epsilon
+        st.score_old[k] = 0
+        st.score_new[k] = 0
+        st.score_draw[k] = 0
+    return True
+
+
+@numba.njit(cache=True)
+def reset_packed(idx, new, sf, si, sb, s32):  # noqa: ANN001, ANN201
+    """GrowingFits.reset's arrays over the arena's state (without local cells): the sensors idx
+    start empty fits in the groups `new` (their ids after `_regroup`)."""
+    st = _state(sf, si, sb, s32)
+    gc, gs, gpinv, rc, rs, theta, n, hist, cells, box = (
+        st.gc, st.gs, st.gpinv, st.rc, st.rs, st.theta, st.n, st.hist, st.cells, st.box
     )  # fmt: skip
+    ring_w, ring_wl = st.ring_w, st.ring_wl
+    p_n = gc.shape[0]
+    inv_ridge = 1.0 / st.fpar[st.fpar.shape[0] - 1]
+    for gi in new:
+        for i in range(p_n):
+            for j in range(p_n):
+                gs[gi, i, j] = gc[i, j]
+                gpinv[gi, i, j] = inv_ridge if i == j else 0.0
+    for k in idx:
+        for i in range(p_n):
+            rs[k, i] = rc[k, i]
+            theta[k, i] = 0.0
+        n[k] = 0.0
+        hist[k] = 0.0
+        cells[k] = 0.0
+        for j in range(box.shape[2]):
+            box[0, k, j] = np.inf
+            box[1, k, j] = -np.inf
+        for m in range(ring_w.shape[0]):
+            ring_w[m, k] = 0.0
+            ring_wl[m, k] = 0.0
 
 
 @numba.njit(cache=True)
