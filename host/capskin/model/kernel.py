@@ -22,6 +22,7 @@ from collections import namedtuple
 
 import numba
 import numpy as np
+from numba import literal_unroll
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
@@ -67,6 +68,7 @@ STATE_FIELDS = (
     ("u", np.float64),
     ("cc", np.float64),
     ("w", np.float64),
+    ("scratch", np.float64),
     ("ipar", np.int64),
     ("exps", np.int64),
     ("cell_w", np.int64),
@@ -80,6 +82,7 @@ STATE_FIELDS = (
     ("ring_slot", np.int64),
     ("bins", np.int64),
     ("cell", np.int64),
+    ("iscratch", np.int64),
     ("joint_masks", np.bool_),
     ("has_c0", np.bool_),
     ("split", np.bool_),
@@ -169,25 +172,42 @@ def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
         _v1(sf, lay, 26),
         _v1(sf, lay, 27),
         _v1(sf, lay, 28),
-        _v1(si, lay, 29),
-        _v2(si, lay, 30),
+        _v1(sf, lay, 29),
+        _v1(si, lay, 30),
         _v2(si, lay, 31),
-        _v1(si, lay, 32),
+        _v2(si, lay, 32),
         _v1(si, lay, 33),
         _v1(si, lay, 34),
         _v1(si, lay, 35),
         _v1(si, lay, 36),
-        _v2(si, lay, 37),
+        _v1(si, lay, 37),
         _v2(si, lay, 38),
         _v2(si, lay, 39),
-        _v1(si, lay, 40),
+        _v2(si, lay, 40),
         _v1(si, lay, 41),
-        _v2(sb, lay, 42),
-        _v1(sb, lay, 43),
-        _v1(sb, lay, 44),
-        _v2(s32, lay, 45),
-        _v2(s32, lay, 46),
+        _v1(si, lay, 42),
+        _v1(si, lay, 43),
+        _v2(sb, lay, 44),
+        _v1(sb, lay, 45),
+        _v1(sb, lay, 46),
+        _v2(s32, lay, 47),
+        _v2(s32, lay, 48),
     )
+
+
+@numba.njit(cache=True)
+def state_layout(sf, si, sb, s32):  # noqa: ANN001, ANN201
+    """(N_FIELDS, 3): each `_state` view's data address, size and ndim, for the tests that hold
+    `_state`'s positions to STATE_FIELDS and the arena's views."""
+    views = _state(sf, si, sb, s32)[:]
+    out = np.empty((N_FIELDS, 3), dtype=np.int64)
+    i = 0
+    for v in literal_unroll(views):
+        out[i, 0] = v.ctypes.data
+        out[i, 1] = v.size
+        out[i, 2] = v.ndim
+        i += 1
+    return out
 
 
 def state_shapes(  # noqa: PLR0913
@@ -225,6 +245,7 @@ def state_shapes(  # noqa: PLR0913
         "u": (nj,),
         "cc": (k,),
         "w": (k,),
+        "scratch": (4 * k + k * (p + 2) + p * (nj + 2),),  # see `evaluate`, `learn_weights`, `add`
         "ipar": (N_IPAR,),
         "exps": (n_poly, nj),
         "cell_w": (k, nj),
@@ -238,6 +259,7 @@ def state_shapes(  # noqa: PLR0913
         "ring_slot": (ring, k),
         "bins": (nj,),
         "cell": (k,),
+        "iscratch": (3 * nj + k * (nj + 1),),
         "joint_masks": (k, nj),
         "has_c0": (k,),
         "split": (k,),
@@ -338,13 +360,15 @@ def _dot_in_box(u, box, k, exps, degree, tmask, theta, table):  # noqa: ANN001, 
 
 
 @numba.njit(cache=True)
-def learn_weights(valid, split, gap, learn, above, release, slow, g, w):  # noqa: ANN001, ANN201
+def learn_weights(valid, split, gap, learn, above, release, slow, g, w, sums):  # noqa: ANN001, ANN201
     """w = valid & not waiting for i_e^+ & learn & not (above & not release) & not slow, as 0/1 floats.
 
-    Returns (any sensor learns, some group has members that learn and members that do not)."""
+    Returns (any sensor learns, some group has members that learn and members that do not).
+    sums: 2K floats of scratch."""
     k_n = valid.shape[0]
-    sums = np.zeros(2 * k_n)  # per group id: members, then their summed weight (one allocation)
-    size, wsum = sums[:k_n], sums[k_n:]
+    for i in range(2 * k_n):
+        sums[i] = 0.0
+    size, wsum = sums[:k_n], sums[k_n : 2 * k_n]  # per group id: members, then their summed weight
     anyw = False
     for k in range(k_n):
         ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
@@ -391,8 +415,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
     ring_wl,
     ring_x,
     ring_pos,
+    scratch,
 ):
-    """GrowingFits.add for one frame without local cells; groups must be compact (`_index`).
+    """GrowingFits.add for one frame without local cells; groups must be compact (`_index`); scratch:
+    at least ng (P + 2) + P floats.
 
     Per group: u = Pinv phi_g, Pinv -= u u^T / (1 + phi_g . u) over the upper half, mirrored; per
     sensor: theta += u * (c - phi_k . theta) / (1 + phi_g . u) (recursive ridge least squares).
@@ -403,9 +429,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
         for a in range(p_n):
             for b in range(p_n):
                 gc[a, b] += phi[a] * phi[b]
-        scratch = np.zeros(ng * (p_n + 2) + p_n)  # wg, scale, u per group, phi_g: one allocation
-        wg, scale = scratch[:ng], scratch[ng : 2 * ng]
-        ug = scratch[2 * ng : ng * (p_n + 2)].reshape((ng, p_n))
+        for i in range(ng * (p_n + 2) + p_n):
+            scratch[i] = 0.0
+        wg, scale = scratch[:ng], scratch[ng : 2 * ng]  # then u per group, phi_g
+        ug = _borrow(scratch, 2 * ng, (ng, p_n))
         ph = scratch[ng * (p_n + 2) :]
         for k in range(k_n):
             wg[g[k]] = w[k]
@@ -529,25 +556,28 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
     every = ipar[Q_RISE_EVERY]
     rise_skip = every > 1 and frame % every != 0  # a rise above the trusted fit is not learnt now
-    lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
-    lev_y = np.empty(tmask.shape[1])
+    scratch, iscratch = st.scratch, st.iscratch  # preallocated (an allocation is ~50 ns)
+    lev_group = scratch[:k_n]  # the growing fits' leverage, once per group (ids < K)
+    for i in range(k_n):
+        lev_group[i] = -1.0
+    lev_y = scratch[k_n : k_n + p_n]
     degree, n_bins, combo_bins, n_cells = ipar[Q_DEGREE], ipar[Q_BINS], ipar[Q_COMBO_BINS], ipar[Q_CELLS]
     min_seen, n_min, gamma = ipar[Q_MIN_SEEN], ipar[Q_N_MIN], ipar[Q_GAMMA]
     pose_ok = True
     for j in range(nj):
         if not np.isfinite(q[j]):
             pose_ok = False
-    inside = np.zeros(nj, dtype=np.bool_)
-    scratch = np.zeros(2 * nj + k_n * (nj + 1), dtype=np.int64)  # cb, step, near: one allocation
-    cb, step = scratch[:nj], scratch[nj : 2 * nj]
-    near = scratch[2 * nj :].reshape((k_n, nj + 1))
+    inside, cb, step = iscratch[:nj], iscratch[nj : 2 * nj], iscratch[2 * nj : 3 * nj]
+    for j in range(nj):
+        inside[j] = 0
+    near = _borrow(iscratch, 3 * nj, (k_n, nj + 1))
     n_near = 1
-    table = np.empty((nj, degree + 1))
+    table = _borrow(scratch, k_n + p_n, (nj, degree + 1))
     if pose_ok:
         n_near = nj + 1
         for j in range(nj):
             x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
-            inside[j] = abs(x) <= 1.0
+            inside[j] = 1 if abs(x) <= 1.0 else 0
             x = min(max(x, -1.0), 1.0)
             # the fit's u over its own range (basis.py), at the pose clipped to the grid
             qc = min(max(q[j], lo_rad[j]), lo_rad[j] + span_rad[j])
@@ -667,7 +697,9 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
             busy = True
     if busy:
         return pose_ok, busy, False, False, -1
-    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w)
+    anyw, mixed = learn_weights(
+        bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w, _sums(st)
+    )
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
     return pose_ok, busy, anyw, mixed, _add_state(st, anyw, ng, ring_pos)
@@ -678,8 +710,15 @@ def _add_state(s, anyw, ng, ring_pos):  # noqa: ANN001, ANN202
     return add(
         s.phi, s.tmask, s.bins, s.cell, s.cc, s.w, anyw, s.u, ng, s.g, s.gc, s.gs, s.gpinv, s.gmask, s.rc,
         s.theta, s.n, s.hist, s.cells, s.box, s.ring_phi, s.ring_w, s.ring_c, s.ring_bin, s.ring_cell,
-        s.ring_slot, s.ring_wl, s.ring_x, ring_pos,
+        s.ring_slot, s.ring_wl, s.ring_x, ring_pos, s.scratch[_add_scratch(s) :],
     )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _add_scratch(s):  # noqa: ANN001, ANN202
+    """Where `add`'s part of the float scratch starts (after evaluate's and learn_weights')."""
+    k_n, p_n = s.tmask.shape
+    return 3 * k_n + p_n + s.u.shape[0] * p_n
 
 
 @numba.njit(cache=True)
@@ -692,7 +731,17 @@ def add_packed(sf, si, sb, s32, anyw, ng, ring_pos):  # noqa: ANN001, ANN201
 def learn_weights_packed(sf, si, sb, s32, learn, release, bout):  # noqa: ANN001, ANN201
     """`learn_weights` over the arena's state and this frame's flags (bout rows B_*)."""
     s = _state(sf, si, sb, s32)
-    return learn_weights(bout[B_VALID], s.split, s.gap, learn, bout[B_ABOVE], release, bout[B_SLOW], s.g, s.w)
+    return learn_weights(
+        bout[B_VALID], s.split, s.gap, learn, bout[B_ABOVE], release, bout[B_SLOW], s.g, s.w, _sums(s)
+    )
+
+
+@numba.njit(cache=True)
+def _sums(s):  # noqa: ANN001, ANN202
+    """learn_weights' 2K floats of the scratch (after evaluate's)."""
+    k_n, p_n = s.tmask.shape
+    o = k_n + p_n + s.u.shape[0] * p_n
+    return s.scratch[o : o + 2 * k_n]
 
 
 @numba.njit(cache=True)
@@ -834,7 +883,6 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
     ridge = st.fpar[st.fpar.shape[0] - 1]
     p_n = tmask.shape[1]
     r_n, nj, nb, n_c = ring_w.shape[0], hist.shape[1], hist.shape[2], cells.shape[1]
-    a = np.empty((p_n, p_n))
     r = np.empty(p_n)
     lane_a = np.empty((p_n, p_n, LANES))
     lane_low = np.zeros((p_n, p_n, LANES))
@@ -853,8 +901,8 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
         used = min(LANES, t.shape[0] - start)
         for lane in range(used):
             k = t[start + lane]
-            gsk = gs[g[k]]
-            for i in range(p_n):  # whole rows (contiguous: old_gd is written as it is built)
+            gsk, a = gs[g[k]], old_gd[k]
+            for i in range(p_n):  # whole rows, into old_gd (contiguous)
                 for j in range(p_n):
                     a[i, j] = base[i, j] - gsk[i, j]
                 r[i] = rc[k, i] - rs[k, i]
@@ -881,10 +929,7 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
                 for j in range(nj):
                     old_hist[k, j, ring_bin[m, j]] -= wm
                 old_cells[k, ring_cell[m, k]] -= wm
-            gdk = old_gd[k]
             for i in range(p_n):
-                for j in range(p_n):
-                    gdk[i, j] = a[i, j]
                 ti = tmask[k, i]
                 for j in range(i + 1):
                     lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
