@@ -20,7 +20,8 @@ loads, unless the environment says otherwise): every contender gets one core.
 
 The 1024-sensor worst case: one group per sensor, every sensor arbitrating (a step of 2 beta on
 every sensor at once after warm-up opens 1024 splits: the all-trigger frame), timed over the frames
-that follow while all splits are open, against normal frames of the same bank before the step.
+that follow while all splits are open, against normal frames of the same bank before the step;
+the frame at i_e^+ where all 1024 candidates restart (`GrowingFits.reset`) is shown too.
 Sensors that trigger on one frame share a window again (the group count is printed), so the goal
 line takes the worse of those frames and of the one-group-each frames of the sensor sweep.
 Goals (issues 5, 14): bank >= 100x the lstsq refit at 1e4 history; flat within 20 % from 1e3 to 1e6;
@@ -84,14 +85,15 @@ def time_bank(bank: PoseModelBank, start: int, frames: int, rng: np.random.Gener
 
 
 def first_call_s() -> float:
-    """Seconds for a fresh bank's first frames through a trigger in this process: loading the
-    compiled kernels from numba's on-disk cache (compiling them if the cache is cold)."""
+    """Seconds for a fresh bank's first frames through a trigger and the candidates' start in this
+    process: loading the compiled kernels from numba's on-disk cache (compiling them if the cache
+    is cold)."""
     t0 = time.perf_counter()
     bank = PoseModelBank(2, N_JOINTS, CFG)
     for i in range(3 * bank.n_min):
         bank.update([68.0, 68.0], pose(i))
-    bank.update([70.0, 70.0], pose(3 * bank.n_min))
-    bank.update([70.0, 70.0], pose(3 * bank.n_min + 1))
+    for i in range(CFG.epsilon + 2):
+        bank.update([70.0, 70.0], pose(3 * bank.n_min + i))
     return time.perf_counter() - t0
 
 
@@ -210,20 +212,24 @@ def worst_case(rng: np.random.Generator, k: int, frames: int) -> dict[str, float
     st = bank.update(step + rng.normal(0, 0.01, k), pose(at))
     trigger = time.perf_counter() - t0
     triggered = int(np.count_nonzero(st.event == EVENT_TRIGGER))
-    arb, still, groups = [], k, 0
+    arb, still, groups, each, started = [], k, 0, [], -1
     # timed once the candidates grow (after epsilon) and before any score can reach gamma
     for j in range(CFG.epsilon + min(frames, CFG.gamma - 5)):
         c = step + rng.normal(0, 0.01, k)
         t0 = time.perf_counter()
         st = bank.update(c, pose(at + 1 + j))
+        each.append(time.perf_counter() - t0)
         if j >= CFG.epsilon:
-            arb.append(time.perf_counter() - t0)
+            arb.append(each[-1])
             groups = bank.fits.n_groups
+        if started < 0 and np.all(st.n_candidate > 0):  # the frame before restarted the candidates
+            started = j - 1
         still = min(still, int(np.count_nonzero(st.arbitrating)))
     return {
         "normal": float(np.median(normal)),
         "trigger": trigger,
         "arbitrating": float(np.median(arb)),
+        "restart": each[started] if started >= 0 else float("nan"),
         "triggered": triggered,
         "still": still,
         "groups": groups,
@@ -309,6 +315,7 @@ def main() -> None:
         ("normal", "normal"),
         ("trigger", "all trigger at once"),
         ("arbitrating", "all arbitrating"),
+        ("restart", "all candidates start"),
     ):
         print(f"{label:>24} {w[key] * 1e6:10.0f} {1 / w[key]:10.0f} {w[key] / w['normal']:9.2f}")
     print(f"sensors triggered on the step: {w['triggered']:.0f} of {k}; arbitrating: {w['still']:.0f}")
