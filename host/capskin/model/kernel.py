@@ -1,16 +1,22 @@
 """The pose model bank's per-frame hot path, compiled (numba): one pass per stage over all sensors.
 
 `PoseModelBank.update` with the numpy path costs ~100 small numpy calls per frame, almost all call
-overhead at a few sensors. These kernels do the same arithmetic over the bank's preallocated state:
+overhead at a few sensors. These kernels do the same arithmetic over the bank's preallocated state,
+which lives in one buffer per dtype (capskin.model.arena): `_state` takes its views (STATE_FIELDS)
+from the layout table at the start of the int64 buffer, so a call passes four buffers, not ~50
+arrays (numba's dispatch costs ~0.055 us an array, tools/bench_dispatch.py):
 
 * `evaluate`: pose scaling, Legendre-product features, predictions of both fits, the coverage
   `seen` check, eq. (11) trigger, eqs. (14)-(22) scores, the step's per-sensor fields;
 * `learn_weights`: which sensors learn this frame, and whether a group's members disagree (then
   `GrowingFits._split_mixed`, numpy, regroups them first);
 * `add`: the grouped recursive least-squares update (rank-1 update of each group's symmetric
-  inverse, one pass over its upper half), statistics, coverage counts, and the ring.
+  inverse, one pass over its upper half), statistics, coverage counts, and the ring;
+* `split_off_packed`: the trigger's frozen fits (eqs. 12-13), Cholesky eight sensors at a time;
+* `reset_packed`: the candidates' restart at i_e^+ (`GrowingFits.reset`'s arrays);
+* `refresh`: the exact re-solves of a few groups per frame.
 
-Rare transitions (trigger, kept/adopted/draw, regrouping, exact re-solves) stay in numpy. The
+The other transitions (kept/adopted/draw, regrouping) stay in numpy. The
 opt-in inputs `local_cell_rad`, `velocity_terms` and `direction_terms` are not covered: the bank
 uses its numpy path when any is on. Compiled on first call and cached on disk (`cache=True`, as
 protocol/batch.py), so a fresh process pays the compile once per machine.
@@ -245,7 +251,9 @@ def state_shapes(  # noqa: PLR0913
         "u": (nj,),
         "cc": (k,),
         "w": (k,),
-        "scratch": (4 * k + k * (p + 2) + p * (nj + 2),),  # see `evaluate`, `learn_weights`, `add`
+        # evaluate K + P + L (degree + 1) (degree + 1 <= P: every joint's powers are terms), then
+        # learn_weights 2K, then add ng (P + 2) + P with ng <= K (`_sums`, `_add_scratch`)
+        "scratch": (4 * k + k * (p + 2) + p * (nj + 2),),
         "ipar": (N_IPAR,),
         "exps": (n_poly, nj),
         "cell_w": (k, nj),
@@ -444,13 +452,13 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
                 continue
             for a in range(p_n):
                 ph[a] = phi[a] * gmask[i, a]
+            for b in range(p_n):  # u = Pinv phi_g by rows of the symmetric Pinv: each u_a sums over b
+                pb = ph[b]  # in the same order, without waiting on one chain of adds
+                for a in range(p_n):
+                    ug[i, a] += gpinv[i, b, a] * pb
             den = 1.0
             for a in range(p_n):
-                v = 0.0
-                for b in range(p_n):
-                    v += gpinv[i, a, b] * ph[b]
-                ug[i, a] = v
-                den += ph[a] * v
+                den += ph[a] * ug[i, a]
             s = wg[i] / den
             scale[i] = s
             for a in range(p_n):
