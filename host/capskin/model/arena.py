@@ -1,12 +1,12 @@
 """Flat storage for the pose model's arrays: one buffer per dtype, so a compiled kernel takes four.
 
-numba checks and unboxes every array argument on each call, about 0.1 us each
-(tools/bench_dispatch.py): the bank's per-frame kernel took ~50 arrays, 5 us of an 8 us call at
-one sensor. Here the arrays the kernels use live side by side in one float64, one int64, one bool
-and one float32 buffer, with a table of offsets and shapes at the start of the int64 one; the
-kernel takes its views from the table (`kernel._state`). Each array stays an ordinary attribute of
-its owner (a view into a buffer), so the numpy path, the state file and the tests see the same
-arrays as before.
+numba checks and unboxes every array argument on each call, about 0.055 us each
+(tools/bench_dispatch.py): the bank's per-frame kernel took 51 arguments, ~3 us a call before it
+did anything, more than its own work at one sensor. Here the arrays the kernels use live side by
+side in one float64, one int64, one bool and one float32 buffer, with a table of offsets and
+shapes at the start of the int64 one; the kernel takes its views from the table
+(`kernel._state`). Each array stays an ordinary attribute of its owner (a view into a buffer),
+so the numpy path, the state file and the tests see the same arrays as before.
 
 A view only stays the state if nothing rebinds the attribute: `Slot` makes an assignment to one
 copy into its storage instead (rebase, regrouping and `load_state` all assign whole arrays).

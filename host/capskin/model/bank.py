@@ -342,7 +342,7 @@ class PoseModelBank:
         hold_candidate: np.ndarray | None,
     ) -> ModelStep:
         """`update` by the compiled kernels (same arithmetic and decisions as the numpy path), over
-        the arena's four buffers (a call with ~50 arrays cost 5 us in numba's dispatch alone)."""
+        the arena's four buffers (with the ~50 arrays themselves, numba's dispatch took ~3 us)."""
         fits, k = self.fits, self.n_sensors
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
         fout, iout, bout = np.empty((2, k)), np.empty((5, k), np.int64), np.empty((7, k), np.bool_)
