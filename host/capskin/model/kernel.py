@@ -1,16 +1,22 @@
 """The pose model bank's per-frame hot path, compiled (numba): one pass per stage over all sensors.
 
 `PoseModelBank.update` with the numpy path costs ~100 small numpy calls per frame, almost all call
-overhead at a few sensors. These kernels do the same arithmetic over the bank's preallocated state:
+overhead at a few sensors. These kernels do the same arithmetic over the bank's preallocated state,
+which lives in one buffer per dtype (capskin.model.arena): `_state` takes its views (STATE_FIELDS)
+from the layout table at the start of the int64 buffer, so a call passes four buffers, not ~50
+arrays (numba's dispatch costs ~0.055 us an array, tools/bench_dispatch.py):
 
 * `evaluate`: pose scaling, Legendre-product features, predictions of both fits, the coverage
   `seen` check, eq. (11) trigger, eqs. (14)-(22) scores, the step's per-sensor fields;
 * `learn_weights`: which sensors learn this frame, and whether a group's members disagree (then
   `GrowingFits._split_mixed`, numpy, regroups them first);
 * `add`: the grouped recursive least-squares update (rank-1 update of each group's symmetric
-  inverse, one pass over its upper half), statistics, coverage counts, and the ring.
+  inverse, one pass over its upper half), statistics, coverage counts, and the ring;
+* `split_off_packed`: the trigger's frozen fits (eqs. 12-13), Cholesky eight sensors at a time;
+* `reset_packed`: the candidates' restart at i_e^+ (`GrowingFits.reset`'s arrays);
+* `refresh`: the exact re-solves of a few groups per frame.
 
-Rare transitions (trigger, kept/adopted/draw, regrouping, exact re-solves) stay in numpy. The
+The other transitions (kept/adopted/draw, regrouping) stay in numpy. The
 opt-in inputs `local_cell_rad`, `velocity_terms` and `direction_terms` are not covered: the bank
 uses its numpy path when any is on. Compiled on first call and cached on disk (`cache=True`, as
 protocol/batch.py), so a fresh process pays the compile once per machine.
@@ -18,49 +24,256 @@ protocol/batch.py), so a fresh process pays the compile once per machine.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
+from numba import literal_unroll
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
-# Column indices of the float and integer step outputs (one (6, K) and one (6, K) array per frame)
-F_REF, F_CAND, F_D_OLD, F_D_NEW, F_PRED_G, F_PRED_O = range(6)
-I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW, I_EVENT = range(6)
+# Rows of the step outputs: fout (2, K) floats, iout (5, K) integers, bout (7, K) flags
+F_REF, F_CAND = range(2)
+I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW = range(5)
 B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG, B_SLOW = range(7)
+# ipar: the kernels' integer parameters (PoseModelBank._ipar)
+Q_DEGREE, Q_BINS, Q_COMBO_BINS, Q_CELLS, Q_MIN_SEEN, Q_N_MIN, Q_GAMMA, Q_RISE_EVERY = range(8)
+N_IPAR = 8
+
+# The bank's state as the kernels see it (capskin.model.arena): one field per array, in this order,
+# each in the buffer of its dtype. The bank binds most to its own and its fits' attributes; phi, u,
+# cc, w, bins and cell are one frame's scratch, exps, cell_w and joint_masks copies of the basis'.
+STATE_FIELDS = (
+    ("fpar", np.float64),
+    ("tmask", np.float64),
+    ("c0_pf", np.float64),
+    ("theta_old", np.float64),
+    ("old_n", np.float64),
+    ("old_hist", np.float64),
+    ("old_gd", np.float64),
+    ("old_r", np.float64),
+    ("theta", np.float64),
+    ("n", np.float64),
+    ("hist", np.float64),
+    ("box", np.float64),
+    ("rc", np.float64),
+    ("rs", np.float64),
+    ("old_box", np.float64),
+    ("old_chol", np.float64),
+    ("gc", np.float64),
+    ("gs", np.float64),
+    ("gpinv", np.float64),
+    ("gmask", np.float64),
+    ("ring_phi", np.float64),
+    ("ring_w", np.float64),
+    ("ring_c", np.float64),
+    ("ring_wl", np.float64),
+    ("ring_x", np.float64),
+    ("phi", np.float64),
+    ("u", np.float64),
+    ("cc", np.float64),
+    ("w", np.float64),
+    ("scratch", np.float64),
+    ("ipar", np.int64),
+    ("exps", np.int64),
+    ("cell_w", np.int64),
+    ("gap", np.int64),
+    ("score_old", np.int64),
+    ("score_new", np.int64),
+    ("score_draw", np.int64),
+    ("g", np.int64),
+    ("ring_bin", np.int64),
+    ("ring_cell", np.int64),
+    ("ring_slot", np.int64),
+    ("bins", np.int64),
+    ("cell", np.int64),
+    ("iscratch", np.int64),
+    ("joint_masks", np.bool_),
+    ("has_c0", np.bool_),
+    ("split", np.bool_),
+    ("old_cells", np.float32),
+    ("cells", np.float32),
+)
+State = namedtuple("State", [name for name, _ in STATE_FIELDS])  # noqa: PYI024 - numba builds it
+N_FIELDS = len(STATE_FIELDS)
+
+
+@intrinsic
+def _borrow(typingctx, buf, off, shape):  # noqa: ANN001, ANN202
+    """buf[off : off + prod(shape)] as a C-ordered array of that shape (shape: a tuple of intp),
+    without a reference to buf's memory: a view of the arena that only lives inside one kernel call
+    (the caller holds the buffers), so taking it costs no atomic reference count. numba's reshape
+    (~25 ns) or as_strided with its counts (~17 ns) made the 47 views of the state ~0.8 us."""
+    ndim = len(shape)
+    ret = types.Array(buf.dtype, ndim, "C")
+
+    def codegen(context, builder, sig, args):  # noqa: ANN001, ANN202
+        src = make_array(sig.args[0])(context, builder, args[0])
+        dims = cgutils.unpack_tuple(builder, args[2], ndim)
+        item = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(buf.dtype)))
+        strides = [item]
+        for d in reversed(dims[1:]):
+            strides.insert(0, builder.mul(strides[0], d))
+        out = make_array(ret)(context, builder)
+        populate_array(
+            out,
+            data=builder.gep(src.data, [args[1]]),
+            shape=cgutils.pack_array(builder, dims),
+            strides=cgutils.pack_array(builder, strides),
+            itemsize=item,
+            meminfo=None,
+        )
+        return out._getvalue()
+
+    return ret(buf, off, shape), codegen
 
 
 @numba.njit(cache=True)
-def _fviews(fbuf, k, p, nj):  # noqa: ANN001, ANN202
-    """fout (6, K), phi (P), u (L), cc (K), w (K) in the float buffer (also `float_views`)."""
-    o = 6 * k
-    return (
-        fbuf[:o].reshape((6, k)),
-        fbuf[o : o + p],
-        fbuf[o + p : o + p + nj],
-        fbuf[o + p + nj : o + p + nj + k],
-        fbuf[o + p + nj + k : o + p + nj + 2 * k],
+def _v1(buf, lay, i):  # noqa: ANN001, ANN202
+    return _borrow(buf, lay[i, 0], (lay[i, 1],))
+
+
+@numba.njit(cache=True)
+def _v2(buf, lay, i):  # noqa: ANN001, ANN202
+    return _borrow(buf, lay[i, 0], (lay[i, 1], lay[i, 2]))
+
+
+@numba.njit(cache=True)
+def _v3(buf, lay, i):  # noqa: ANN001, ANN202
+    return _borrow(buf, lay[i, 0], (lay[i, 1], lay[i, 2], lay[i, 3]))
+
+
+@numba.njit(cache=True)
+def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
+    """The views of STATE_FIELDS (positions as listed there; tests check them against the arena's)."""
+    lay = _borrow(si, 0, (N_FIELDS, 4))
+    return State(
+        _v1(sf, lay, 0),
+        _v2(sf, lay, 1),
+        _v1(sf, lay, 2),
+        _v2(sf, lay, 3),
+        _v1(sf, lay, 4),
+        _v3(sf, lay, 5),
+        _v3(sf, lay, 6),
+        _v2(sf, lay, 7),
+        _v2(sf, lay, 8),
+        _v1(sf, lay, 9),
+        _v3(sf, lay, 10),
+        _v3(sf, lay, 11),
+        _v2(sf, lay, 12),
+        _v2(sf, lay, 13),
+        _v3(sf, lay, 14),
+        _v3(sf, lay, 15),
+        _v2(sf, lay, 16),
+        _v3(sf, lay, 17),
+        _v3(sf, lay, 18),
+        _v2(sf, lay, 19),
+        _v2(sf, lay, 20),
+        _v2(sf, lay, 21),
+        _v2(sf, lay, 22),
+        _v2(sf, lay, 23),
+        _v2(sf, lay, 24),
+        _v1(sf, lay, 25),
+        _v1(sf, lay, 26),
+        _v1(sf, lay, 27),
+        _v1(sf, lay, 28),
+        _v1(sf, lay, 29),
+        _v1(si, lay, 30),
+        _v2(si, lay, 31),
+        _v2(si, lay, 32),
+        _v1(si, lay, 33),
+        _v1(si, lay, 34),
+        _v1(si, lay, 35),
+        _v1(si, lay, 36),
+        _v1(si, lay, 37),
+        _v2(si, lay, 38),
+        _v2(si, lay, 39),
+        _v2(si, lay, 40),
+        _v1(si, lay, 41),
+        _v1(si, lay, 42),
+        _v1(si, lay, 43),
+        _v2(sb, lay, 44),
+        _v1(sb, lay, 45),
+        _v1(sb, lay, 46),
+        _v2(s32, lay, 47),
+        _v2(s32, lay, 48),
     )
 
 
 @numba.njit(cache=True)
-def _iviews(ibuf, k, nj):  # noqa: ANN001, ANN202
-    """iout (6, K), bins (L), cell (K) in the integer buffer."""
-    o = 6 * k
-    return ibuf[:o].reshape((6, k)), ibuf[o : o + nj], ibuf[o + nj : o + nj + k]
+def state_layout(sf, si, sb, s32):  # noqa: ANN001, ANN201
+    """(N_FIELDS, 3): each `_state` view's data address, size and ndim, for the tests that hold
+    `_state`'s positions to STATE_FIELDS and the arena's views."""
+    views = _state(sf, si, sb, s32)[:]
+    out = np.empty((N_FIELDS, 3), dtype=np.int64)
+    i = 0
+    for v in literal_unroll(views):
+        out[i, 0] = v.ctypes.data
+        out[i, 1] = v.size
+        out[i, 2] = v.ndim
+        i += 1
+    return out
 
 
-def float_views(fbuf: np.ndarray, k: int, p: int, nj: int) -> tuple[np.ndarray, ...]:
-    o = 6 * k
-    return (
-        fbuf[:o].reshape(6, k),
-        fbuf[o : o + p],
-        fbuf[o + p : o + p + nj],
-        fbuf[o + p + nj : o + p + nj + k],
-        fbuf[o + p + nj + k :],
-    )
-
-
-def int_views(ibuf: np.ndarray, k: int, nj: int) -> tuple[np.ndarray, ...]:
-    o = 6 * k
-    return ibuf[:o].reshape(6, k), ibuf[o : o + nj], ibuf[o + nj :]
+def state_shapes(  # noqa: PLR0913
+    k: int, p: int, nj: int, bins: int, n_cells: int, ring: int, nx: int, n_poly: int
+) -> dict[str, tuple[int, ...]]:
+    """The shape of every STATE_FIELDS entry for a bank of k sensors, p terms (n_poly of them the
+    pose polynomial's), nj joints."""
+    return {
+        "fpar": (5 + 4 * nj,),
+        "tmask": (k, p),
+        "c0_pf": (k,),
+        "theta_old": (k, p),
+        "old_n": (k,),
+        "old_hist": (k, nj, bins),
+        "old_gd": (k, p, p),
+        "old_r": (k, p),
+        "theta": (k, p),
+        "n": (k,),
+        "hist": (k, nj, bins),
+        "box": (2, k, nj),
+        "rc": (k, p),
+        "rs": (k, p),
+        "old_box": (2, k, nj),
+        "old_chol": (k, p, p),
+        "gc": (p, p),
+        "gs": (k, p, p),
+        "gpinv": (k, p, p),
+        "gmask": (k, p),
+        "ring_phi": (ring, p),
+        "ring_w": (ring, k),
+        "ring_c": (ring, k),
+        "ring_wl": (ring, k),
+        "ring_x": (ring, nx),
+        "phi": (p,),
+        "u": (nj,),
+        "cc": (k,),
+        "w": (k,),
+        # evaluate K + P + L (degree + 1) (degree + 1 <= P: every joint's powers are terms), then
+        # learn_weights 2K, then add ng (P + 2) + P with ng <= K (`_sums`, `_add_scratch`)
+        "scratch": (4 * k + k * (p + 2) + p * (nj + 2),),
+        "ipar": (N_IPAR,),
+        "exps": (n_poly, nj),
+        "cell_w": (k, nj),
+        "gap": (k,),
+        "score_old": (k,),
+        "score_new": (k,),
+        "score_draw": (k,),
+        "g": (k,),
+        "ring_bin": (ring, nj),
+        "ring_cell": (ring, k),
+        "ring_slot": (ring, k),
+        "bins": (nj,),
+        "cell": (k,),
+        "iscratch": (3 * nj + k * (nj + 1),),
+        "joint_masks": (k, nj),
+        "has_c0": (k,),
+        "split": (k,),
+        "old_cells": (k, n_cells),
+        "cells": (k, n_cells),
+    }
 
 
 @numba.njit(cache=True)
@@ -155,13 +368,15 @@ def _dot_in_box(u, box, k, exps, degree, tmask, theta, table):  # noqa: ANN001, 
 
 
 @numba.njit(cache=True)
-def learn_weights(valid, split, gap, learn, above, release, slow, g, w):  # noqa: ANN001, ANN201
+def learn_weights(valid, split, gap, learn, above, release, slow, g, w, sums):  # noqa: ANN001, ANN201
     """w = valid & not waiting for i_e^+ & learn & not (above & not release) & not slow, as 0/1 floats.
 
-    Returns (any sensor learns, some group has members that learn and members that do not)."""
+    Returns (any sensor learns, some group has members that learn and members that do not).
+    sums: 2K floats of scratch."""
     k_n = valid.shape[0]
-    sums = np.zeros(2 * k_n)  # per group id: members, then their summed weight (one allocation)
-    size, wsum = sums[:k_n], sums[k_n:]
+    for i in range(2 * k_n):
+        sums[i] = 0.0
+    size, wsum = sums[:k_n], sums[k_n : 2 * k_n]  # per group id: members, then their summed weight
     anyw = False
     for k in range(k_n):
         ok = valid[k] and not (split[k] and gap[k] > 0) and learn[k] and not (above[k] and not release[k])
@@ -208,8 +423,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
     ring_wl,
     ring_x,
     ring_pos,
+    scratch,
 ):
-    """GrowingFits.add for one frame without local cells; groups must be compact (`_index`).
+    """GrowingFits.add for one frame without local cells; groups must be compact (`_index`); scratch:
+    at least ng (P + 2) + P floats.
 
     Per group: u = Pinv phi_g, Pinv -= u u^T / (1 + phi_g . u) over the upper half, mirrored; per
     sensor: theta += u * (c - phi_k . theta) / (1 + phi_g . u) (recursive ridge least squares).
@@ -220,9 +437,10 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
         for a in range(p_n):
             for b in range(p_n):
                 gc[a, b] += phi[a] * phi[b]
-        scratch = np.zeros(ng * (p_n + 2) + p_n)  # wg, scale, u per group, phi_g: one allocation
-        wg, scale = scratch[:ng], scratch[ng : 2 * ng]
-        ug = scratch[2 * ng : ng * (p_n + 2)].reshape((ng, p_n))
+        for i in range(ng * (p_n + 2) + p_n):
+            scratch[i] = 0.0
+        wg, scale = scratch[:ng], scratch[ng : 2 * ng]  # then u per group, phi_g
+        ug = _borrow(scratch, 2 * ng, (ng, p_n))
         ph = scratch[ng * (p_n + 2) :]
         for k in range(k_n):
             wg[g[k]] = w[k]
@@ -234,13 +452,13 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
                 continue
             for a in range(p_n):
                 ph[a] = phi[a] * gmask[i, a]
+            for b in range(p_n):  # u = Pinv phi_g by rows of the symmetric Pinv: each u_a sums over b
+                pb = ph[b]  # in the same order, without waiting on one chain of adds
+                for a in range(p_n):
+                    ug[i, a] += gpinv[i, b, a] * pb
             den = 1.0
             for a in range(p_n):
-                v = 0.0
-                for b in range(p_n):
-                    v += gpinv[i, a, b] * ph[b]
-                ug[i, a] = v
-                den += ph[a] * v
+                den += ph[a] * ug[i, a]
             s = wg[i] / den
             scale[i] = s
             for a in range(p_n):
@@ -291,104 +509,83 @@ def add(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
 
 
 @numba.njit(cache=True)
-def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state passed flat
+def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     c,
     q,
-    fpar,
-    ipar,
-    exps,
-    tmask,
-    cell_w,
-    joint_masks,
-    c0_pf,
-    has_c0,
-    split,
-    gap,
-    score_old,
-    score_new,
-    score_draw,
-    theta_old,
-    old_n,
-    old_hist,
-    old_cells,
-    theta,
-    n,
-    hist,
-    cells,
-    box,
-    old_box,
-    old_chol,
+    sf,
+    si,
+    sb,
+    s32,
     hold_above_pf,
     use_hold_above,
     hold_candidate,
     learn,
     release,
-    g,
-    fbuf,
-    ibuf,
+    fout,
+    iout,
     bout,
+    frame,
     add_now,
     ng,
-    gc,
-    gs,
-    gpinv,
-    gmask,
-    rc,
-    ring_phi,
-    ring_w,
-    ring_c,
-    ring_bin,
-    ring_cell,
-    ring_slot,
-    ring_wl,
-    ring_x,
     ring_pos,
 ):
     """One frame's judgement for all sensors; updates c0 and the scores in place.
 
-    fpar = (c_limit_pf, beta_pf, then per joint: the grid's lo_rad and span_rad, the fit range's lo
-    and span); ipar = (degree, coverage
-    bins, combo_bins, n_cells, min_seen, n_min, gamma). Writes, laid out as `float_views` and
-    `int_views` read them (fbuf 8K + P + L floats, ibuf 7K + L integers): phi, u, cc
-    (centred learnt value), w into fbuf; bins, cell (per sensor) into ibuf; the step outputs into
-    fout, iout, bout (rows F_/I_/B_). With nothing for `_transitions` to do and no group to split
-    (and `add_now`: groups compact) the frame is learnt here too (`add`).
+    The bank's state is the arena's buffers sf, si, sb, s32 (`_state`). fpar = (c_limit_pf, beta_pf,
+    then per joint: the grid's lo_rad and span_rad, the fit range's lo and span, then leverage_max,
+    rise_band_pf, ridge); ipar = Q_*. Writes phi, u, cc (centred learnt value), w, bins and cell
+    (per sensor) into the state's scratch, the step outputs into fout, iout, bout (rows F_/I_/B_).
+    With nothing for `_transitions` to do and no group to split (and `add_now`: groups compact,
+    `ng` of them) the frame is learnt here too (`add`, ring at `ring_pos`); `frame` is the frame
+    index (rise_every).
 
     Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
     only if not), the ring's next position if learnt here, else -1), or, before touching any
     state, ring position -2 when a finite pose leaves the fit range (`leaves_fit_range`: the bank
     grows the range, then calls again).
     """
+    st = _state(sf, si, sb, s32)
+    fpar, ipar = st.fpar, st.ipar
     if leaves_fit_range(q, fpar):
         return False, False, False, False, -2
+    exps, tmask, cell_w, joint_masks = st.exps, st.tmask, st.cell_w, st.joint_masks
+    c0_pf, has_c0, split, gap = st.c0_pf, st.has_c0, st.split, st.gap
+    score_old, score_new, score_draw = st.score_old, st.score_new, st.score_draw
+    theta_old, old_n, old_hist, old_cells = st.theta_old, st.old_n, st.old_hist, st.old_cells
+    theta, n, hist, cells, box = st.theta, st.n, st.hist, st.cells, st.box
+    old_box, old_chol = st.old_box, st.old_chol
+    g, gpinv = st.g, st.gpinv
+    phi, u, cc, w, bins, cell = st.phi, st.u, st.cc, st.w, st.bins, st.cell
     k_n, nj = c.shape[0], q.shape[0]
     p_n = tmask.shape[1]
     c_limit_pf, beta_pf = fpar[0], fpar[1]
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
     leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
-    rise_skip = ipar[7] > 1 and ipar[8] % ipar[7] != 0  # a rise above the trusted fit is not learnt now
-    lev_group = np.full(gpinv.shape[0], -1.0)  # the growing fits' leverage, once per group
-    lev_y = np.empty(tmask.shape[1])
-    degree, n_bins, combo_bins, n_cells = ipar[0], ipar[1], ipar[2], ipar[3]
-    min_seen, n_min, gamma = ipar[4], ipar[5], ipar[6]
-    fout, phi, u, cc, w = _fviews(fbuf, k_n, p_n, nj)
-    iout, bins, cell = _iviews(ibuf, k_n, nj)
+    every = ipar[Q_RISE_EVERY]
+    rise_skip = every > 1 and frame % every != 0  # a rise above the trusted fit is not learnt now
+    scratch, iscratch = st.scratch, st.iscratch  # preallocated (an allocation is ~50 ns)
+    lev_group = scratch[:k_n]  # the growing fits' leverage, once per group (ids < K)
+    for i in range(k_n):
+        lev_group[i] = -1.0
+    lev_y = scratch[k_n : k_n + p_n]
+    degree, n_bins, combo_bins, n_cells = ipar[Q_DEGREE], ipar[Q_BINS], ipar[Q_COMBO_BINS], ipar[Q_CELLS]
+    min_seen, n_min, gamma = ipar[Q_MIN_SEEN], ipar[Q_N_MIN], ipar[Q_GAMMA]
     pose_ok = True
     for j in range(nj):
         if not np.isfinite(q[j]):
             pose_ok = False
-    inside = np.zeros(nj, dtype=np.bool_)
-    scratch = np.zeros(2 * nj + k_n * (nj + 1), dtype=np.int64)  # cb, step, near: one allocation
-    cb, step = scratch[:nj], scratch[nj : 2 * nj]
-    near = scratch[2 * nj :].reshape((k_n, nj + 1))
+    inside, cb, step = iscratch[:nj], iscratch[nj : 2 * nj], iscratch[2 * nj : 3 * nj]
+    for j in range(nj):
+        inside[j] = 0
+    near = _borrow(iscratch, 3 * nj, (k_n, nj + 1))
     n_near = 1
-    table = np.empty((nj, degree + 1))
+    table = _borrow(scratch, k_n + p_n, (nj, degree + 1))
     if pose_ok:
         n_near = nj + 1
         for j in range(nj):
             x = 2.0 * (q[j] - lo_rad[j]) / span_rad[j] - 1.0
-            inside[j] = abs(x) <= 1.0
+            inside[j] = 1 if abs(x) <= 1.0 else 0
             x = min(max(x, -1.0), 1.0)
             # the fit's u over its own range (basis.py), at the pose clipped to the grid
             qc = min(max(q[j], lo_rad[j]), lo_rad[j] + span_rad[j])
@@ -491,10 +688,6 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         ref = pred_o if sp else pred_g
         fout[F_REF, k] = ref
         fout[F_CAND, k] = pred_g if growing else ref
-        fout[F_D_OLD, k] = d_old
-        fout[F_D_NEW, k] = d_new
-        fout[F_PRED_G, k] = pred_g
-        fout[F_PRED_O, k] = pred_o
         bout[B_VALID, k] = valid
         bout[B_READY, k] = (old_n[k] >= n_min) if sp else ready_g
         bout[B_SEEN, k] = seen_o if sp else seen_g
@@ -507,20 +700,56 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled, the bank's state pas
         iout[I_SCORE_OLD, k] = score_old[k]
         iout[I_SCORE_NEW, k] = score_new[k]
         iout[I_SCORE_DRAW, k] = score_draw[k]
-        iout[I_EVENT, k] = 0
         won = score_old[k] > gamma or score_new[k] > gamma or score_draw[k] > gamma
         if trig or (sp and gap[k] > 0) or won:
             busy = True
     if busy:
         return pose_ok, busy, False, False, -1
-    anyw, mixed = learn_weights(bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w)
+    anyw, mixed = learn_weights(
+        bout[B_VALID], split, gap, learn, bout[B_ABOVE], release, bout[B_SLOW], g, w, _sums(st)
+    )
     if mixed or not add_now:
         return pose_ok, busy, anyw, mixed, -1
-    pos = add(
-        phi, tmask, bins, cell, cc, w, anyw, u, ng, g, gc, gs, gpinv, gmask, rc, theta, n, hist, cells, box,
-        ring_phi, ring_w, ring_c, ring_bin, ring_cell, ring_slot, ring_wl, ring_x, ring_pos,
+    return pose_ok, busy, anyw, mixed, _add_state(st, anyw, ng, ring_pos)
+
+
+@numba.njit(cache=True)
+def _add_state(s, anyw, ng, ring_pos):  # noqa: ANN001, ANN202
+    return add(
+        s.phi, s.tmask, s.bins, s.cell, s.cc, s.w, anyw, s.u, ng, s.g, s.gc, s.gs, s.gpinv, s.gmask, s.rc,
+        s.theta, s.n, s.hist, s.cells, s.box, s.ring_phi, s.ring_w, s.ring_c, s.ring_bin, s.ring_cell,
+        s.ring_slot, s.ring_wl, s.ring_x, ring_pos, s.scratch[_add_scratch(s) :],
     )  # fmt: skip
-    return pose_ok, busy, anyw, mixed, pos
+
+
+@numba.njit(cache=True)
+def _add_scratch(s):  # noqa: ANN001, ANN202
+    """Where `add`'s part of the float scratch starts (after evaluate's and learn_weights')."""
+    k_n, p_n = s.tmask.shape
+    return 3 * k_n + p_n + s.u.shape[0] * p_n
+
+
+@numba.njit(cache=True)
+def add_packed(sf, si, sb, s32, anyw, ng, ring_pos):  # noqa: ANN001, ANN201
+    """`add` over the arena's state (the frame's phi, u, cc, w, bins, cell in its scratch)."""
+    return _add_state(_state(sf, si, sb, s32), anyw, ng, ring_pos)
+
+
+@numba.njit(cache=True)
+def learn_weights_packed(sf, si, sb, s32, learn, release, bout):  # noqa: ANN001, ANN201
+    """`learn_weights` over the arena's state and this frame's flags (bout rows B_*)."""
+    s = _state(sf, si, sb, s32)
+    return learn_weights(
+        bout[B_VALID], s.split, s.gap, learn, bout[B_ABOVE], release, bout[B_SLOW], s.g, s.w, _sums(s)
+    )
+
+
+@numba.njit(cache=True)
+def _sums(s):  # noqa: ANN001, ANN202
+    """learn_weights' 2K floats of the scratch (after evaluate's)."""
+    k_n, p_n = s.tmask.shape
+    o = k_n + p_n + s.u.shape[0] * p_n
+    return s.scratch[o : o + 2 * k_n]
 
 
 @numba.njit(cache=True)
@@ -589,88 +818,191 @@ def spd_solve(a, r, low, y, out):  # noqa: ANN001, ANN201
     return True
 
 
+LANES = 8  # sensors factored side by side in `split_off_packed` (one SIMD lane each)
+
+
 @numba.njit(cache=True)
-def split_off_solve(  # noqa: ANN201, PLR0913 - compiled, GrowingFits' state passed flat
-    t,
-    g,
-    gc,
-    gs,
-    rc,
-    rs,
-    n,
-    hist,
-    cells,
-    tmask,
-    ridge,
-    ring_phi,
-    ring_w,
-    ring_c,
-    ring_bin,
-    ring_cell,
-    old_gd,
-    old_r,
-    old_n,
-    old_hist,
-    old_cells,
-    theta_old,
-    old_chol,
-):
-    """Eqs. (12)-(13) for the sensors t that trigger: the window without its last ring samples
-    (GrowingFits.split_off) becomes the frozen fit (old_*), and theta_old its exact ridge solution by
-    Cholesky (its factor kept in old_chol). Returns False if a matrix is not positive definite (the
-    caller redoes t in numpy)."""
+def _cholesky_lanes(a, low, inv_d, v):  # noqa: ANN001, ANN202
+    """For each lane b: low[:, :, b] = L with a[:, :, b] = L L^T (lower halves), inv_d = 1 / diag L.
+
+    `_cholesky`'s arithmetic in its order, lane by lane, with the lanes innermost: the small dot
+    products of one 15 x 15 factor wait on each add, LANES factors at once fill the vector unit.
+    False if a lane's matrix is not positive definite."""
+    p_n = a.shape[0]
+    for j in range(p_n):
+        for i in range(j, p_n):
+            for b in range(LANES):
+                v[b] = a[i, j, b]
+            for m in range(j):
+                for b in range(LANES):
+                    v[b] -= low[i, m, b] * low[j, m, b]
+            if i == j:
+                for b in range(LANES):
+                    if not v[b] > 0.0:
+                        return False
+                for b in range(LANES):
+                    d = np.sqrt(v[b])
+                    low[j, j, b] = d
+                    inv_d[j, b] = 1.0 / d
+            else:
+                for b in range(LANES):
+                    low[i, j, b] = v[b] * inv_d[j, b]
+    return True
+
+
+@numba.njit(cache=True)
+def _solve_lanes(low, inv_d, r, v):  # noqa: ANN001, ANN202
+    """r[:, b] <- (L L^T)^-1 r[:, b] for each lane (forward, then back substitution)."""
+    p_n = low.shape[0]
+    for i in range(p_n):  # L y = r
+        for b in range(LANES):
+            v[b] = r[i, b]
+        for m in range(i):
+            for b in range(LANES):
+                v[b] -= low[i, m, b] * r[m, b]
+        for b in range(LANES):
+            r[i, b] = v[b] * inv_d[i, b]
+    for i in range(p_n - 1, -1, -1):  # L^T x = y
+        for b in range(LANES):
+            v[b] = r[i, b]
+        for m in range(i + 1, p_n):
+            for b in range(LANES):
+                v[b] -= low[m, i, b] * r[m, b]
+        for b in range(LANES):
+            r[i, b] = v[b] * inv_d[i, b]
+
+
+@numba.njit(cache=True)
+def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0912, PLR0915
+    """Eqs. (12)-(13) for the sensors t that trigger, over the arena's state: the window without its
+    last ring samples (GrowingFits.split_off) becomes the frozen fit (old_*), theta_old its exact ridge
+    solution by Cholesky, the factor kept in old_chol (lower, zeros above: the numpy path solves
+    with it whole). The all-trigger frame of 1024 sensors is mostly this: the statistics are
+    written into the state's rows directly, and the factors and solves run LANES sensors at a time
+    (`_cholesky_lanes`). Then the splits open: the frozen fit's box is the growing fit's, split set,
+    gap = epsilon, scores 0. Returns False if a matrix is not positive definite (the caller redoes
+    t in numpy, all of it)."""
+    st = _state(sf, si, sb, s32)
+    g, gc, gs, rc, rs, n, tmask = st.g, st.gc, st.gs, st.rc, st.rs, st.n, st.tmask
+    hist, cells, ring_phi, ring_w, ring_c = st.hist, st.cells, st.ring_phi, st.ring_w, st.ring_c
+    ring_bin, ring_cell = st.ring_bin, st.ring_cell
+    old_gd, old_r, old_n, old_hist, old_cells = st.old_gd, st.old_r, st.old_n, st.old_hist, st.old_cells
+    theta_old, old_chol = st.theta_old, st.old_chol
+    ridge = st.fpar[st.fpar.shape[0] - 1]
     p_n = tmask.shape[1]
-    r_n, nj = ring_w.shape[0], hist.shape[1]
-    a = np.empty((p_n, p_n))
+    r_n, nj, nb, n_c = ring_w.shape[0], hist.shape[1], hist.shape[2], cells.shape[1]
     r = np.empty(p_n)
-    low = np.empty((p_n, p_n))
-    y = np.empty(p_n)
-    out = np.empty(p_n)
-    ring_all = np.zeros((p_n, p_n))  # the ring's sum phi phi^T at weight 1 (the pose is shared)
+    lane_a = np.empty((p_n, p_n, LANES))
+    lane_low = np.zeros((p_n, p_n, LANES))
+    lane_r = np.empty((p_n, LANES))
+    inv_d = np.empty((p_n, LANES))
+    v = np.empty(LANES)
+    base = np.zeros((p_n, p_n))  # gc less the ring's sum phi phi^T at weight 1 (the pose is shared)
     for m in range(r_n):
         for i in range(p_n):
-            for j in range(i + 1):
-                ring_all[i, j] += ring_phi[m, i] * ring_phi[m, j]
-    for k in t:
-        gi = g[k]
-        for i in range(p_n):  # lower half; mirrored into old_gd below
-            for j in range(i + 1):
-                a[i, j] = gc[i, j] - gs[gi, i, j] - ring_all[i, j]
-        for i in range(p_n):
-            r[i] = rc[k, i] - rs[k, i]
-        nk = n[k]
-        old_hist[k] = hist[k]
-        old_cells[k] = cells[k]
-        for m in range(r_n):
-            wm = ring_w[m, k]
-            if wm != 1.0:  # this sample entered with another weight (0: not learnt)
-                back = 1.0 - wm
-                for i in range(p_n):
-                    bi = back * ring_phi[m, i]
-                    for j in range(i + 1):
-                        a[i, j] += bi * ring_phi[m, j]
-            if wm == 0.0:
-                continue
-            wc = wm * ring_c[m, k]
-            for i in range(p_n):
-                r[i] -= wc * ring_phi[m, i] * tmask[k, i]
-            nk -= wm
+            for j in range(p_n):
+                base[i, j] -= ring_phi[m, i] * ring_phi[m, j]
+    for i in range(p_n):
+        for j in range(p_n):
+            base[i, j] += gc[i, j]
+    for start in range(0, t.shape[0], LANES):
+        used = min(LANES, t.shape[0] - start)
+        for lane in range(used):
+            k = t[start + lane]
+            gsk, a = gs[g[k]], old_gd[k]
+            for i in range(p_n):  # whole rows, into old_gd (contiguous)
+                for j in range(p_n):
+                    a[i, j] = base[i, j] - gsk[i, j]
+                r[i] = rc[k, i] - rs[k, i]
+            nk = n[k]
             for j in range(nj):
-                old_hist[k, j, ring_bin[m, j]] -= wm
-            old_cells[k, ring_cell[m, k]] -= wm
-        for i in range(p_n):
-            for j in range(i + 1):
-                old_gd[k, i, j] = a[i, j]
-                old_gd[k, j, i] = a[i, j]
-                a[i, j] *= tmask[k, i] * tmask[k, j]
-            a[i, i] += ridge
-        old_r[k] = r
-        old_n[k] = nk
-        if not spd_solve(a, r, low, y, out):
+                for b in range(nb):
+                    old_hist[k, j, b] = hist[k, j, b]
+            for b in range(n_c):
+                old_cells[k, b] = cells[k, b]
+            for m in range(r_n):
+                wm = ring_w[m, k]
+                if wm != 1.0:  # this sample entered with another weight (0: not learnt)
+                    back = 1.0 - wm
+                    for i in range(p_n):
+                        bi = back * ring_phi[m, i]
+                        for j in range(p_n):
+                            a[i, j] += bi * ring_phi[m, j]
+                if wm == 0.0:
+                    continue
+                wc = wm * ring_c[m, k]
+                for i in range(p_n):
+                    r[i] -= wc * ring_phi[m, i] * tmask[k, i]
+                nk -= wm
+                for j in range(nj):
+                    old_hist[k, j, ring_bin[m, j]] -= wm
+                old_cells[k, ring_cell[m, k]] -= wm
+            for i in range(p_n):
+                ti = tmask[k, i]
+                for j in range(i + 1):
+                    lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
+                lane_a[i, i, lane] += ridge
+                old_r[k, i] = r[i]
+                lane_r[i, lane] = r[i]
+            old_n[k] = nk
+        for lane in range(used, LANES):  # idle lanes: the identity
+            for i in range(p_n):
+                for j in range(i + 1):
+                    lane_a[i, j, lane] = 1.0 if i == j else 0.0
+                lane_r[i, lane] = 0.0
+        if not _cholesky_lanes(lane_a, lane_low, inv_d, v):
             return False
-        theta_old[k] = out
-        old_chol[k] = low  # the frozen fit's factor, for its leverage
+        _solve_lanes(lane_low, inv_d, lane_r, v)
+        for lane in range(used):
+            k = t[start + lane]
+            for i in range(p_n):
+                theta_old[k, i] = lane_r[i, lane]
+                for j in range(i + 1):
+                    old_chol[k, i, j] = lane_low[i, j, lane]
+                for j in range(i + 1, p_n):
+                    old_chol[k, i, j] = 0.0
+    box, old_box = st.box, st.old_box
+    for k in t:
+        for j in range(box.shape[2]):
+            old_box[0, k, j] = box[0, k, j]
+            old_box[1, k, j] = box[1, k, j]
+        st.split[k] = True
+        st.gap[k] = epsilon
+        st.score_old[k] = 0
+        st.score_new[k] = 0
+        st.score_draw[k] = 0
     return True
+
+
+@numba.njit(cache=True)
+def reset_packed(idx, new, sf, si, sb, s32):  # noqa: ANN001, ANN201
+    """GrowingFits.reset's arrays over the arena's state (without local cells): the sensors idx
+    start empty fits in the groups `new` (their ids after `_regroup`)."""
+    st = _state(sf, si, sb, s32)
+    gc, gs, gpinv, rc, rs, theta, n, hist, cells, box = (
+        st.gc, st.gs, st.gpinv, st.rc, st.rs, st.theta, st.n, st.hist, st.cells, st.box
+    )  # fmt: skip
+    ring_w, ring_wl = st.ring_w, st.ring_wl
+    p_n = gc.shape[0]
+    inv_ridge = 1.0 / st.fpar[st.fpar.shape[0] - 1]
+    for gi in new:
+        for i in range(p_n):
+            for j in range(p_n):
+                gs[gi, i, j] = gc[i, j]
+                gpinv[gi, i, j] = inv_ridge if i == j else 0.0
+    for k in idx:
+        for i in range(p_n):
+            rs[k, i] = rc[k, i]
+            theta[k, i] = 0.0
+        n[k] = 0.0
+        hist[k] = 0.0
+        cells[k] = 0.0
+        for j in range(box.shape[2]):
+            box[0, k, j] = np.inf
+            box[1, k, j] = -np.inf
+        for m in range(ring_w.shape[0]):
+            ring_w[m, k] = 0.0
+            ring_wl[m, k] = 0.0
 
 
 @numba.njit(cache=True)
