@@ -20,7 +20,7 @@ from capskin.link.session import DeviceMessage, LinkEvent
 from capskin.model.store import MODEL_STATE_METADATA
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
-from capskin.pipeline.decisions import FusedJson, decision_record, fused_sensors
+from capskin.pipeline.decisions import FusedRecords, decision_record, fused_sensors
 from capskin.pipeline.live import BAD_FRAME, Pipeline
 from capskin.protocol import ProtocolError, decode
 from capskin.record import schemas
@@ -31,7 +31,7 @@ from capskin.record.mcap_writer import Recorder
 log = logging.getLogger(__name__)
 # Hands one decision to the caller (stdout in the CLI); False = its reader is gone, stop.
 Emit = Callable[[dict[str, Any]], bool]
-# The same as JSON text (pipeline.decisions.FusedJson: CSV and bag replay write it from the arrays)
+# The same as JSON text (pipeline.decisions.FusedRecords.text: CSV and bag replay write it from the arrays)
 EmitLine = Callable[[str], bool]
 
 
@@ -262,7 +262,7 @@ def replay_rows(
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     names = [s.name for s in sensors]
-    encode = FusedJson(names) if emit_line is not None else None
+    encode = FusedRecords(names).text if emit_line is not None else None
     ended = False
     n_rows = 0
     try:

@@ -93,7 +93,7 @@ class JsonLines:
         return self.write_line(json.dumps(msg, separators=(",", ":"), allow_nan=False))
 
     def write_line(self, text: str) -> bool:
-        """One object already in JSON text (e.g. pipeline.decisions.FusedJson's)."""
+        """One object already in JSON text (e.g. pipeline.decisions.FusedRecords.text)."""
         if self.ended:
             return False
         try:

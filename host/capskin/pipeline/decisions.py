@@ -151,78 +151,6 @@ def decision_record(
 _JSON_BOOL = ("false", "true")
 
 
-def _json_number(v: float) -> str:
-    """A finite float as json.dumps writes it (float.__repr__), anything else null (finite_list)."""
-    return float.__repr__(v) if v - v == 0 else "null"
-
-
-class FusedJson:
-    """`decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=, joints_stale=)` as
-    the JSON text json.dumps(separators=(",", ":"), allow_nan=False) writes for it, straight from the
-    arrays: no per-sensor dicts, a few list conversions and one format per sensor (replay writes one
-    line per row; tests/host/pipeline/test_decision_json.py checks the text is the same)."""
-
-    def __init__(self, names: Sequence[str]) -> None:
-        self._keys = [json.dumps(n) for n in names]
-        self._strings: dict[str, str] = {}
-
-    def _string(self, text: str) -> str:
-        got = self._strings.get(text)
-        if got is None:
-            got = self._strings[text] = json.dumps(text)
-        return got
-
-    def __call__(
-        self,
-        t_s: float,
-        c_pf: Any,
-        d: Decisions,
-        flags: np.ndarray | None = None,
-        *,
-        board: str | None = None,
-        seq: int | None = None,
-        joints_stale: bool | None = None,
-    ) -> str:
-        c = np.asarray(c_pf, dtype=float)
-        prox = np.asarray(d.proximity, dtype=float)
-        if not (math.isfinite(t_s) and np.isfinite(prox).all()):
-            raise ValueError("Out of range float values are not JSON compliant")  # as json.dumps says
-        t = float.__repr__(t_s) if isinstance(t_s, float) else json.dumps(t_s)
-        degraded = (np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist()
-        columns = [
-            self._keys,
-            c.tolist(),
-            np.asarray(d.base_pf, dtype=float).tolist(),
-            prox.tolist(),
-            np.asarray(d.contact, dtype=bool).tolist(),
-            [self._string(m) for m in d.mode],
-            degraded,
-            np.asarray(d.disagree, dtype=bool).tolist(),
-        ]
-        tf, num = _JSON_BOOL, _json_number
-        if flags is None:
-            sensors = ",".join(
-                f'{key}:{{"c":{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},'
-                f'"contact":{tf[ct]},"mode":{mode},"degraded":{tf[dg]},"disagree":{tf[ds]}}}'
-                for key, cv, bv, pv, ct, mode, dg, ds in zip(*columns, strict=True)
-            )
-        else:
-            columns += [flags.tolist(), ((flags & MOVING) != 0).tolist()]
-            sensors = ",".join(
-                f'{key}:{{"c":{num(cv)},"base":{num(bv)},"proximity":{float.__repr__(pv)},'
-                f'"contact":{tf[ct]},"mode":{mode},"degraded":{tf[dg]},"flags":{int.__repr__(fl)},'
-                f'"device_moving":{tf[mv]},"disagree":{tf[ds]}}}'
-                for key, cv, bv, pv, ct, mode, dg, ds, fl, mv in zip(*columns, strict=True)
-            )
-        head = f'{{"timestamp":{t},"t":{t}'
-        if board is not None:
-            head += f',"board":{self._string(board)}'
-        if seq is not None:
-            head += f',"seq":{int.__repr__(seq)}'
-        tail = "}" if joints_stale is None else f',"joints_stale":{tf[bool(joints_stale)]}}}'
-        return f'{head},"sensors":{{{sensors}}}{tail}'
-
-
 class FusedRecords:
     """The live pipeline's decision record for a frame decided by Fusion, and its JSON text, from the
     same columns: `decision_record(t_s, fused_sensors(names, c_pf, d, flags), board=, seq=,
@@ -258,18 +186,8 @@ class FusedRecords:
         text: bool = True,
     ) -> tuple[dict[str, Any], str | None]:
         """(the record, its JSON text); `text=False`: no output takes text, None for it."""
-        isfinite = math.isfinite
-        c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
-        base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
-        prox = _values(d.proximity, _FLOAT)
-        contact = _values(d.contact, _BOOL)
-        mode = d.mode
-        degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
-        disagree = _values(d.disagree, _BOOL)
-        names = self.names
-        columns = (names, c, base, prox, contact, mode, degraded, disagree)
-        fl = moving = None
-        if flags is None:
+        columns, fl, moving = self._columns(c_pf, d, flags)
+        if fl is None or moving is None:
             sensors = {
                 n: {
                     "c": cv,
@@ -283,8 +201,6 @@ class FusedRecords:
                 for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
             }
         else:
-            fl = flags.tolist()
-            moving = [(f & MOVING) != 0 for f in fl]
             sensors = {
                 n: {
                     "c": cv,
@@ -301,6 +217,44 @@ class FusedRecords:
             }
         msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
         return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale) if text else None
+
+    def text(
+        self,
+        t_s: float,
+        c_pf: Any,
+        d: Decisions,
+        flags: np.ndarray | None = None,
+        *,
+        board: str | None = None,
+        seq: int | None = None,
+        joints_stale: bool | None = None,
+    ) -> str:
+        """The record's JSON text alone, without the dict (replay writes one line per row). Where
+        `_text` cannot write it, json.dumps of the record, which refuses what json.dumps refuses."""
+        columns, fl, moving = self._columns(c_pf, d, flags)
+        got = self._text(t_s, columns, fl, moving, board, seq, joints_stale)
+        if got is not None:
+            return got
+        msg, _ = self(t_s, c_pf, d, flags, board=board, seq=seq, joints_stale=joints_stale, text=False)
+        return json.dumps(msg, separators=(",", ":"), allow_nan=False)
+
+    def _columns(
+        self, c_pf: Any, d: Decisions, flags: np.ndarray | None
+    ) -> tuple[tuple[list[Any], ...], list[int] | None, list[bool] | None]:
+        """The record's per-sensor values as Python lists (names, c, base, proximity, contact,
+        mode, degraded, disagree), and the device flags and their MOVING bit when given."""
+        isfinite = math.isfinite
+        c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
+        base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
+        prox = _values(d.proximity, _FLOAT)
+        contact = _values(d.contact, _BOOL)
+        degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
+        disagree = _values(d.disagree, _BOOL)
+        columns = (self.names, c, base, prox, contact, d.mode, degraded, disagree)
+        if flags is None:
+            return columns, None, None
+        fl = flags.tolist()
+        return columns, fl, [(f & MOVING) != 0 for f in fl]
 
     def _text(
         self,

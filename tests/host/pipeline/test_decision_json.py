@@ -1,5 +1,5 @@
-"""The decision record's JSON text written from the arrays (FusedJson, FusedRecords) and the joint
-record's (JointsJson) is the text json.dumps writes for the dict."""
+"""The decision record's JSON text written from the arrays (FusedRecords: the text alone, and with
+the dict) and the joint record's (JointsJson) is the text json.dumps writes for the dict."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from capskin.pipeline.decisions import FusedJson, FusedRecords, decision_record, fused_sensors
+from capskin.pipeline.decisions import FusedRecords, decision_record, fused_sensors
 from capskin.pipeline.json_text import JointsJson
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -49,7 +49,7 @@ def test_the_text_is_json_dumps_of_the_record(frame):
         return  # a record keys sensors by name: names are unique in every config
     record = decision_record(t, fused_sensors(sensor_names, c, d, flags), **extra)
     want = json.dumps(record, separators=(",", ":"), allow_nan=False)
-    assert FusedJson(sensor_names)(t, c, d, flags, **extra) == want
+    assert FusedRecords(sensor_names).text(t, c, d, flags, **extra) == want
 
 
 def test_a_value_json_cannot_write_is_refused_as_json_dumps_does():
@@ -64,7 +64,7 @@ def test_a_value_json_cannot_write_is_refused_as_json_dumps_does():
     with pytest.raises(ValueError, match="not JSON compliant"):
         json.dumps(decision_record(0.0, fused_sensors(["a"], [1.0], d)), allow_nan=False)
     with pytest.raises(ValueError, match="not JSON compliant"):
-        FusedJson(["a"])(0.0, [1.0], d)
+        FusedRecords(["a"]).text(0.0, [1.0], d)
 
 
 @settings(max_examples=300, deadline=None)
