@@ -46,18 +46,34 @@ def fused_sensors(
     """Sensors decided by Fusion (device standstill result + pose model); `flags` the device's bits
     when it sent them (live and MCAP replay; a CSV row has none). One dict literal per sensor from
     whole columns (the keys in the schema's order)."""
-    c = np.asarray(c_pf, dtype=float)
-    columns = (
-        names,
-        finite_list(c),
-        finite_list(d.base_pf),
-        np.asarray(d.proximity, dtype=float).tolist(),
-        np.asarray(d.contact, dtype=bool).tolist(),
-        d.mode,
-        (np.asarray(d.degraded, dtype=bool) | ~np.isfinite(c)).tolist(),  # no capacitance: not clear
-        np.asarray(d.disagree, dtype=bool).tolist(),
-    )
+    return _fused_dicts(*_fused_columns(names, c_pf, d, flags))
+
+
+def _fused_columns(
+    names: Sequence[str], c_pf: Any, d: Decisions, flags: np.ndarray | None
+) -> tuple[tuple[Sequence[Any], ...], list[int] | None, list[bool] | None]:
+    """A fused record's per-sensor values as Python lists (names, c, base, proximity, contact,
+    mode, degraded, disagree; no capacitance is degraded: not clear), and the device flags and
+    their MOVING bit when given."""
+    isfinite = math.isfinite
+    c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
+    base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
+    prox = _values(d.proximity, _FLOAT)
+    contact = _values(d.contact, _BOOL)
+    degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
+    disagree = _values(d.disagree, _BOOL)
+    columns = (names, c, base, prox, contact, d.mode, degraded, disagree)
     if flags is None:
+        return columns, None, None
+    fl = flags.tolist()
+    return columns, fl, [(f & MOVING) != 0 for f in fl]
+
+
+def _fused_dicts(
+    columns: tuple[Sequence[Any], ...], fl: list[int] | None, moving: list[bool] | None
+) -> dict[str, dict[str, Any]]:
+    """The per-sensor dicts of `_fused_columns`' values, keys in the schema's order."""
+    if fl is None or moving is None:
         return {
             n: {
                 "c": cv,
@@ -70,7 +86,6 @@ def fused_sensors(
             }
             for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
         }
-    moving = ((flags & MOVING) != 0).tolist()
     return {
         n: {
             "c": cv,
@@ -79,11 +94,11 @@ def fused_sensors(
             "contact": ct,
             "mode": m,
             "degraded": dg,
-            "flags": fl,
+            "flags": f,
             "device_moving": mv,
             "disagree": ds,
         }
-        for n, cv, bv, pv, ct, m, dg, ds, fl, mv in zip(*columns, flags.tolist(), moving, strict=True)
+        for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
     }
 
 
@@ -186,35 +201,8 @@ class FusedRecords:
         text: bool = True,
     ) -> tuple[dict[str, Any], str | None]:
         """(the record, its JSON text); `text=False`: no output takes text, None for it."""
-        columns, fl, moving = self._columns(c_pf, d, flags)
-        if fl is None or moving is None:
-            sensors = {
-                n: {
-                    "c": cv,
-                    "base": bv,
-                    "proximity": pv,
-                    "contact": ct,
-                    "mode": m,
-                    "degraded": dg,
-                    "disagree": ds,
-                }
-                for n, cv, bv, pv, ct, m, dg, ds in zip(*columns, strict=True)
-            }
-        else:
-            sensors = {
-                n: {
-                    "c": cv,
-                    "base": bv,
-                    "proximity": pv,
-                    "contact": ct,
-                    "mode": m,
-                    "degraded": dg,
-                    "flags": f,
-                    "device_moving": mv,
-                    "disagree": ds,
-                }
-                for n, cv, bv, pv, ct, m, dg, ds, f, mv in zip(*columns, fl, moving, strict=True)
-            }
+        columns, fl, moving = _fused_columns(self.names, c_pf, d, flags)
+        sensors = _fused_dicts(columns, fl, moving)
         msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
         return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale) if text else None
 
@@ -231,30 +219,12 @@ class FusedRecords:
     ) -> str:
         """The record's JSON text alone, without the dict (replay writes one line per row). Where
         `_text` cannot write it, json.dumps of the record, which refuses what json.dumps refuses."""
-        columns, fl, moving = self._columns(c_pf, d, flags)
+        columns, fl, moving = _fused_columns(self.names, c_pf, d, flags)
         got = self._text(t_s, columns, fl, moving, board, seq, joints_stale)
         if got is not None:
             return got
         msg, _ = self(t_s, c_pf, d, flags, board=board, seq=seq, joints_stale=joints_stale, text=False)
         return json.dumps(msg, separators=(",", ":"), allow_nan=False)
-
-    def _columns(
-        self, c_pf: Any, d: Decisions, flags: np.ndarray | None
-    ) -> tuple[tuple[list[Any], ...], list[int] | None, list[bool] | None]:
-        """The record's per-sensor values as Python lists (names, c, base, proximity, contact,
-        mode, degraded, disagree), and the device flags and their MOVING bit when given."""
-        isfinite = math.isfinite
-        c = [v if isfinite(v) else None for v in _values(c_pf, _FLOAT)]
-        base = [v if isfinite(v) else None for v in _values(d.base_pf, _FLOAT)]
-        prox = _values(d.proximity, _FLOAT)
-        contact = _values(d.contact, _BOOL)
-        degraded = [g or v is None for g, v in zip(_values(d.degraded, _BOOL), c, strict=True)]
-        disagree = _values(d.disagree, _BOOL)
-        columns = (self.names, c, base, prox, contact, d.mode, degraded, disagree)
-        if flags is None:
-            return columns, None, None
-        fl = flags.tolist()
-        return columns, fl, [(f & MOVING) != 0 for f in fl]
 
     def _text(
         self,
