@@ -2,14 +2,34 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
 from capskin.link.session import DeviceMessage
 from capskin.pipeline.live import Pipeline
-from capskin.protocol import Sample, encode
+from capskin.protocol import ChannelConfig, Hello, Sample, encode, pf_to_counts
 
 from support.fake_board import FakeBoard
+
+CH = ChannelConfig("e", 18000, 33000, 40_000_000, 2)
+
+
+def one_joint_hello(k: int) -> tuple[Hello, tuple[int, ...]]:
+    """A board's hello with k channels e0..e(k-1) like CH and one joint, and base counts of 20 pF
+    plus 10 fF per channel (the recording tests' streams)."""
+    hello = Hello(
+        "0.1.0",
+        "t",
+        0x5449,
+        0x3055,
+        tuple(dataclasses.replace(CH, name=f"e{i}") for i in range(k)),
+        10_000,
+        {},
+        8192,
+        n_joints=1,
+    )
+    return hello, tuple(pf_to_counts(20.0 + 0.01 * i, CH) for i in range(k))
 
 
 def feed_fake_board(

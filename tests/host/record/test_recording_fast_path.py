@@ -17,15 +17,15 @@ from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.streams import JsonlSink
 from capskin.pipeline.live import Pipeline
-from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
+from capskin.protocol import Deframer, Flag, Sample, decode, encode_frame, pf_to_counts
 from capskin.record import mcap_writer
 from capskin.record.mcap_reader import read_recording
 from capskin.record.mcap_writer import Recorder
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType, Writer
+from support.fake_frames import CH, one_joint_hello
 
-CH = ChannelConfig("e", 18000, 33000, 40_000_000, 2)
 FLAGS = [
     int(Flag.BASE_VALID),
     int(Flag.BASE_VALID | Flag.MOVING),
@@ -61,18 +61,7 @@ class Ticks:
 def streams(draw):
     k = draw(st.integers(1, 5))
     n = draw(st.integers(1, 60))
-    hello = Hello(
-        "0.1.0",
-        "t",
-        0x5449,
-        0x3055,
-        tuple(dataclasses.replace(CH, name=f"e{i}") for i in range(k)),
-        10_000,
-        {},
-        8192,
-        n_joints=1,
-    )
-    base = tuple(pf_to_counts(20.0 + 0.01 * i, CH) for i in range(k))
+    hello, base = one_joint_hello(k)
     frames, t_ns, t_us = [(hello, 10**12)], 10**12, 0
     for s in range(n):
         gap = draw(st.sampled_from([10**7] * 8 + [3 * 10**8]))  # now and then the joints go stale

@@ -11,26 +11,14 @@ from capskin.joints.sources import JointInput
 from capskin.link.session import DeviceMessage
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.pipeline.live import Pipeline
-from capskin.protocol import ChannelConfig, Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
+from capskin.protocol import Deframer, Flag, Hello, Sample, decode, encode_frame, pf_to_counts
 from capskin.protocol.batch import BatchDecoder, SampleBlock
 from capskin.record.mcap_writer import Recorder
-
-CH = ChannelConfig("e", 18000, 33000, 40_000_000, 2)
+from support.fake_frames import CH, one_joint_hello
 
 
 def _stream(k: int, n: int) -> tuple[Hello, bytes]:
-    hello = Hello(
-        "0.1.0",
-        "t",
-        0x5449,
-        0x3055,
-        tuple(dataclasses.replace(CH, name=f"e{i}") for i in range(k)),
-        10_000,
-        {},
-        8192,
-        n_joints=1,
-    )
-    base = tuple(pf_to_counts(20.0 + 0.01 * i, CH) for i in range(k))
+    hello, base = one_joint_hello(k)
     out = bytearray(encode_frame(hello))
     for s in range(n):
         angle = 0.8 * math.sin(0.05 * s)
