@@ -97,14 +97,15 @@ def records(path: Path) -> list[dict]:
     return [json.loads(x) for x in lines[:-1] + ([lines[-1]] if lines and lines[-1].endswith("}") else [])]
 
 
-def wait_for(cond, what: str, timeout_s: float = WAIT_S):
+def wait_for(cond, what: str, timeout_s: float = WAIT_S, detail=None):
+    """cond() until it holds; `detail()` says what was there instead when it times out."""
     end_t = time.monotonic() + timeout_s
     while time.monotonic() < end_t:
         got = cond()
         if got:
             return got
         time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
+    raise AssertionError(f"timed out waiting for {what}" + (f" ({detail()})" if detail else ""))
 
 
 class DaemonLines:
@@ -245,7 +246,14 @@ def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
     d = daemon(cfg)
     late = None
     try:
-        wait_for(lambda: count(d.lines, lambda m: not m["joints_stale"]) >= 100, "fresh joints (bridge)")
+        wait_for(
+            lambda: count(d.lines, lambda m: not m["joints_stale"]) >= 100,
+            "fresh joints (bridge)",
+            detail=lambda: (
+                f"{len(d.lines)} decisions, {count(d.lines, lambda m: not m['joints_stale'])} "
+                f"with fresh joints, {d.unknown} unknown records"
+            ),
+        )
         joined_after = d.lines[-1]["seq"]
         late = peer("subscribe", "--connect", f"tcp/127.0.0.1:{p_daemon}", "--layout", "bridge",
                     "--key", "capskin/*/*/decisions", "--out", str(late_out))  # fmt: skip
