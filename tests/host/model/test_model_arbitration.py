@@ -7,7 +7,7 @@ import pytest
 from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.bank import EVENT_ADOPTED, EVENT_DRAW, EVENT_KEPT, EVENT_TRIGGER
 from capskin.model.paper_direct import DirectPaperModel
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 CFG = ModelConfig()  # Table I: beta 0.5 pF, gamma 50, epsilon 10, degree 4
@@ -34,6 +34,11 @@ def learnt_bank(angles, c, cfg=CFG):
     offset=st.floats(0.8, 3.0),
     duration=st.integers(CFG.epsilon + 5, CFG.epsilon + CFG.gamma // 2),
     seed=st.integers(0, 2**16),
+)
+@example(phase=2.875, offset=0.8125, duration=23, seed=2).xfail(
+    raises=AssertionError,
+    reason="known shortfall: the candidate that learnt 13 samples of the object races the old fit "
+    "once it is gone and is adopted (events at 900, 1011, 1059, 1123; README, known failures)",
 )
 def test_temporary_object_keeps_old_model(phase, offset, duration, seed):
     """Objects gone within eps + 4 samples race two good fits (a local candidate can win); see report."""

@@ -11,7 +11,7 @@ import math
 import numpy as np
 from capskin.model import ModelConfig, PoseModelBank
 from capskin.model.basis import affine_legendre, exponents, legendre_table
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 NO_TRIGGER = dict(beta_pf=1e9, rise_band_pf=0.0)  # one window: every sample (the fit itself, no rise rule)
@@ -27,8 +27,12 @@ def pose_curves(draw):
     """A smooth pose curve: 1-3 bumps of width 0.1-1 rad and amplitude up to 3 pF, swings from
     +-0.05 rad to +-pi centred anywhere in -pi..pi, 1-3 joints, noise 0.01-0.05 pF, one sweep (a
     Lissajous path: each joint a whole number of periods)."""
-    n_joints = draw(st.integers(1, 3))
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    return _curve(draw(st.integers(1, 3)), draw(st.integers(0, 2**32 - 1)))
+
+
+def _curve(n_joints: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`pose_curves`' draw for these joints and this seed: poses, truth, readings."""
+    rng = np.random.default_rng(seed)
     half = np.exp(rng.uniform(math.log(0.05), math.log(math.pi), n_joints))
     centre = rng.uniform(-math.pi + half, math.pi - half)
     bumps = [
@@ -61,6 +65,11 @@ def bank_fit(bank: PoseModelBank, q: np.ndarray) -> np.ndarray:
 
 @settings(max_examples=40, deadline=None)
 @given(pose_curves())
+@example(curve=_curve(3, 27134)).xfail(
+    raises=AssertionError,
+    reason="known shortfall: three joints, one swinging +-0.2 rad; the ridge (1e-2) biases this fit "
+    "8.8 % above lstsq (1e-3 would pass it but misses contacts on 8 moving seeds, README)",
+)
 def test_fit_without_a_range_hint_is_within_5_percent_of_least_squares(curve):
     q, truth, c = curve
     bank = PoseModelBank(1, q.shape[1], ModelConfig(**NO_TRIGGER))
