@@ -308,8 +308,8 @@ class Fusion:
             )
         has_device = device is not None
         moving, settled = compiled.before_bank(
-            t, q, self._fpar, self._ipar, self._motion_state, self._prev_q, has_device, contact_d,
-            prox_d, self._contact.state, self._learning, self._held_run, self._knew_pose, self._learn,
+            t, q, c, self._last_base, self._fpar, self._ipar, self._motion_state, self._prev_q,
+            has_device, contact_d, prox_d, self._contact.state, self._held_run, self._knew_pose, self._learn,
             self._release, self._hold,
         )  # fmt: skip
         ms = self.bank.update(
@@ -371,9 +371,17 @@ class Fusion:
         # environment (the paper's assumption made safe); one that stays gamma samples is the
         # environment after all (as the arbitration would adopt it, eqs. 18-22) and is learnt.
         mcfg = self.bank.config
-        # ... except a contact: a hand resting on the link is never learnt as the environment
+        # ... except a contact: a hand resting on the link is never learnt as the environment, by any
+        # fit. Where the fit in charge knew the pose the arbitration waits (hold_candidate below), and
+        # the candidate does not take the touch in either, nor a sample above c_touch of last frame's
+        # reference before the debounce reports it: a candidate that had learnt a touch was adopted
+        # after it and read it into the reference (docs/scores.md, "a contact learnt by no fit")
         release = (self._held_run >= mcfg.gamma) & ~self._contact.state
-        learn = learn & ~(self._contact.state & self._learning & ~release)
+        touched = np.zeros(k, dtype=bool)
+        if c.shape == (k,):  # (else the bank raises, naming the shape)
+            with np.errstate(invalid="ignore"):
+                touched = self._knew_pose & (c > self._last_base + self._contact.touch_pf)
+        learn = learn & ~self._contact.state & ~touched
         # a contact (last frame's, on the reference in use) where the fit in charge knows the pose is
         # never scored into a new environment fit; where it does not ("learning": an extrapolating
         # fit may read as contact) the arbitration goes on, or a wrong fit would hold a false contact

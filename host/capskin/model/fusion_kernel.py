@@ -92,6 +92,8 @@ def _debounce(run, state, i, c, base, usable, touch, clear, debounce):  # noqa: 
 def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
     t_s,
     q,
+    c,
+    last_base,
     fpar,
     ipar,
     motion,
@@ -100,7 +102,6 @@ def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
     dev_contact,
     dev_prox,
     contact_state,
-    learning,
     held_run,
     knew_pose,
     learn,
@@ -138,7 +139,10 @@ def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
         if not moving:  # do not learn what the device sees as an object (cf. its freeze)
             ok = learn_still and not (has_device and (dev_contact[i] or dev_prox[i] > 0))
         free = held_run[i] >= gamma and not contact_state[i]
-        learn[i] = ok and not (contact_state[i] and learning[i] and not free)
+        # a contact, or a sample above c_touch of last frame's reference where the fit knew the pose,
+        # is learnt by no fit (fusion.py)
+        touched = knew_pose[i] and c[i] > last_base[i] + fpar[P_TOUCH]
+        learn[i] = ok and not contact_state[i] and not touched
         release[i] = free
         hold[i] = contact_state[i] and knew_pose[i]
     return moving, settled

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from capskin.model import FusionConfig, ModelConfig
 from capskin.model.fusion import MODE_LEARNING, MODE_MOVING, MODE_STILL, DeviceResult, Fusion, MotionDetector
 from capskin.pipeline.offline import OfflinePipeline
@@ -325,3 +326,31 @@ def test_learning_floor_keeps_a_slow_rise_from_reading_as_contact_and_still_sees
     touch = (t >= 8) & (t < 11)
     assert contact[touch].mean() > 0.95  # the step is seen, and held while it lasts
     assert not contact[t > 11.5].any()
+
+
+@pytest.mark.parametrize("fusion_kernel", ["compiled", "numpy"])
+def test_a_touch_during_the_arbitration_is_learnt_by_no_fit(fusion_kernel):
+    """The environment steps up 0.8 pF (above beta, below touch) while the arm moves, so a candidate
+    grows; a 1 s touch comes while it does. The candidate must not take the touch in: one that had
+    learnt it was adopted after the touch and read it into the reference (moving family seed 93,
+    a missed contact against a fit 1.3 pF too high)."""
+    fusion = Fusion(1, 1, fusion_kernel=fusion_kernel)
+    t = np.arange(0, 32, PERIOD_S)
+    q = 2.0 * np.sin(1.3 * t)
+    env = 68 + 0.6 * np.sin(q) + np.where(t >= 20.0, 0.8, 0.0)
+    touching = (t >= 20.3) & (t < 21.3)
+    steps = [fusion.step(t[i], [env[i] + (1.8 if touching[i] else 0.0)], [q[i]]) for i in range(t.size)]
+    contact = np.array([d.contact[0] for d in steps])
+    arbitrating = np.array([d.model.arbitrating[0] for d in steps])
+    n_cand = np.array([d.model.n_candidate[0] for d in steps])  # a priori: before the frame is learnt
+    # frame i is learnt on the contact state of frame i - 1, and shows in n_candidate of frame i + 1
+    i = np.arange(1, t.size - 1)
+    judged = arbitrating[i] & arbitrating[i + 1] & contact[i - 1] & touching[i]
+    learnt = n_cand[i + 1] > n_cand[i]
+    assert judged.sum() > 50, "no touch during the arbitration: the scenario does not test the rule"
+    assert not (judged & learnt).any(), f"the candidate learnt {int((judged & learnt).sum())} touch samples"
+    adopted = np.flatnonzero((t > 21.3) & ~arbitrating)
+    assert adopted.size, "the stepped environment was never adopted"
+    after = adopted[0] + np.flatnonzero([d.mode[0] == MODE_MOVING for d in steps[adopted[0] :]])
+    worst = float(np.max([steps[j].base_pf[0] - env[j] for j in after]))
+    assert worst < 0.1, f"the reference read {worst:.2f} pF above the environment after the touch"
