@@ -76,3 +76,18 @@ def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, out,
         for r in range(masks.shape[0]):
             bits[r, s] = (flags[s] & masks[r]) != 0
         out[3, s] = out[1, s] if bits[0, s] else np.nan
+
+
+@numba.njit(cache=True, error_model="numpy")
+def device_frame(state, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, seen_pf, dev, bits):  # noqa: ANN001, ANN201
+    """OfflinePipeline's device result of one row in one pass, from the trackers' `state` rows
+    (raw, base where valid else 0, prox, flags per channel): seen_pf and dev[0] = to_pf(raw, base),
+    dev[1] = prox / prox_scale, bits[r] = flags & masks[r] != 0, and dev[0] NaN where bits[0] is
+    not set: what to_pf, the division and policy.device_result make in numpy calls (tested equal)."""
+    to_pf(state[0], state[1], fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, dev[0])
+    for j in range(state.shape[1]):
+        dev[1, j] = state[2, j] / prox_scale
+        for r in range(masks.shape[0]):
+            bits[r, j] = (state[3, j] & masks[r]) != 0
+        if not bits[0, j]:
+            dev[0, j] = np.nan

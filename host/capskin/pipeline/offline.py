@@ -16,6 +16,7 @@ at most once per RECAL_MIN_INTERVAL_S per channel.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -25,7 +26,7 @@ from capskin.model.fusion import JUSTIFIED_REASONS, Decisions
 from capskin.paths import import_firmware_module
 from capskin.pipeline import counts_kernel
 from capskin.pipeline.device_view import channel_arrays
-from capskin.pipeline.policy import RECAL_MIN_INTERVAL_S, BoardPolicy, device_result
+from capskin.pipeline.policy import RECAL_MIN_INTERVAL_S, RESULT_BITS, BoardPolicy, device_result_of_rows
 from capskin.protocol.keys import TANK_DEFAULTS, MotionMode
 from capskin.protocol.messages import ChannelConfig
 
@@ -107,34 +108,35 @@ class OfflinePipeline:
         ss = self.ss
         stale, valid_bit = ss.STALE, ss.BASE_VALID
         flags, bases, prox = [0] * k, [0] * k, [0] * k
-        justified = None
+        justified = self._no_event
         for j, tracker in enumerate(self.trackers):
             f = flags[j] = tracker.step(raws[j], 0 if fresh_l[j] else stale)
             if f & valid_bit and tracker.base > 0:
                 bases[j] = int(tracker.base)
             prox[j] = tracker.prox
             if tracker.event:  # main.py sends it as a reference_update frame and clears it
-                if justified is None:
+                if justified is self._no_event:
                     justified = np.zeros(k, dtype=bool)
                 justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
                 tracker.event = 0
-        seen_pf, base_pf = np.empty(k), np.empty(k)
-        counts_kernel.to_pf(
-            self._raw, np.array(bases, dtype=np.int64), fresh, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz,
-            ch.fin_sel, seen_pf, base_pf,
+        # to_pf, prox / PROX_SCALE and device_result's flag rows in one compiled pass
+        state = np.array((raws, bases, prox, flags), dtype=np.int64)
+        seen_pf, dev, bits = np.empty(k), np.empty((2, k)), np.empty((len(RESULT_BITS), k), dtype=bool)
+        counts_kernel.device_frame(
+            state, fresh, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, ss.PROX_SCALE, RESULT_BITS,
+            seen_pf, dev, bits,
         )  # fmt: skip
-        prox_01 = np.array(prox, dtype=np.int64) / ss.PROX_SCALE
-        if justified is None:
-            justified = self._no_event
-        device = device_result(np.array(flags, dtype=np.int64), base_pf, prox_01, justified)
-        d = self.fusion.step(t_s, seen_pf, angles_rad, device)
+        d = self.fusion.step(t_s, seen_pf, angles_rad, device_result_of_rows(dev[0], dev[1], bits, justified))
         self._act(t_s, d, angles_rad)
         return d
 
     def _act(self, t_s: float, d: Decisions, angles_rad) -> None:
         """The policy's requests (as the daemon sends them to a board), applied to the trackers."""
-        q = np.asarray(angles_rad, dtype=np.float64)
-        known = q.shape == (len(self.joint_names),) and bool(np.isfinite(q).all())
+        if type(angles_rad) is list and len(angles_rad) == len(self.joint_names):  # a replay row's
+            known = all(map(math.isfinite, angles_rad))
+        else:
+            q = np.asarray(angles_rad, dtype=np.float64)
+            known = q.shape == (len(self.joint_names),) and bool(np.isfinite(q).all())
         req = self.policy.requests(t_s, d, joints_known=known)
         if req.motion is not None:
             for tracker in self.trackers:  # firmware/commands.py: moving only for MOVING

@@ -40,29 +40,30 @@ def device_result(
 ) -> DeviceResult:
     """The device's standstill answer in host terms, from its flag bits (CONTRACTS.md flags table)."""
     bits = (np.asarray(flags, dtype=np.int64) & _RESULT_BITS) != 0  # (4, K): one operation per frame
-    result = object.__new__(DeviceResult)  # the frozen dataclass' fields without its per-field __setattr__
-    result.__dict__.update(
-        base_pf=np.where(bits[0], base_pf, np.nan),
-        proximity=np.asarray(prox, dtype=float),
-        contact=bits[1],
-        degraded=bits[2],
-        ref_degraded=bits[3],  # stuck reference: matters only where the device is in charge
-        justified=justified,
+    return device_result_of_rows(
+        np.where(bits[0], base_pf, np.nan), np.asarray(prox, dtype=float), bits, justified
     )
-    return result
 
 
 def device_result_of_view(view: dict[str, np.ndarray], justified: np.ndarray | None = None) -> DeviceResult:
     """device_result(view["flags"], view["base_pf"], view["prox"], justified) from the rows the
     DeviceView made with the frame (its "device": base_pf where valid, the RESULT_BITS rows)."""
     base_pf, bits = view["device"]
-    result = object.__new__(DeviceResult)
+    return device_result_of_rows(base_pf, view["prox"], bits, justified)
+
+
+def device_result_of_rows(
+    base_pf: np.ndarray, proximity: np.ndarray, bits: np.ndarray, justified: np.ndarray | None = None
+) -> DeviceResult:
+    """The DeviceResult of rows made already: base_pf (NaN where not BASE_VALID), proximity 0..1
+    and the RESULT_BITS rows (`bits[r] = flags & RESULT_BITS[r] != 0`)."""
+    result = object.__new__(DeviceResult)  # the frozen dataclass' fields without its per-field __setattr__
     result.__dict__.update(
         base_pf=base_pf,
-        proximity=view["prox"],
+        proximity=proximity,
         contact=bits[1],
         degraded=bits[2],
-        ref_degraded=bits[3],
+        ref_degraded=bits[3],  # stuck reference: matters only where the device is in charge
         justified=justified,
     )
     return result

@@ -9,7 +9,9 @@ import pytest
 from capskin.pipeline import counts_kernel
 from capskin.pipeline.device_view import channel_arrays
 from capskin.pipeline.offline import OfflinePipeline
+from capskin.pipeline.policy import RESULT_BITS, device_result, device_result_of_rows
 from capskin.protocol import ChannelConfig
+from capskin.protocol.keys import PROX_SCALE
 from capskin.protocol.units import RAW_FULL_SCALE, counts_to_pf, pf_to_counts
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -77,3 +79,42 @@ def test_offline_pipeline_refuses_a_capacitance_the_chip_cannot_count():
     pipe = OfflinePipeline(["a"], ["j"], channels=[ChannelConfig("a", 18000, 0, 40_000_000, 2)])
     with pytest.raises(ValueError, match="electrode \\+ tank capacitance must be positive"):
         pipe.step(0.0, [1e-320], [0.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            channels,
+            st.integers(-5, RAW_FULL_SCALE),
+            st.integers(-5, RAW_FULL_SCALE),
+            st.integers(0, PROX_SCALE),
+            st.integers(0, 0xFFFF),
+            st.booleans(),
+        ),
+        min_size=1,
+        max_size=8,
+    ),
+    st.lists(st.booleans(), min_size=8, max_size=8),
+)
+def test_device_frame_is_to_pf_and_device_result(cases, justified):
+    """OfflinePipeline's one-pass device result equals to_pf, prox / PROX_SCALE and policy.device_result."""
+    k = len(cases)
+    chans = [c[0] for c in cases]
+    raw, base, prox, flags = (np.array([c[i] for c in cases], dtype=np.int64) for i in range(1, 5))
+    fresh = np.array([c[5] for c in cases])
+    a = channel_arrays(chans)
+    want_seen, want_base = np.empty(k), np.empty(k)
+    counts_kernel.to_pf(raw, base, fresh, a.l_nh, a.c_tank_ff, a.f_ref_hz, a.fin_sel, want_seen, want_base)
+    just = np.array(justified[:k])
+    want = device_result(flags, want_base, prox / PROX_SCALE, just)
+    seen_pf, dev, bits = np.empty(k), np.empty((2, k)), np.empty((len(RESULT_BITS), k), dtype=bool)
+    state = np.array((raw, base, prox, flags), dtype=np.int64)
+    counts_kernel.device_frame(
+        state, fresh, a.l_nh, a.c_tank_ff, a.f_ref_hz, a.fin_sel, PROX_SCALE, RESULT_BITS, seen_pf, dev, bits
+    )
+    got = device_result_of_rows(dev[0], dev[1], bits, just)
+    assert np.array_equal(seen_pf, want_seen, equal_nan=True)
+    for field in ("base_pf", "proximity", "contact", "degraded", "ref_degraded", "justified"):
+        w, g = getattr(want, field), getattr(got, field)
+        assert g.dtype == w.dtype and np.array_equal(g, w, equal_nan=True), field
