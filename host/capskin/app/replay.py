@@ -17,6 +17,7 @@ from typing import Any
 from capskin.config import Config, default_config, loads_config
 from capskin.joints.sources import JointInput
 from capskin.link.session import DeviceMessage, LinkEvent
+from capskin.model.fusion import Decisions
 from capskin.model.store import MODEL_STATE_METADATA
 from capskin.outputs.base import Fanout, RecorderSink
 from capskin.outputs.progress import ProgressBar
@@ -31,8 +32,10 @@ from capskin.record.mcap_writer import Recorder
 log = logging.getLogger(__name__)
 # Hands one decision to the caller (stdout in the CLI); False = its reader is gone, stop.
 Emit = Callable[[dict[str, Any]], bool]
-# The same as JSON text (pipeline.decisions.FusedRecords.text: CSV and bag replay write it from the arrays)
+# The same as JSON text (pipeline.decisions.FusedRecords.text: CSV and bag replay write it from the
+# arrays), one or more records joined by newlines (replay_rows hands over LINES_PER_WRITE at once)
 EmitLine = Callable[[str], bool]
+LINES_PER_WRITE = 256  # rows made into text together (FusedRecords.block_text) and written at once
 
 
 class _Collect:
@@ -262,17 +265,20 @@ def replay_rows(
         joint_range_rad=[list(r) for r in cfg.joints.range_rad] or None,
     )
     names = [s.name for s in sensors]
-    encode = FusedRecords(names).text if emit_line is not None else None
+    joint_names = list(cfg.joints.names)
+    nan = math.nan
+    lines = _LineBlock(FusedRecords(names), emit_line) if emit_line is not None else None
     ended = False
     n_rows = 0
     try:
         for row in rows:
-            c_pf = [row.cap_pf.get(s.name, math.nan) for s in sensors]
-            angles = [row.joints_rad.get(n, math.nan) for n in cfg.joints.names]
+            cap, joints = row.cap_pf, row.joints_rad
+            c_pf = [cap.get(n, nan) for n in names]
+            angles = [joints.get(n, nan) for n in joint_names]
             d = pipeline.step(row.t_s, c_pf, angles)
             n_rows += 1
-            if encode is not None and emit_line is not None:
-                ended = emit_line(encode(row.t_s, c_pf, d)) is False
+            if lines is not None:
+                ended = not lines.add(row.t_s, c_pf, d)
             elif emit is not None:
                 ended = emit(decision_record(row.t_s, fused_sensors(names, c_pf, d))) is False
             if ended:
@@ -280,9 +286,36 @@ def replay_rows(
             if bar is not None and row.line % 256 == 0:
                 bar.update(row.line)
     finally:
+        if lines is not None:  # also the rows before a malformed one that stops the replay
+            ended = not lines.flush() or ended
         if bar is not None:
             bar.close(finished=not ended)
     return n_rows
+
+
+class _LineBlock:
+    """Decided rows not written yet: LINES_PER_WRITE of them become text together
+    (FusedRecords.block_text) and go out in one write."""
+
+    def __init__(self, records: FusedRecords, emit_line: EmitLine) -> None:
+        self.records, self.emit_line = records, emit_line
+        self.t_s: list[float] = []
+        self.c_pf: list[list[float]] = []
+        self.decisions: list[Decisions] = []
+
+    def add(self, t_s: float, c_pf: list[float], d: Decisions) -> bool:
+        """False once the reader is gone."""
+        self.t_s.append(t_s)
+        self.c_pf.append(c_pf)
+        self.decisions.append(d)
+        return len(self.decisions) < LINES_PER_WRITE or self.flush()
+
+    def flush(self) -> bool:
+        if not self.decisions:
+            return True
+        text = self.records.block_text(self.t_s, self.c_pf, self.decisions)
+        self.t_s, self.c_pf, self.decisions = [], [], []
+        return self.emit_line(text) is not False
 
 
 def replay_bag_file(

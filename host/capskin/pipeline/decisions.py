@@ -279,6 +279,69 @@ class FusedRecords:
         tail = () if joints_stale is None else (_JSON_BOOL[joints_stale],)
         return fmt % (*head, *chain.from_iterable(zip(*cols, strict=True)), *tail)
 
+    def block_text(self, t_s: Sequence[float], c_pf: Sequence[Any], ds: Sequence[Decisions]) -> str:
+        """`text` of many rows (no flags, board, seq or joints_stale: CSV and bag replay) joined by
+        newlines. Where every time, c, base and proximity is a finite float and every mode's text
+        is known, the values of all rows become text in a few C-level passes and one %-format
+        (per row the Python around them was most of `text`); else `text` row by row."""
+        fast = self._block_values(t_s, c_pf, ds)
+        if fast is None:
+            return "\n".join(map(self.text, t_s, c_pf, ds))
+        fmt, values = fast
+        return "\n".join([fmt] * len(ds)) % tuple(values)
+
+    def _block_values(
+        self, t_s: Sequence[float], c_pf: Sequence[Any], ds: Sequence[Decisions]
+    ) -> tuple[str, list[str]] | None:
+        """The format of one row and the values of all rows in order, or None where `_text` may
+        write otherwise (a null, a value json.dumps refuses, a mode not seen yet)."""
+        n, k = len(ds), len(self.names)
+        if not self._text_ok or n == 0 or len(t_s) != n or not all(type(t) is float for t in t_s):
+            return None
+        try:
+            c = np.array(c_pf, dtype=np.float64)
+            base = np.array([d.base_pf for d in ds], dtype=np.float64)
+            prox = np.array([d.proximity for d in ds], dtype=np.float64)
+            flags = np.array([(d.contact, d.degraded, d.disagree) for d in ds], dtype=bool)
+        except (TypeError, ValueError):  # ragged or not numbers
+            return None
+        shape = (n, k)
+        if c.shape != shape or base.shape != shape or prox.shape != shape or flags.shape != (n, 3, k):
+            return None
+        if not (np.isfinite(t_s).all() and np.isfinite(c).all() and np.isfinite(base).all()):
+            return None
+        if not np.isfinite(prox).all():
+            return None
+        modes = list(chain.from_iterable(d.mode for d in ds))
+        if len(modes) != n * k or not all(m in self._strings for m in set(modes)):
+            return None
+        r, tf = float.__repr__, _JSON_BOOL.__getitem__
+        contact, degraded, disagree = (map(tf, flags[:, i].ravel().tolist()) for i in range(3))
+        cells = list(
+            chain.from_iterable(
+                zip(
+                    map(r, c.ravel().tolist()),
+                    map(r, base.ravel().tolist()),
+                    map(r, prox.ravel().tolist()),
+                    contact,
+                    map(self._strings.__getitem__, modes),
+                    degraded,
+                    disagree,
+                    strict=True,
+                )
+            )
+        )
+        per_row = len(cells) // n
+        values: list[str] = []
+        for i, t in enumerate(map(r, t_s)):
+            values += (t, t)
+            values += cells[i * per_row : (i + 1) * per_row]
+        key = (False, None, False, False)
+        fmt = self._formats.get(key)
+        if fmt is None:
+            fmt = self._formats[key] = self._format(*key)
+        return fmt, values
+
     def _format(self, flags: bool, board: str | None, seq: bool, stale: bool) -> str:
         """The record's text with %s for each value, the keys (names, board) written in."""
         fields = ["c", "base", "proximity", "contact", "mode", "degraded"]

@@ -123,3 +123,54 @@ def test_joints_text_is_json_dumps_of_the_joint_record(joint_names, data):
     assert text is None or text == want
     if all(type(v) is float for v in values) and type(t) in (float, int):
         assert text == want  # what the pipeline passes (floats from JointInput.push): always written
+
+
+finite = st.floats(-1e6, 1e6) | st.sampled_from([0.0, -0.0, 1e-320, 68.1234])
+modes = st.sampled_from(["still", "moving", "learning"])
+
+
+@st.composite
+def blocks(draw):
+    """Rows of one replay block; mostly finite (the one-format path), sometimes a value that is not."""
+    k, n = draw(st.integers(1, 5)), draw(st.integers(1, 12))
+    rare = draw(st.booleans())
+    value = (floats if rare else finite, unit if rare else st.floats(0.0, 1.0) | st.just(-0.0))
+    ts, cs, ds = [], [], []
+    for i in range(n):
+        col = lambda s: draw(st.lists(s, min_size=k, max_size=k))  # noqa: E731
+        ts.append(draw(st.integers(0, 10**6)) if rare and draw(st.booleans()) else i * 0.01 + draw(finite))
+        cs.append(col(value[0]))
+        ds.append(
+            SimpleNamespace(
+                base_pf=np.array(col(value[0])),
+                proximity=np.array(col(value[1])),
+                contact=np.array(col(st.booleans())),
+                mode=tuple(col(modes | st.just("other") if rare else modes)),
+                degraded=np.array(col(st.booleans())),
+                disagree=np.array(col(st.booleans())),
+            )
+        )
+    return draw(st.lists(names, min_size=k, max_size=k, unique=True)), ts, cs, ds
+
+
+@settings(max_examples=300, deadline=None)
+@given(blocks())
+def test_block_text_is_the_rows_text_joined(block):
+    """Replay's block of rows: one format over all of them, or `text` row by row; the same text
+    (or the same refusal) either way, once the modes are known and before."""
+    sensor_names, ts, cs, ds = block
+    records = FusedRecords(sensor_names)
+    for _ in range(2):  # the first call learns the modes' text (row by row), the second may not need to
+        try:
+            want = "\n".join(records.text(t, c, d) for t, c, d in zip(ts, cs, ds, strict=True))
+        except ValueError:
+            with pytest.raises(ValueError):
+                records.block_text(ts, cs, ds)
+            continue
+        assert records.block_text(ts, cs, ds) == want
+    plain = all(type(t) is float and math.isfinite(t) for t in ts) and all(
+        np.isfinite(c).all() and np.isfinite(d.base_pf).all() and np.isfinite(d.proximity).all()
+        for c, d in zip(cs, ds, strict=True)
+    )
+    if plain and all(m in records._strings for d in ds for m in d.mode):
+        assert records._block_values(ts, cs, ds) is not None  # the one-format path was taken
