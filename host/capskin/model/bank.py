@@ -175,6 +175,11 @@ class PoseModelBank:
         self._ipar = np.array(ipar, dtype=np.int64)  # compiled.Q_*
         self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
         self._arena = self._pack(nb, ring, nx)
+        self._split_base = np.zeros((p, p))  # `compiled.split_off_packed`'s gc less the ring's sum
+        # frozen fits whose old_gd the trigger frame left for later (`_write_old_gd`): sensors, their
+        # groups then, the base then, the trigger's frame; and how many to write per frame
+        self._pend: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None = None
+        self._pend_step = 0
 
     def update(
         self,
@@ -392,11 +397,17 @@ class PoseModelBank:
         if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
             self._transitions(trig, step.event)
             anyw, mixed = compiled.learn_weights_packed(sf, si, sb, s32, learn_k, release_k, bout)
+        if anyw:  # learning changes the offsets (gs) of the groups that do not learn, and regroups
+            self._write_old_gd()
         if mixed:
             fits._split_mixed(self._arena.views["w"])
         ng = fits._index() if anyw else 0
         fits._ring_pos = compiled.add_packed(sf, si, sb, s32, anyw, ng, fits._ring_pos)
         fits._refresh_some(compiled=True)
+        if (
+            self._pend is not None and self._pend[3] < self.i
+        ):  # the trigger's old_gd, a share per frame after it
+            self._write_old_gd(self._pend_step)
         self.i += 1
         return step
 
@@ -445,6 +456,7 @@ class PoseModelBank:
         """The fit range grew (phi_new = A phi_old, u_new = a u + b): carry the growing and the
         frozen fits over exactly and re-solve them (ridge in the new basis; basis.py). None: the
         range was just set."""
+        self._write_old_gd()
         if growth is not None:
             a, ua, ub = growth
             nj = self.n_joints
@@ -465,6 +477,7 @@ class PoseModelBank:
 
     def _old_stats(self, idx: np.ndarray) -> FitStats:
         """The frozen fits' statistics of sensors idx (copies of the per-cell counts)."""
+        self._write_old_gd()
         o = self.old
         return FitStats(
             o.gd[idx], o.r[idx], o.n[idx], o.hist[idx].copy(), o.cells[idx].copy(),
@@ -539,6 +552,8 @@ class PoseModelBank:
     def _transitions(self, trig: np.ndarray, event: np.ndarray) -> None:
         """Apply this frame's trigger and arbitration outcomes (before the sample is learnt)."""
         cfg, fits, i = self.config, self.fits, self.i
+        if self._pend is not None and self._pend_blocked(trig):
+            self._write_old_gd()
         waiting = np.flatnonzero(self.split & (self.gap > 0))
         self.gap[waiting] -= 1
         self._reset(waiting[self.gap[waiting] == 0])  # eq. (13): the candidate starts at i_e^+
@@ -593,8 +608,40 @@ class PoseModelBank:
 
     def _split_off_compiled(self, t: np.ndarray) -> bool:
         """The frozen fits of sensors t by the compiled kernel (Cholesky solve), their boxes, and the
-        splits opened (split, gap = epsilon, scores 0); False: not done."""
-        return compiled.split_off_packed(t, self.config.epsilon, *self._arena.buffers)
+        splits opened (split, gap = epsilon, scores 0); False: not done. The old_gd the kernel
+        leaves for later is written over the next frames (`_write_old_gd`)."""
+        pend = np.zeros(t.size, dtype=np.bool_)
+        base = self._split_base
+        if not compiled.split_off_packed(t, self.config.epsilon, *self._arena.buffers, base, pend):
+            return False
+        if pend.any():  # (no other is pending: `_transitions` wrote them before any trigger)
+            later = t[pend]
+            self._pend = (later, self.fits.g[later], base.copy(), self.i)
+            self._pend_step = -(-later.size // max(1, self.config.epsilon - 1))  # done within the gap
+        return True
+
+    def _pend_blocked(self, trig: np.ndarray) -> bool:
+        """This frame's transitions may change the groups' offsets (gs) or read the frozen G: a
+        trigger, a candidate starting (gap reaching 0) or an arbitration won."""
+        cfg = self.config
+        if trig.any() or np.any(self.split & (self.gap == 1)):
+            return True
+        return bool(np.any(self.score_old > cfg.gamma) or np.any(self.score_new > cfg.gamma)) or bool(
+            np.any(self.score_draw > cfg.gamma)
+        )
+
+    def _write_old_gd(self, limit: int | None = None) -> None:
+        """Write the frozen G (old_gd) that `split_off_packed` left for later, of all pending sensors
+        or the next `limit`: old_gd = base - gs[g] with base and the groups of the trigger frame,
+        whose gs rows nothing has changed since (the bank calls this before anything that changes
+        gs, regroups, or reads old_gd: learning, a candidate's start, an arbitration's end, rebase,
+        state and load_state). The same arithmetic as at the trigger, so the same values."""
+        if self._pend is None:
+            return
+        later, groups, base, frame = self._pend
+        n = later.size if limit is None else min(limit, later.size)
+        compiled.old_gd_pending(later[:n], groups[:n], base, self.fits.gs, self.old.gd)
+        self._pend = None if n == later.size else (later[n:], groups[n:], base, frame)
 
     def _clear_scores(self, idx: np.ndarray) -> None:
         self.score_old[idx] = 0
@@ -623,10 +670,12 @@ class PoseModelBank:
         every array and scalar attribute, found by enumeration (capskin.model.state); the config
         is what the bank was built from (a state file's fingerprint checks it), the basis' lookup
         dicts follow from its arrays."""
+        self._write_old_gd()
         return object_state(self, skip=_NOT_STATE)
 
     def load_state(self, state: Mapping[str, StateValue]) -> None:
         """Restore a `state()` of a bank built alike; checked whole first (ValueError), then assigned."""
+        self._write_old_gd()  # (a state that does not load leaves the bank as it was, whole)
         load_object_state(self, state, skip=_NOT_STATE)
         self.basis.rebuild_local_index()
         self._set_fpar()
@@ -661,6 +710,9 @@ _NOT_STATE = (
     "_scalar_arrays",
     "_fpar",
     "_ipar",
+    "_split_base",
+    "_pend",
+    "_pend_step",
 )
 KERNELS = ("compiled", "numpy")
 

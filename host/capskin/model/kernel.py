@@ -818,70 +818,85 @@ def spd_solve(a, r, low, y, out):  # noqa: ANN001, ANN201
     return True
 
 
-LANES = 8  # sensors factored side by side in `split_off_packed` (one SIMD lane each)
+LANES = 64  # sensors factored side by side in `split_off_packed` (the innermost, vectorised loop)
 
 
 @numba.njit(cache=True)
-def _cholesky_lanes(a, low, inv_d, v):  # noqa: ANN001, ANN202
-    """For each lane b: low[:, :, b] = L with a[:, :, b] = L L^T (lower halves), inv_d = 1 / diag L.
+def _cholesky_lanes(a, inv_d, nl):  # noqa: ANN001, ANN202
+    """In place for lanes b < nl: the lower half of a[:, :, b] becomes L with a = L L^T, inv_d = 1 / diag L.
 
-    `_cholesky`'s arithmetic in its order, lane by lane, with the lanes innermost: the small dot
-    products of one 15 x 15 factor wait on each add, LANES factors at once fill the vector unit.
-    False if a lane's matrix is not positive definite."""
+    Right-looking (column j scales, then updates the columns after it): every element gets
+    `_cholesky`'s subtractions in its order (m = 0, 1, ..) and its scaling, so the factor is the same
+    to the bit. The lanes are the innermost loop with a run-time count, so LLVM's loop vectoriser
+    takes it (numba leaves the SLP vectoriser off, and fully unrolls a loop of constant count);
+    a factor's small dot products would otherwise wait on each add. False if a lane's matrix is
+    not positive definite."""
     p_n = a.shape[0]
     for j in range(p_n):
-        for i in range(j, p_n):
-            for b in range(LANES):
-                v[b] = a[i, j, b]
-            for m in range(j):
-                for b in range(LANES):
-                    v[b] -= low[i, m, b] * low[j, m, b]
-            if i == j:
-                for b in range(LANES):
-                    if not v[b] > 0.0:
-                        return False
-                for b in range(LANES):
-                    d = np.sqrt(v[b])
-                    low[j, j, b] = d
-                    inv_d[j, b] = 1.0 / d
-            else:
-                for b in range(LANES):
-                    low[i, j, b] = v[b] * inv_d[j, b]
+        ajj, dj = a[j, j], inv_d[j]
+        ok = True
+        for b in range(nl):
+            ok &= ajj[b] > 0.0
+        if not ok:
+            return False
+        for b in range(nl):
+            d = np.sqrt(ajj[b])
+            ajj[b] = d
+            dj[b] = 1.0 / d
+        for i in range(j + 1, p_n):
+            x = a[i, j]
+            for b in range(nl):
+                x[b] = x[b] * dj[b]
+        for i in range(j + 1, p_n):
+            x = a[i, j]
+            for c in range(j + 1, i + 1):
+                y, o = a[c, j], a[i, c]
+                for b in range(nl):
+                    o[b] -= x[b] * y[b]
     return True
 
 
 @numba.njit(cache=True)
-def _solve_lanes(low, inv_d, r, v):  # noqa: ANN001, ANN202
-    """r[:, b] <- (L L^T)^-1 r[:, b] for each lane (forward, then back substitution)."""
+def _solve_lanes(low, inv_d, r, v, nl):  # noqa: ANN001, ANN202
+    """r[:, b] <- (L L^T)^-1 r[:, b] for lanes b < nl (`spd_solve`'s arithmetic in its order)."""
     p_n = low.shape[0]
-    for i in range(p_n):  # L y = r
-        for b in range(LANES):
-            v[b] = r[i, b]
-        for m in range(i):
-            for b in range(LANES):
-                v[b] -= low[i, m, b] * r[m, b]
-        for b in range(LANES):
-            r[i, b] = v[b] * inv_d[i, b]
-    for i in range(p_n - 1, -1, -1):  # L^T x = y
-        for b in range(LANES):
-            v[b] = r[i, b]
+    for m in range(p_n):  # L y = r by columns: each r[i] loses its terms in the order m = 0, 1, ..
+        rm, dm = r[m], inv_d[m]
+        for b in range(nl):
+            rm[b] = rm[b] * dm[b]
+        for i in range(m + 1, p_n):
+            ri, x = r[i], low[i, m]
+            for b in range(nl):
+                ri[b] -= x[b] * rm[b]
+    for i in range(p_n - 1, -1, -1):  # L^T x = y by rows: the terms in the order m = i + 1, ..
+        ri = r[i]
+        for b in range(nl):
+            v[b] = ri[b]
         for m in range(i + 1, p_n):
-            for b in range(LANES):
-                v[b] -= low[m, i, b] * r[m, b]
-        for b in range(LANES):
-            r[i, b] = v[b] * inv_d[i, b]
+            x, rm = low[m, i], r[m]
+            for b in range(nl):
+                v[b] -= x[b] * rm[b]
+        di = inv_d[i]
+        for b in range(nl):
+            ri[b] = v[b] * di[b]
 
 
 @numba.njit(cache=True)
-def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0912, PLR0915
+def split_off_packed(t, epsilon, sf, si, sb, s32, base, pend):  # noqa: ANN001, ANN201, PLR0912, PLR0915
     """Eqs. (12)-(13) for the sensors t that trigger, over the arena's state: the window without its
     last ring samples (GrowingFits.split_off) becomes the frozen fit (old_*), theta_old its exact ridge
     solution by Cholesky, the factor kept in old_chol (lower, zeros above: the numpy path solves
-    with it whole). The all-trigger frame of 1024 sensors is mostly this: the statistics are
-    written into the state's rows directly, and the factors and solves run LANES sensors at a time
-    (`_cholesky_lanes`). Then the splits open: the frozen fit's box is the growing fit's, split set,
-    gap = epsilon, scores 0. Returns False if a matrix is not positive definite (the caller redoes
-    t in numpy, all of it)."""
+    with it whole). Then the splits open: the frozen fit's box is the growing fit's, split set,
+    gap = epsilon, scores 0.
+
+    The all-trigger frame of 1024 sensors is mostly this, and mostly memory: the factors and solves
+    run LANES sensors at a time (`_cholesky_lanes`). The frozen G (old_gd, 1.8 MB at 1024 sensors)
+    is not needed until the fit is kept, rebased or saved: where every ring sample entered with
+    weight 1 (G = base - gs[g[k]], base = gc less the ring's sum phi phi^T, returned in `base`),
+    only its lower half is formed for the factor and pend[i] is set: the bank writes old_gd later
+    (`old_gd_pending`), while gs[g[k]] still holds the trigger's value. Other sensors' old_gd is
+    written here. Returns False if a matrix is not positive definite (the caller redoes t in
+    numpy, all of it)."""
     st = _state(sf, si, sb, s32)
     g, gc, gs, rc, rs, n, tmask = st.g, st.gc, st.gs, st.rc, st.rs, st.n, st.tmask
     hist, cells, ring_phi, ring_w, ring_c = st.hist, st.cells, st.ring_phi, st.ring_w, st.ring_c
@@ -891,14 +906,17 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
     ridge = st.fpar[st.fpar.shape[0] - 1]
     p_n = tmask.shape[1]
     r_n, nj, nb, n_c = ring_w.shape[0], hist.shape[1], hist.shape[2], cells.shape[1]
-    r = np.empty(p_n)
     lane_a = np.empty((p_n, p_n, LANES))
-    lane_low = np.zeros((p_n, p_n, LANES))
     lane_r = np.empty((p_n, LANES))
     inv_d = np.empty((p_n, LANES))
     v = np.empty(LANES)
-    base = np.zeros((p_n, p_n))  # gc less the ring's sum phi phi^T at weight 1 (the pose is shared)
-    for m in range(r_n):
+    lane_w = np.empty((r_n, LANES))  # the ring's weights and weighted values, lanes side by side
+    lane_wc = np.empty((r_n, LANES))
+    lane_t = np.empty((p_n, LANES))
+    for i in range(p_n):
+        for j in range(p_n):
+            base[i, j] = 0.0
+    for m in range(r_n):  # gc less the ring's sum phi phi^T at weight 1 (the pose is shared)
         for i in range(p_n):
             for j in range(p_n):
                 base[i, j] -= ring_phi[m, i] * ring_phi[m, j]
@@ -906,59 +924,81 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
         for j in range(p_n):
             base[i, j] += gc[i, j]
     for start in range(0, t.shape[0], LANES):
-        used = min(LANES, t.shape[0] - start)
-        for lane in range(used):
+        nl = min(LANES, t.shape[0] - start)
+        for lane in range(nl):
             k = t[start + lane]
-            gsk, a = gs[g[k]], old_gd[k]
-            for i in range(p_n):  # whole rows, into old_gd (contiguous)
-                for j in range(p_n):
-                    a[i, j] = base[i, j] - gsk[i, j]
-                r[i] = rc[k, i] - rs[k, i]
+            gsk = gs[g[k]]
+            plain = True
+            for m in range(r_n):
+                wm = ring_w[m, k]
+                plain = plain and wm == 1.0
+                lane_w[m, lane] = wm
+                lane_wc[m, lane] = wm * ring_c[m, k]
+            pend[start + lane] = plain
             nk = n[k]
             for j in range(nj):
                 for b in range(nb):
                     old_hist[k, j, b] = hist[k, j, b]
             for b in range(n_c):
                 old_cells[k, b] = cells[k, b]
+            if plain:  # G's lower half only, straight into the lanes (old_gd: later)
+                for i in range(p_n):
+                    ti = tmask[k, i]
+                    lane_t[i, lane] = ti
+                    for j in range(i + 1):
+                        lane_a[i, j, lane] = (base[i, j] - gsk[i, j]) * ti * tmask[k, j]
+                    lane_a[i, i, lane] += ridge
+                    lane_r[i, lane] = rc[k, i] - rs[k, i]
+            else:
+                a = old_gd[k]
+                for i in range(p_n):  # whole rows, into old_gd (contiguous)
+                    for j in range(p_n):
+                        a[i, j] = base[i, j] - gsk[i, j]
+                for m in range(r_n):
+                    wm = ring_w[m, k]
+                    if wm != 1.0:  # this sample entered with another weight (0: not learnt)
+                        back = 1.0 - wm
+                        for i in range(p_n):
+                            bi = back * ring_phi[m, i]
+                            for j in range(p_n):
+                                a[i, j] += bi * ring_phi[m, j]
+                for i in range(p_n):
+                    ti = tmask[k, i]
+                    lane_t[i, lane] = ti
+                    for j in range(i + 1):
+                        lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
+                    lane_a[i, i, lane] += ridge
+                    lane_r[i, lane] = rc[k, i] - rs[k, i]
             for m in range(r_n):
                 wm = ring_w[m, k]
-                if wm != 1.0:  # this sample entered with another weight (0: not learnt)
-                    back = 1.0 - wm
-                    for i in range(p_n):
-                        bi = back * ring_phi[m, i]
-                        for j in range(p_n):
-                            a[i, j] += bi * ring_phi[m, j]
                 if wm == 0.0:
                     continue
-                wc = wm * ring_c[m, k]
-                for i in range(p_n):
-                    r[i] -= wc * ring_phi[m, i] * tmask[k, i]
                 nk -= wm
                 for j in range(nj):
                     old_hist[k, j, ring_bin[m, j]] -= wm
                 old_cells[k, ring_cell[m, k]] -= wm
-            for i in range(p_n):
-                ti = tmask[k, i]
-                for j in range(i + 1):
-                    lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
-                lane_a[i, i, lane] += ridge
-                old_r[k, i] = r[i]
-                lane_r[i, lane] = r[i]
             old_n[k] = nk
-        for lane in range(used, LANES):  # idle lanes: the identity
+        for m in range(r_n):  # the ring's samples leave r (in the order m = 0, 1, ..; weight 0: skipped)
+            wm, wc = lane_w[m], lane_wc[m]
             for i in range(p_n):
-                for j in range(i + 1):
-                    lane_a[i, j, lane] = 1.0 if i == j else 0.0
-                lane_r[i, lane] = 0.0
-        if not _cholesky_lanes(lane_a, lane_low, inv_d, v):
+                ri, ti = lane_r[i], lane_t[i]
+                phi = ring_phi[m, i]
+                for lane in range(nl):
+                    term = wc[lane] * phi * ti[lane]
+                    ri[lane] = ri[lane] - term if wm[lane] != 0.0 else ri[lane]
+        for lane in range(nl):
+            k = t[start + lane]
+            for i in range(p_n):
+                old_r[k, i] = lane_r[i, lane]
+        if not _cholesky_lanes(lane_a, inv_d, nl):
             return False
-        _solve_lanes(lane_low, inv_d, lane_r, v)
-        for lane in range(used):
+        _solve_lanes(lane_a, inv_d, lane_r, v, nl)
+        for lane in range(nl):
             k = t[start + lane]
             for i in range(p_n):
                 theta_old[k, i] = lane_r[i, lane]
                 for j in range(i + 1):
-                    old_chol[k, i, j] = lane_low[i, j, lane]
+                    old_chol[k, i, j] = lane_a[i, j, lane]
                 for j in range(i + 1, p_n):
                     old_chol[k, i, j] = 0.0
     box, old_box = st.box, st.old_box
@@ -972,6 +1012,18 @@ def split_off_packed(t, epsilon, sf, si, sb, s32):  # noqa: ANN001, ANN201, PLR0
         st.score_new[k] = 0
         st.score_draw[k] = 0
     return True
+
+
+@numba.njit(cache=True)
+def old_gd_pending(sensors, groups, base, gs, old_gd):  # noqa: ANN001, ANN201
+    """old_gd[k] = base - gs[g] for each (k, g) of `split_off_packed`'s deferred sensors (the
+    group's offset as it was at the trigger: the bank calls this before gs changes)."""
+    p_n = base.shape[0]
+    for i in range(sensors.shape[0]):
+        a, gsk = old_gd[sensors[i]], gs[groups[i]]
+        for r in range(p_n):
+            for c in range(p_n):
+                a[r, c] = base[r, c] - gsk[r, c]
 
 
 @numba.njit(cache=True)
