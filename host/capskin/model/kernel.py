@@ -12,7 +12,8 @@ arrays (numba's dispatch costs ~0.055 us an array, tools/bench_dispatch.py):
   `GrowingFits._split_mixed`, numpy, regroups them first);
 * `add`: the grouped recursive least-squares update (rank-1 update of each group's symmetric
   inverse, one pass over its upper half), statistics, coverage counts, and the ring;
-* `split_off_packed`: the trigger's frozen fits (eqs. 12-13), Cholesky eight sensors at a time;
+* `split_off_packed`: the trigger's frozen fits (eqs. 12-13), Cholesky LANES sensors at a time,
+  the frozen G left for the frames after (`old_gd_pending`);
 * `reset_packed`: the candidates' restart at i_e^+ (`GrowingFits.reset`'s arrays);
 * `refresh`: the exact re-solves of a few groups per frame.
 
