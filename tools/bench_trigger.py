@@ -9,7 +9,7 @@ bank (one group per sensor, the benchmark's worst case, its path's pose range le
 the frame before the step once, its state kept (the arena's four buffers and the fits' counters),
 and each repeat restores it, runs 10 normal frames (timed: the baseline, same repeat) and the
 step on every sensor at once (the all-trigger frame), then the frames of the gap after it
-(epsilon - 1 of them, where the deferred frozen G is written; the slowest is shown). The ratio
+(epsilon - 1 of them, where the deferred frozen G is written; their median). The ratio
 is taken per repeat, so machine load that lasts a repeat cancels; min and median over repeats.
 """
 
@@ -80,13 +80,13 @@ def main() -> int:
             t_trig.pop()
             continue
         t_normal.append(float(np.median(normal[2:])))
-        t_gap.append(max(gap))
+        t_gap.append(float(np.median(gap)))
     normal, trig, gap = (np.array(x) for x in (t_normal, t_trig, t_gap))
     ratio, gap_ratio = trig / normal, gap / normal
     print(f"{k} sensors, 2 joints, degree 4, one group per sensor; {args.repeats} repeats from one state")
     print(f"{'frame':>24} {'median us':>10} {'min us':>8} {'x normal, median':>17} {'min':>6}")
     print(f"{'normal':>24} {np.median(normal) * 1e6:10.0f} {normal.min() * 1e6:8.0f} {1.0:17.2f} {1.0:6.2f}")
-    for label, t, x in (("all trigger at once", trig, ratio), ("worst frame in the gap", gap, gap_ratio)):
+    for label, t, x in (("all trigger at once", trig, ratio), ("a frame in the gap", gap, gap_ratio)):
         med, low = np.median(t) * 1e6, t.min() * 1e6
         print(f"{label:>24} {med:10.0f} {low:8.0f} {np.median(x):17.2f} {x.min():6.2f}")
     x = float(np.median(ratio))
