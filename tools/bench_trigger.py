@@ -7,10 +7,11 @@ Measurement only. `tools/bench_model.py` times one all-trigger frame per run (a 
 time, median of 3 runs): on a shared VM one frame moves by tens of percent with the load. Here one
 bank (one group per sensor, the benchmark's worst case, its path's pose range learnt) is taken to
 the frame before the step once, its state kept (the arena's four buffers and the fits' counters),
-and each repeat restores it, runs 10 normal frames (timed: the baseline, same repeat) and the
-step on every sensor at once (the all-trigger frame), then the frames of the gap after it
-(epsilon - 1 of them, where the deferred frozen G is written; their median). The ratio
-is taken per repeat, so machine load that lasts a repeat cancels; min and median over repeats.
+and each repeat restores it, runs 30 normal frames (the median of the last 15 is the baseline:
+the state back in cache after the restore), the step on every sensor at once (the all-trigger
+frame), then the frames of the gap after it (epsilon - 1 of them, where the deferred frozen G is
+written; their median). The ratio is taken per repeat, so machine load that lasts a repeat
+cancels; min and median over repeats.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from capskin.model.bank import EVENT_TRIGGER  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_model import CFG, N_JOINTS, pose, settle  # noqa: E402
 
+N_NORMAL = 30  # normal frames before the step in each repeat; the last half are the baseline
+
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -49,7 +52,7 @@ def main() -> int:
     counters = ("_ring_pos", "_dirty", "_ng", "_tick", "_cursor", "_identity")
     kept_fits = {name: getattr(fits, name) for name in counters}
     kept_i = bank.i
-    normal_c = 68 + rng.normal(0, 0.01, (10, k))
+    normal_c = 68 + rng.normal(0, 0.01, (N_NORMAL, k))
     step_c = 68 + 2 * CFG.beta_pf + rng.normal(0, 0.01, (CFG.epsilon, k))
     t_normal, t_trig, t_gap = [], [], []
     for rep in range(args.repeats + 1):  # the first loads the trigger's kernels (numba's cache): not kept
@@ -61,12 +64,12 @@ def main() -> int:
         if hasattr(bank, "_pend"):
             bank._pend = None  # (nothing is pending before the step)
         normal = []
-        for j in range(10):
+        for j in range(N_NORMAL):
             t0 = time.perf_counter()
             bank.update(normal_c[j], pose(warm + j))
             normal.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        st = bank.update(step_c[0], pose(warm + 10))
+        st = bank.update(step_c[0], pose(warm + N_NORMAL))
         t_trig.append(time.perf_counter() - t0)
         if not np.all(st.event == EVENT_TRIGGER):
             print("not every sensor triggered: the benchmark's set-up is broken", file=sys.stderr)
@@ -74,12 +77,12 @@ def main() -> int:
         gap = []
         for j in range(1, CFG.epsilon):
             t0 = time.perf_counter()
-            bank.update(step_c[j], pose(warm + 10 + j))
+            bank.update(step_c[j], pose(warm + N_NORMAL + j))
             gap.append(time.perf_counter() - t0)
         if rep == 0:
             t_trig.pop()
             continue
-        t_normal.append(float(np.median(normal[2:])))
+        t_normal.append(float(np.median(normal[N_NORMAL // 2 :])))  # the state back in cache
         t_gap.append(float(np.median(gap)))
     normal, trig, gap = (np.array(x) for x in (t_normal, t_trig, t_gap))
     ratio, gap_ratio = trig / normal, gap / normal
