@@ -166,7 +166,7 @@ class PoseModelBank:
         opt_in = self.basis.local_cells or cfg.velocity_terms or cfg.direction_terms
         self._compiled = kernel == "compiled" and not opt_in
         self._exps = np.ascontiguousarray(self.basis.exps)
-        self._fpar = np.zeros(5 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
+        self._fpar = np.zeros(6 + 4 * nj)  # the kernels' float parameters (`_set_fpar`)
         self._set_fpar()
         self._k_true, self._k_false = np.ones(k, np.bool_), np.zeros(k, np.bool_)  # read-only flags
         self._k_zero = np.zeros(k)
@@ -291,8 +291,9 @@ class PoseModelBank:
             scoring = scoring & ~np.asarray(hold_candidate, dtype=bool)
         d_old = np.abs(pred_o - c_safe)  # |delta_{k;i_s,i_e^-}|, eq. (14)
         d_new = np.abs(pred_g - c_safe)  # |delta_{k;i_e^+,i}|, eq. (15)
-        inc_o = scoring & (d_new > d_old) & (cfg.beta_pf > d_old)  # eqs. (16)-(18)
-        inc_n = scoring & (d_old > d_new) & (cfg.beta_pf > d_new)  # eqs. (19)-(21)
+        m = cfg.tie_margin_pf  # a tie within m is the old fit's point (0: the paper)
+        inc_o = scoring & (d_new + m > d_old) & (cfg.beta_pf > d_old)  # eqs. (16)-(18)
+        inc_n = scoring & (d_old > d_new + m) & (cfg.beta_pf > d_new)  # eqs. (19)-(21)
         inc_d = scoring & ~inc_o & ~inc_n  # eq. (22)
         self.score_old += inc_o
         self.score_new += inc_n
@@ -438,7 +439,7 @@ class PoseModelBank:
         return rows
 
     def _set_fpar(self) -> None:
-        """c_limit_pf, beta_pf, the grid, the fit range, leverage_max, rise_band_pf and the ridge
+        """c_limit_pf, beta_pf, the grid, the fit range, leverage_max, rise_band_pf, tie_margin_pf, the ridge
         (`compiled.evaluate`)."""
         b = self.basis
         cfg = self.config
@@ -448,7 +449,7 @@ class PoseModelBank:
             b.span_rad,
             b.fit_lo_rad,
             b.fit_span_rad,
-            [cfg.leverage_max, cfg.rise_band_pf, cfg.ridge],
+            [cfg.leverage_max, cfg.rise_band_pf, cfg.tie_margin_pf, cfg.ridge],
         ]
         self._fpar[:] = np.concatenate(fpar)
 

@@ -79,6 +79,7 @@ class ModelConfig:
     )
     rise_band_pf: float = 0.1  # a sample this far above the trusted fit ... (0: off)
     rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
+    tie_margin_pf: float = 0.0  # eqs. (16)-(21): the candidate scores only if better by more than this
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)
@@ -109,7 +110,7 @@ class ModelConfig:
         _int_at_least("min_samples", self.min_samples, 0)
         _positive("c_limit_pf", self.c_limit_pf)
         _int_in("refresh_per_frame", self.refresh_per_frame, 0, MAX_REFRESH)
-        for name in ("leverage_max", "rise_band_pf"):
+        for name in ("leverage_max", "rise_band_pf", "tie_margin_pf"):
             value = getattr(self, name)
             if not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be finite and >= 0 (0: off), got {value!r}")

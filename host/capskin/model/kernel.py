@@ -223,7 +223,7 @@ def state_shapes(  # noqa: PLR0913
     """The shape of every STATE_FIELDS entry for a bank of k sensors, p terms (n_poly of them the
     pose polynomial's), nj joints."""
     return {
-        "fpar": (5 + 4 * nj,),
+        "fpar": (6 + 4 * nj,),
         "tmask": (k, p),
         "c0_pf": (k,),
         "theta_old": (k, p),
@@ -534,11 +534,11 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
 
     The bank's state is the arena's buffers sf, si, sb, s32 (`_state`). fpar = (c_limit_pf, beta_pf,
     then per joint: the grid's lo_rad and span_rad, the fit range's lo and span, then leverage_max,
-    rise_band_pf, ridge); ipar = Q_*. Writes phi, u, cc (centred learnt value), w, bins and cell
-    (per sensor) into the state's scratch, the step outputs into fout, iout, bout (rows F_/I_/B_).
-    With nothing for `_transitions` to do and no group to split (and `add_now`: groups compact,
-    `ng` of them) the frame is learnt here too (`add`, ring at `ring_pos`); `frame` is the frame
-    index (rise_every).
+    rise_band_pf, tie_margin_pf, ridge); ipar = Q_*. Writes phi, u, cc (centred learnt value), w,
+    bins and cell (per sensor) into the state's scratch, the step outputs into fout, iout, bout
+    (rows F_/I_/B_). With nothing for `_transitions` to do and no group to split (and `add_now`:
+    groups compact, `ng` of them) the frame is learnt here too (`add`, ring at `ring_pos`); `frame`
+    is the frame index (rise_every).
 
     Returns (pose_ok, whether `_transitions` has anything to do, `learn_weights`' two flags (valid
     only if not), the ring's next position if learnt here, else -1), or, before touching any
@@ -563,6 +563,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     lo_rad, span_rad = fpar[2 : 2 + nj], fpar[2 + nj : 2 + 2 * nj]
     fit_lo, fit_span = fpar[2 + 2 * nj : 2 + 3 * nj], fpar[2 + 3 * nj : 2 + 4 * nj]
     leverage_max, rise_band_pf = fpar[2 + 4 * nj], fpar[3 + 4 * nj]
+    tie = fpar[4 + 4 * nj]  # a tie within this is the old fit's point (0: the paper)
     every = ipar[Q_RISE_EVERY]
     rise_skip = every > 1 and frame % every != 0  # a rise above the trusted fit is not learnt now
     scratch, iscratch = st.scratch, st.iscratch  # preallocated (an allocation is ~50 ns)
@@ -678,8 +679,8 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
         d_old = abs(pred_o - c_safe)
         d_new = abs(pred_g - c_safe)
         if scoring:
-            inc_o = d_new > d_old and beta_pf > d_old
-            inc_n = d_old > d_new and beta_pf > d_new
+            inc_o = d_new + tie > d_old and beta_pf > d_old
+            inc_n = d_old > d_new + tie and beta_pf > d_new
             if inc_o:
                 score_old[k] += 1
             elif inc_n:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from capskin.model import ModelConfig, PoseModelBank
@@ -54,6 +56,21 @@ def test_temporary_object_keeps_old_model(phase, offset, duration, seed):
     assert all(e != EVENT_ADOPTED for _, e in events)
     after = np.array([s.ref_pf[0] for s in steps[n0 + duration + 2 * CFG.gamma :]])
     assert np.max(np.abs(after - truth[n0 + duration + 2 * CFG.gamma :])) < 0.05
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.01])
+def test_a_tie_margin_keeps_the_old_fit_against_a_racing_candidate(margin):
+    """The known failure above: once the object is gone, old fit and candidate are both within noise
+    of the readings and race sample by sample; with `tie_margin_pf` a tie is the old fit's point."""
+    n0, n, duration = 900, 1400, 23
+    angles = sweep(n, 2.875)
+    truth = env_pf(angles)
+    c = truth + np.random.default_rng(2).normal(0, 0.005, n)
+    c[n0 : n0 + duration] += 0.8125
+    _, steps = learnt_bank(angles, c, replace(CFG, tie_margin_pf=margin))
+    events = [int(s.event[0]) for s in steps if s.event[0]]
+    assert events[0] == EVENT_TRIGGER
+    assert (events[1] == EVENT_KEPT and EVENT_ADOPTED not in events) == (margin > 0), events
 
 
 @settings(max_examples=12, deadline=None)
