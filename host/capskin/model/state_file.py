@@ -25,11 +25,14 @@ from typing import Any
 import numpy as np
 
 from capskin.model.bank import PoseModelBank
+from capskin.model.config import ModelConfig
 from capskin.model.state import StateValue
 
 FORMAT = "capskin-model-state"
 VERSION = 1
 META_KEY = "__meta__"
+
+_MODEL_DEFAULTS = json.loads(json.dumps(dataclasses.asdict(ModelConfig())))  # as a file holds them
 
 
 class StateFileError(Exception):
@@ -70,10 +73,14 @@ def fingerprint(
 
 
 def differences(saved: Mapping[str, Any], now: Mapping[str, Any]) -> list[str]:
-    """Names of the fingerprint entries that differ (`model_config.degree`, `sensors`, ...)."""
+    """Names of the fingerprint entries that differ (`model_config.degree`, `sensors`, ...). A
+    ModelConfig field the saved file does not name (it was written before the field existed) counts
+    as its default, which keeps the behaviour from before the field."""
     out = []
     for key in sorted(set(saved) | set(now)):
         a, b = saved.get(key), now.get(key)
+        if key == "model_config" and isinstance(a, dict):
+            a = {**_MODEL_DEFAULTS, **a}
         if isinstance(a, dict) and isinstance(b, dict):
             out += [f"{key}.{k}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
         elif a != b:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from capskin.model.bank import ModelStep
 from capskin.model.state_file import (
     BoardState,
     StateFileError,
+    differences,
     fingerprint,
     read_state_file,
     write_state_file,
@@ -379,3 +381,13 @@ def test_a_state_inconsistent_inside_leaves_the_bank_fresh(tmp_path, caplog):
         assert ModelStore(path).adopt("b0", bank, SENSORS, JOINTS) == "fresh"
     assert "does not fit" in caplog.text
     same_state(bank.state(), fresh)
+
+
+def test_a_file_from_before_a_new_model_field_counts_the_field_as_its_default():
+    """A state file written before a ModelConfig field existed (tie_margin_pf) names no value for
+    it: at the field's default (the behaviour from before) it matches, at another value it does not."""
+    now = fingerprint(make_bank(2, 1, SMALL), ["a", "b"], ["j"])
+    saved = {**now, "model_config": {k: v for k, v in now["model_config"].items() if k != "tie_margin_pf"}}
+    assert differences(saved, now) == []
+    other = fingerprint(make_bank(2, 1, replace(SMALL, tie_margin_pf=0.02)), ["a", "b"], ["j"])
+    assert differences(saved, other) == ["model_config.tie_margin_pf"]
