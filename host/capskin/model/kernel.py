@@ -915,6 +915,7 @@ def split_off_packed(t, epsilon, sf, si, sb, s32, base, pend):  # noqa: ANN001, 
     lane_w = np.empty((r_n, LANES))  # the ring's weights and weighted values, lanes side by side
     lane_wc = np.empty((r_n, LANES))
     lane_t = np.empty((p_n, LANES))
+    zero = np.zeros((p_n, p_n))  # (a - 0.0 is a, to the bit)
     for i in range(p_n):
         for j in range(p_n):
             base[i, j] = 0.0
@@ -944,18 +945,10 @@ def split_off_packed(t, epsilon, sf, si, sb, s32, base, pend):  # noqa: ANN001, 
             for b in range(n_c):
                 old_cells[k, b] = cells[k, b]
             if plain:  # G's lower half only, straight into the lanes (old_gd: later)
-                for i in range(p_n):
-                    ti = tmask[k, i]
-                    lane_t[i, lane] = ti
-                    for j in range(i + 1):
-                        lane_a[i, j, lane] = (base[i, j] - gsk[i, j]) * ti * tmask[k, j]
-                    lane_a[i, i, lane] += ridge
-                    lane_r[i, lane] = rc[k, i] - rs[k, i]
+                _into_lane(base, gsk, tmask[k], ridge, rc[k], rs[k], lane_a, lane_t, lane_r, lane)
             else:
                 a = old_gd[k]
-                for i in range(p_n):  # whole rows, into old_gd (contiguous)
-                    for j in range(p_n):
-                        a[i, j] = base[i, j] - gsk[i, j]
+                _frozen_gd(base, gsk, a)  # whole rows, into old_gd (contiguous)
                 for m in range(r_n):
                     wm = ring_w[m, k]
                     if wm != 1.0:  # this sample entered with another weight (0: not learnt)
@@ -964,13 +957,7 @@ def split_off_packed(t, epsilon, sf, si, sb, s32, base, pend):  # noqa: ANN001, 
                             bi = back * ring_phi[m, i]
                             for j in range(p_n):
                                 a[i, j] += bi * ring_phi[m, j]
-                for i in range(p_n):
-                    ti = tmask[k, i]
-                    lane_t[i, lane] = ti
-                    for j in range(i + 1):
-                        lane_a[i, j, lane] = a[i, j] * ti * tmask[k, j]
-                    lane_a[i, i, lane] += ridge
-                    lane_r[i, lane] = rc[k, i] - rs[k, i]
+                _into_lane(a, zero, tmask[k], ridge, rc[k], rs[k], lane_a, lane_t, lane_r, lane)
             for m in range(r_n):
                 wm = ring_w[m, k]
                 if wm == 0.0:
@@ -1016,16 +1003,34 @@ def split_off_packed(t, epsilon, sf, si, sb, s32, base, pend):  # noqa: ANN001, 
     return True
 
 
+@numba.njit(cache=True, inline="always")  # (in the trigger loop: no call)
+def _frozen_gd(base, gsk, a):  # noqa: ANN001, ANN202
+    """a = base - gsk: a frozen fit's G from the trigger's base and its group's offset."""
+    p_n = base.shape[0]
+    for r in range(p_n):
+        for c in range(p_n):
+            a[r, c] = base[r, c] - gsk[r, c]
+
+
+@numba.njit(cache=True, inline="always")  # (in the trigger loop: no call)
+def _into_lane(pos, neg, tmask_k, ridge, rc_k, rs_k, lane_a, lane_t, lane_r, lane):  # noqa: ANN001, ANN202, PLR0913
+    """One sensor into its lane of `split_off_packed`: the lower half of (pos - neg) masked by its
+    terms plus the ridge, its term mask and its r (rc - rs, the ring's samples still in)."""
+    for i in range(pos.shape[0]):
+        ti = tmask_k[i]
+        lane_t[i, lane] = ti
+        for j in range(i + 1):
+            lane_a[i, j, lane] = (pos[i, j] - neg[i, j]) * ti * tmask_k[j]
+        lane_a[i, i, lane] += ridge
+        lane_r[i, lane] = rc_k[i] - rs_k[i]
+
+
 @numba.njit(cache=True)
 def old_gd_pending(sensors, groups, base, gs, old_gd):  # noqa: ANN001, ANN201
     """old_gd[k] = base - gs[g] for each (k, g) of `split_off_packed`'s deferred sensors (the
     group's offset as it was at the trigger: the bank calls this before gs changes)."""
-    p_n = base.shape[0]
     for i in range(sensors.shape[0]):
-        a, gsk = old_gd[sensors[i]], gs[groups[i]]
-        for r in range(p_n):
-            for c in range(p_n):
-                a[r, c] = base[r, c] - gsk[r, c]
+        _frozen_gd(base, gs[groups[i]], old_gd[sensors[i]])
 
 
 @numba.njit(cache=True)
