@@ -60,6 +60,14 @@ def to_pf(raw, base, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, base_pf
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _flag_rows(flag, masks, bits, s):  # noqa: ANN001, ANN202
+    """bits[r, s] = flag & masks[r] != 0 (policy.device_result's flag rows, one sensor); bits[0, s]."""
+    for r in range(masks.shape[0]):
+        bits[r, s] = (flag & masks[r]) != 0
+    return bits[0, s]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, out, flags, bits):  # noqa: ANN001, ANN201
     """DeviceView of one frame (rows raw, base, prox, flags per channel) for the sensors' channels
     `idx` (constants per sensor): out rows c_pf (inf for raw <= 0: no oscillation), base_pf (NaN for
@@ -73,9 +81,7 @@ def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, out,
         out[1, s] = _pf(base, l_nh[s], c_tank_ff[s], f_ref_hz[s], fin_sel[s]) if base > 0 else np.nan
         out[2, s] = min(frame[2, ch], prox_scale) / prox_scale
         flags[s] = frame[3, ch]
-        for r in range(masks.shape[0]):
-            bits[r, s] = (flags[s] & masks[r]) != 0
-        out[3, s] = out[1, s] if bits[0, s] else np.nan
+        out[3, s] = out[1, s] if _flag_rows(flags[s], masks, bits, s) else np.nan
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -87,7 +93,5 @@ def device_frame(state, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, m
     to_pf(state[0], state[1], fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, dev[0])
     for j in range(state.shape[1]):
         dev[1, j] = state[2, j] / prox_scale
-        for r in range(masks.shape[0]):
-            bits[r, j] = (state[3, j] & masks[r]) != 0
-        if not bits[0, j]:
+        if not _flag_rows(state[3, j], masks, bits, j):
             dev[0, j] = np.nan

@@ -271,10 +271,7 @@ class FusedRecords:
                 return None
             cols += [map(int.__repr__, fl), map(tf, moving)]
         cols.append(map(tf, disagree))
-        key = (fl is not None, board, seq is not None, joints_stale is not None)
-        fmt = self._formats.get(key)
-        if fmt is None:
-            fmt = self._formats[key] = self._format(*key)
+        fmt = self._format(fl is not None, board, seq is not None, joints_stale is not None)
         head = (t, t) if seq is None else (t, t, int.__repr__(seq))
         tail = () if joints_stale is None else (_JSON_BOOL[joints_stale],)
         return fmt % (*head, *chain.from_iterable(zip(*cols, strict=True)), *tail)
@@ -336,14 +333,18 @@ class FusedRecords:
         for i, t in enumerate(map(r, t_s)):
             values += (t, t)
             values += cells[i * per_row : (i + 1) * per_row]
-        key = (False, None, False, False)
-        fmt = self._formats.get(key)
-        if fmt is None:
-            fmt = self._formats[key] = self._format(*key)
-        return fmt, values
+        return self._format(False, None, False, False), values
 
     def _format(self, flags: bool, board: str | None, seq: bool, stale: bool) -> str:
-        """The record's text with %s for each value, the keys (names, board) written in."""
+        """The record's text with %s for each value, the keys (names, board) written in; made once
+        per kind of record."""
+        key = (flags, board, seq, stale)
+        got = self._formats.get(key)
+        if got is None:
+            got = self._formats[key] = self._make_format(*key)
+        return got
+
+    def _make_format(self, flags: bool, board: str | None, seq: bool, stale: bool) -> str:
         fields = ["c", "base", "proximity", "contact", "mode", "degraded"]
         fields += ["flags", "device_moving", "disagree"] if flags else ["disagree"]
         inner = ",".join(f'"{f}":%s' for f in fields)
