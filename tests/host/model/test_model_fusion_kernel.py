@@ -55,7 +55,7 @@ def _run(seed: int, k: int, nj: int, n: int, with_device: bool, optional_fields:
             if not moving and rng.random() < 0.05:  # the device takes a new reference
                 dev_base = env + touch * rng.random(k) + rng.normal(0, 0.05, k)
             base = np.where(rng.random(k) < 0.05, np.nan, dev_base)
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid="ignore", over="ignore"):  # inf - base, nan_to_num(inf) / 0.5
                 prox = np.clip(np.nan_to_num(c - base) / 0.5, 0.0, 1.0)
             prox[rng.random(k) < 0.01] = np.nan
             contact = (prox >= 1.0) & (rng.random(k) > 0.2)
