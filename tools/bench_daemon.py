@@ -10,7 +10,9 @@ over `--frames` pre-encoded frames; "x base" is per-frame cost over the decode-o
 Live (`--live-s`): the real Daemon loop against a fake board in another process (socket://, 100 Hz,
 4 channels, one joint in the frames, Fusion on, MCAP recording), CPU time of this process over wall
 time: once waiting in select() (today's loop) and once polling every IDLE_SLEEP_S as the loop did
-before (the same-run baseline); goal <= 3 % of one core. Each is shown for the whole run and after
+before (the same-run baseline); goal <= 3 % of one core. The first row is the honest floor: a bare
+loop (select() and recv() on the same socket:// link, the bytes discarded, no capskin code) receiving
+the same board's frames for as long. Each is shown for the whole run and after
 its first WARM_S (the one-off loading of the compiled kernels and modules at the first frames).
 Between the two, the same frames one at a time, back to back and 10 ms apart (as live), next to a
 plain Python loop timed the same way: what waking up every 10 ms costs on this machine.
@@ -233,6 +235,42 @@ def live_core_pct(url: str, seconds: float, tmp: Path, polled: bool) -> tuple[fl
     return 100.0 * (c1 - c0) / (w1 - w0), 100.0 * (c1 - cw) / (w1 - ww), d.sessions[0].status.frames
 
 
+def floor_core_pct(url: str, seconds: float) -> tuple[float, float, int]:
+    """Like live_core_pct for the I/O floor: wait in select() (at most WAIT_MAX_S, as the daemon),
+    recv() what came and drop it; no capskin code. Returns the frames (delimiters) seen."""
+    import select
+    import socket
+
+    from capskin.app.daemon import WAIT_MAX_S
+
+    host, port = url.removeprefix("socket://").rsplit(":", 1)
+    sock = socket.create_connection((host, int(port)))
+    sock.setblocking(False)
+    warm: list[tuple[float, float]] = []
+    frames = 0
+    c0, w0 = _usage()
+    end = w0 + seconds
+    warm_at = w0 + min(WARM_S, seconds / 2)
+    try:
+        while True:
+            ready, _, _ = select.select([sock], [], [], WAIT_MAX_S)
+            if ready:
+                data = sock.recv(65536)
+                if not data:
+                    break
+                frames += data.count(0)
+            now = time.monotonic()
+            if not warm and now >= warm_at:
+                warm.append(_usage())
+            if now >= end:
+                break
+    finally:
+        sock.close()
+    c1, w1 = _usage()
+    cw, ww = warm[0] if warm else (c0, w0)
+    return 100.0 * (c1 - c0) / (w1 - w0), 100.0 * (c1 - cw) / (w1 - ww), frames
+
+
 def live_table(seconds: float) -> None:
     print()
     print(f"live daemon, 100 Hz x 4 sensors, Fusion + MCAP recording, {seconds:g} s each (CPU / wall)")
@@ -244,6 +282,8 @@ def live_table(seconds: float) -> None:
     try:
         url = board.stdout.readline().strip()
         pct = {}
+        whole, floor, frames = floor_core_pct(url, seconds)
+        print(f"| I/O floor: select() + recv(), frames dropped (no capskin code) | {whole:.1f} | {floor:.1f} | {frames} |")
         with tempfile.TemporaryDirectory() as d:
             for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
                 whole, pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
@@ -253,7 +293,7 @@ def live_table(seconds: float) -> None:
         board.wait(timeout=30)
     verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
     steady = f"after the first {WARM_S:g} s: {pct[False]:.1f} %"
-    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict}")
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict} (I/O floor {floor:.1f} %, x{pct[False] / floor:.1f})")
 
 
 def main() -> None:
