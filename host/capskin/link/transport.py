@@ -3,13 +3,26 @@
 The session only needs `read_available() -> bytes` (never blocks), `write(bytes)` and `close()`;
 an unplugged board shows up as `LinkLost` from either, whatever the transport. `fileno()` gives
 the descriptor the daemon waits on in select() (None: the transport has none, so it is polled).
+The daemon has already waited in select(), so a socket:// or POSIX tty port is read with one
+recv()/read() on its non-blocking descriptor, not pyserial's select() then read; its errors are
+pyserial's, word for word (they reach the recording as the link event's detail).
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import socket
+from collections.abc import Callable
+from typing import Any
 
 import serial
+from serial.urlhandler import protocol_socket
+
+try:
+    from serial import serialposix
+except ImportError:  # not a POSIX system: pyserial's read everywhere
+    serialposix = None  # type: ignore[assignment]
 
 HANDLERS_ENV = "CAPSKIN_SERIAL_HANDLERS"
 
@@ -38,6 +51,44 @@ class LinkLost(OSError):
     """The board went away (unplugged, socket closed, pty gone); the text says how."""
 
 
+# errors pyserial's read passes over (no data yet, a signal): the others end the link
+_RETRY = (errno.EAGAIN, errno.EALREADY, errno.EWOULDBLOCK, errno.EINPROGRESS, errno.EINTR)
+
+
+def direct_reader(port: Any) -> Callable[[int], bytes] | None:
+    """`read(limit)` straight from the port's non-blocking descriptor (one syscall) with pyserial's
+    outcome (b"" when nothing is there, SerialException with its text when the link is gone), for
+    socket:// and plain POSIX serial ports; None for any other (pyserial's own read then)."""
+    sock = getattr(port, "_socket", None)
+    if type(port) is protocol_socket.Serial and isinstance(sock, socket.socket) and not sock.getblocking():
+        return _reader(sock.recv, _socket_closed)
+    fd = getattr(port, "fd", None)
+    if serialposix is not None and type(port) is serialposix.Serial and isinstance(fd, int):
+        if not os.get_blocking(fd):
+            # pyserial's tty has VMIN = 0: 0 bytes is "nothing yet" or a hang-up, which only its
+            # select() tells apart, so an empty read asks pyserial's read
+            return _reader(lambda n: os.read(fd, n), port.read)
+    return None
+
+
+def _socket_closed(limit: int) -> bytes:  # noqa: ARG001 - a reader's signature
+    # pyserial raises "socket disconnected" inside its own try, which words it again
+    raise serial.SerialException("read failed: socket disconnected")
+
+
+def _reader(recv: Callable[[int], bytes], empty: Callable[[int], bytes]) -> Callable[[int], bytes]:
+    def read(limit: int) -> bytes:
+        try:
+            data = recv(limit)
+        except OSError as e:
+            if e.errno in _RETRY:
+                return b""
+            raise serial.SerialException(f"read failed: {e}") from e
+        return data or empty(limit)
+
+    return read
+
+
 class SerialTransport:
     def __init__(self, url: str, baudrate: int = 115200) -> None:
         try:
@@ -45,13 +96,14 @@ class SerialTransport:
         except (serial.SerialException, ValueError, OSError) as exc:
             raise LinkLost(f"cannot open {url}: {exc}") from exc
         self.url = url
+        self._read = direct_reader(self.port) or self.port.read  # timeout=0: whatever is there now
 
     def read_available(self, limit: int = 65536) -> bytes:
         try:
-            data = self.port.read(limit)  # timeout=0: whatever is there now, up to limit
+            data = self._read(limit)
         except (serial.SerialException, OSError) as exc:
             raise LinkLost(f"{self.url}: {exc}") from exc
-        return bytes(data)
+        return data if type(data) is bytes else bytes(data)
 
     def fileno(self) -> int | None:
         try:
