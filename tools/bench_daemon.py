@@ -283,7 +283,8 @@ def live_table(seconds: float) -> None:
         url = board.stdout.readline().strip()
         pct = {}
         whole, floor, frames = floor_core_pct(url, seconds)
-        print(f"| I/O floor: select() + recv(), frames dropped (no capskin code) | {whole:.1f} | {floor:.1f} | {frames} |")
+        label = "I/O floor: select() + recv(), frames dropped (no capskin code)"
+        print(f"| {label} | {whole:.1f} | {floor:.1f} | {frames} |")
         with tempfile.TemporaryDirectory() as d:
             for polled, label in ((True, "poll every 2 ms (before, baseline)"), (False, "select() wait")):
                 whole, pct[polled], frames = live_core_pct(url, seconds, Path(d), polled)
@@ -293,7 +294,8 @@ def live_table(seconds: float) -> None:
         board.wait(timeout=30)
     verdict = "met" if pct[False] <= GOAL_CORE_PCT else "NOT met"
     steady = f"after the first {WARM_S:g} s: {pct[False]:.1f} %"
-    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict} (I/O floor {floor:.1f} %, x{pct[False] / floor:.1f})")
+    floor_text = f"I/O floor {floor:.1f} %, x{pct[False] / floor:.1f}"
+    print(f"goal: <= {GOAL_CORE_PCT:g} % of one core {steady}, {verdict} ({floor_text})")
 
 
 def main() -> None:

@@ -2,8 +2,10 @@
 
 One thread, non-blocking polls; after each pass it waits in select() on every link (and joint
 socket) for at most WAIT_MAX_S (returning at once when more bytes are there), so an idle daemon
-costs next to nothing and a frame costs one pass. An input with no descriptor to wait on
-(pyserial's loop://, a zenoh or file joint source) makes it poll every IDLE_SLEEP_S instead.
+costs next to nothing and a frame costs one pass. The timers (unknown records, the model state
+file, the status line) run on a pass at most every TIMERS_S, not on every frame's. An input with
+no descriptor to wait on (pyserial's loop://, a zenoh or file joint source) makes it poll every
+IDLE_SLEEP_S instead.
 SIGINT and SIGTERM end the loop (a wakeup fd interrupts the wait at once); the outputs (and so the
 MCAP file) are closed in `finally`, so both leave a complete file.
 A refused board (protocol version, missing channel) gives exit code 3; when every board is refused
@@ -15,6 +17,7 @@ are not live get "unknown" records on every output (`Pipeline.tick`).
 from __future__ import annotations
 
 import logging
+import math
 import select
 import signal
 import socket
@@ -38,6 +41,8 @@ from capskin.record.mcap_writer import Recorder
 log = logging.getLogger(__name__)
 IDLE_SLEEP_S = 0.002  # the poll interval when some input cannot be waited on
 WAIT_MAX_S = 0.02  # the longest wait in select(): timers (reconnect, unknown records, status) run this often
+TIMERS_S = WAIT_MAX_S  # a busy loop runs its timers this often (an idle one on every pass)
+_ASK = object()  # wait(): find the descriptors itself
 
 
 @dataclass
@@ -91,6 +96,7 @@ class Daemon:
                 BoardSession(b, self.pipeline.on_device, self.pipeline.on_event, opener=_open_port)
             )
         self._by_name = {s.cfg.name: s for s in self.sessions}
+        self._timers_due = -math.inf  # monotonic time of the next pass that runs the timers
         self.faults = Faults("daemon")
         self.status_line: Any = StatusLine() if (self.status and cfg.outputs.status) else None
         if self.view:
@@ -125,8 +131,9 @@ class Daemon:
                     break
                 # after messages too where select() can tell whether more came (it returns at
                 # once then): one pass a frame instead of a second one that finds nothing
-                if not self._stop and (n == 0 or self._wait_fds() is not None):
-                    self.wait()
+                fds = self._wait_fds()
+                if not self._stop and (n == 0 or fds is not None):
+                    self.wait(fds)
         finally:
             signal.set_wakeup_fd(old_wakeup)
             self._wake_r.close()
@@ -140,15 +147,24 @@ class Daemon:
         return 3 if failed else 0
 
     def step(self) -> int:
-        """One pass of the loop: every input polled, unknown records, the status line; returns the
-        number of messages handled (0: the loop sleeps a little)."""
+        """One pass of the loop: every input polled, then the timers where due (every idle pass, at
+        most every TIMERS_S while messages come); returns the number of messages handled (0: the
+        loop sleeps a little)."""
         n = 0
         for src in self.sources:
             n += self._poll(src, type(src).__name__)
         for s in self.sessions:
             n += self._poll(s, s.cfg.name)
+        now = time.monotonic()
+        if n == 0 or now >= self._timers_due:
+            self._timers_due = now + TIMERS_S
+            self._timers(now)
+        return n
+
+    def _timers(self, now_s: float) -> None:
+        """Unknown records, the model state file, board notes, the status line (`now_s` monotonic)."""
         self.pipeline.tick(time.time_ns(), {s.cfg.name: s.state for s in self.sessions})
-        self.model_store.maybe_save(time.monotonic())
+        self.model_store.maybe_save(now_s)
         for s in self.sessions:
             note = self.board_notes.get(s.cfg.name)
             if note is not None:
@@ -157,13 +173,13 @@ class Daemon:
             self.status_line.update(
                 [s.status for s in self.sessions], self.pipeline.latest, self.pipeline.joints_stale
             )
-        return n
 
-    def wait(self) -> None:
+    def wait(self, fds: Any = _ASK) -> None:
         """Wait until a link or joint socket is readable, a signal comes, or WAIT_MAX_S passes;
         sleep IDLE_SLEEP_S instead if some input can only be polled (the loop polls those again at
-        once after messages)."""
-        fds = self._wait_fds()
+        once after messages). `fds`: this pass's `_wait_fds()`, where the loop has it already."""
+        if fds is _ASK:
+            fds = self._wait_fds()
         if fds is None:
             time.sleep(IDLE_SLEEP_S)
             return

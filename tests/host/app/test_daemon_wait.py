@@ -56,9 +56,9 @@ def daemon_on(monkeypatch):
         waiting = threading.Event()
         wait = d.wait
 
-        def counted_wait():
+        def counted_wait(*fds):
             waiting.set()
-            wait()
+            wait(*fds)
 
         d.wait = counted_wait
         return d, sleeps, waiting
