@@ -194,11 +194,11 @@ class BoardSession:
             if self.state == "handshake":
                 self._seen += data[: max(0, SEEN_MAX - len(self._seen))]
             for item in self.deframer.feed(data):
-                if isinstance(item, SampleBlock):  # decoded and checked in the batch: no codec.decode
+                if type(item) is SampleBlock:  # decoded and checked in the batch: no codec.decode
                     for i in range(len(item)):
                         self._seen_frames += self.state == "handshake"
-                        self._handle_sample(item, i, now)
-                        n += 1
+                        self._isolated(item.sample(i), item.payload(i), now)
+                    n += len(item)
                     continue
                 self._seen_frames += self.state == "handshake"
                 self._handle(item.payload, now)
@@ -230,9 +230,6 @@ class BoardSession:
             return
         self._isolated(msg, payload, now_ns)
 
-    def _handle_sample(self, block: SampleBlock, i: int, now_ns: int) -> None:
-        self._isolated(block.sample(i), block.payload(i), now_ns)
-
     def _isolated(self, msg: Any, payload: bytes, now_ns: int) -> None:
         try:
             self._dispatch(msg, payload, now_ns)
@@ -257,7 +254,9 @@ class BoardSession:
             what = pending.name if pending else f"command {msg.seq}"
             if isinstance(msg, Nack):
                 log.warning("%s: %s refused: code %d %s", self.cfg.name, what, msg.code, msg.detail or "")
-        self.on_message(DeviceMessage(self.cfg.name, payload, msg, now_ns))
+        dm = object.__new__(DeviceMessage)  # the frozen dataclass without its per-field __setattr__
+        dm.__dict__.update(board=self.cfg.name, payload=payload, msg=msg, arrival_ns=now_ns)
+        self.on_message(dm)
 
     def _explain_no_hello(self) -> None:
         """Say what the port showed instead of a hello: at warning level when it changes."""

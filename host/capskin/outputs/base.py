@@ -58,14 +58,27 @@ class Fanout:
     def __init__(self, sinks: list[Any] | None = None) -> None:
         self.sinks: list[Any] = list(sinks or [])
         self.errors: dict[str, int] = {}
+        self._routes_of: list[Any] | None = None
+        self._routes: list[tuple[Any, Any, bool]] = []
 
     def add(self, sink: Any) -> None:
         self.sinks.append(sink)
 
+    def _sink_routes(self) -> list[tuple[Any, Any, bool]]:
+        """Per sink (sink, its send_text or None, is it the recorder), looked up once per list of
+        sinks instead of once per message (three messages a frame)."""
+        if self._routes_of != self.sinks:
+            self._routes = [
+                (sink, getattr(sink, "send_text", None), isinstance(sink, RecorderSink))
+                for sink in self.sinks
+            ]
+            self._routes_of = list(self.sinks)
+        return self._routes
+
     @property
     def wants_text(self) -> bool:
         """Some sink writes JSON text (`send_text`): worth making a message's text with it."""
-        return any(hasattr(sink, "send_text") for sink in self.sinks)
+        return any(send_text is not None for _, send_text, _ in self._sink_routes())
 
     @property
     def ended(self) -> bool:
@@ -84,11 +97,11 @@ class Fanout:
         """`record=False`: the live outputs only (not the recording), e.g. "unknown" records;
         `text`: the dict's JSON text, for the sinks that write JSON text (`send_text`)."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        for sink in self.sinks:
-            if not record and isinstance(sink, RecorderSink):
+        for sink, send_text, recorder in self._sink_routes():
+            if not record and recorder:
                 continue
             try:
-                if text is not None and (send_text := getattr(sink, "send_text", None)) is not None:
+                if text is not None and send_text is not None:
                     send_text(topic, text, log_time_ns, pub)
                 else:
                     sink.send(topic, msg, log_time_ns, pub)

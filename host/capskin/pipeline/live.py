@@ -118,6 +118,8 @@ class _Board:
     last_t_s: float | None = None
     names: list[str] = field(default_factory=list)  # the sensors' names, in order
     records: FusedRecords | None = None  # a fused frame's decision record and its JSON text
+    device_topic: str = ""  # schemas.DEVICE_TOPIC of this board (made once, not per frame)
+    none_justified: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # see __init__
 
 
 def device_params(hello: Hello, sent: Mapping[str, int] | None = None) -> dict[str, int]:
@@ -171,6 +173,8 @@ class Pipeline:
                 sent_params=dict(b.params),
                 names=[s.name for s in b.sensors],
                 records=FusedRecords([s.name for s in b.sensors]),
+                device_topic=schemas.DEVICE_TOPIC.format(board=b.name),
+                none_justified=np.zeros(len(b.sensors), dtype=bool),  # shared by the frames, never written
             )
             for b in cfg.boards
         }
@@ -180,6 +184,7 @@ class Pipeline:
         self.n_unknown = 0  # "unknown" records sent (link down, frames late, a frame not usable)
         self.faults = Faults("pipeline")
         self._joints_json = JointsJson(joints.names if joints is not None else ())
+        self._board_joints = joints is not None and cfg.joints.source == "board"  # joints in the frames
         if joints is not None:
             joints.on_push = self._joint_pushed
 
@@ -247,16 +252,19 @@ class Pipeline:
 
     def _on_device(self, board: _Board, dm: DeviceMessage) -> dict[str, Any] | None:
         msg = dm.msg
-        t_s = math.nan
-        if isinstance(msg, Sample) and board.hello is not None:
+        if isinstance(msg, Sample) and board.hello is not None:  # the frame's path first
             t_s = board.clock.update(msg.t_us, dm.arrival_ns * 1e-9)
             arm = self.device_joints.get(dm.board)
             if arm is not None and self.joints is not None:
                 self._push_joints(t_s, arm(msg.t_us))
+            if self.record_raw:
+                self.out.send(board.device_topic, dm.payload, dm.arrival_ns)
+            board.last_frame_s = dm.arrival_ns * 1e-9
+            return self._on_sample(board, msg, t_s)
         if self.record_raw and isinstance(msg, Hello):
-            self.out.send_kept(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
+            self.out.send_kept(board.device_topic, dm.payload, dm.arrival_ns)
         elif self.record_raw:
-            self.out.send(schemas.DEVICE_TOPIC.format(board=dm.board), dm.payload, dm.arrival_ns)
+            self.out.send(board.device_topic, dm.payload, dm.arrival_ns)
         if isinstance(msg, Hello):
             board.hello = msg
             board.view = DeviceView(msg, board.sensors)
@@ -269,9 +277,6 @@ class Pipeline:
             meta["host_params"] = _params_text(self._params_in_force(board))
             self.out.metadata(f"board:{dm.board}", meta)
             return None
-        if isinstance(msg, Sample) and board.hello is not None:
-            board.last_frame_s = dm.arrival_ns * 1e-9
-            return self._on_sample(board, msg, t_s)
         if isinstance(msg, ReferenceUpdate) and board.hello is not None:
             self._on_reference_update(board, msg, dm.arrival_ns)
         elif isinstance(msg, Nack) and msg.cmd == int(MsgType.SET_PARAMS) and board.sent_params:
@@ -337,7 +342,7 @@ class Pipeline:
             log.debug("device joints skipped: %s", exc)
 
     def _on_sample(self, board: _Board, sample: Sample, t_s: float) -> dict[str, Any]:
-        if self.joints is not None and self.cfg.joints.source == "board" and sample.joints_urad is not None:
+        if self._board_joints and sample.joints_urad is not None:
             self._push_joints(t_s, [a * 1e-6 for a in sample.joints_urad])
         assert board.view is not None
         view = board.view(sample)
@@ -407,7 +412,7 @@ class Pipeline:
         """Device standstill result + pose model (capskin.model.Fusion); the safe answer wins there.
         Returns Fusion's Decisions (the record is made from them with the frame's c_pf and flags)."""
         assert board.fusion is not None
-        justified = np.zeros(len(board.sensors), dtype=bool)  # the usual case: no reference_update since
+        justified = board.none_justified  # the usual case: no reference_update since
         if board.justified:
             justified = np.array([s.channel in board.justified for s in board.sensors], dtype=bool)
             board.justified.clear()

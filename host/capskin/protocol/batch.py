@@ -222,6 +222,7 @@ class SampleBlock:
     joints_urad: np.ndarray | None  # (frames, joints), None when the frames carry no joints
     payload_buf: bytes  # the read's payloads, back to back
     payload_span: np.ndarray  # (frames, 2): start and length of each frame's payload in payload_buf
+    rows: np.ndarray | None = None  # (frames, 4 * channels + joints): raw, base, prox, flags, joints
 
     def __len__(self) -> int:
         return len(self.seq)
@@ -232,17 +233,33 @@ class SampleBlock:
         return self.payload_buf[start : start + length]
 
     def sample(self, i: int) -> Sample:
-        """Row i as the typed message codec.decode gives for the same payload."""
-        joints = None if self.joints_urad is None else tuple(self.joints_urad[i].tolist())
-        return Sample(
-            int(self.seq[i]),
-            int(self.t_us[i]),
-            tuple(self.raw[i].tolist()),
-            tuple(self.base[i].tolist()),
-            tuple(self.prox[i].tolist()),
-            tuple(self.flags[i].tolist()),
-            joints,
+        """Row i as the typed message codec.decode gives for the same payload (one row to Python
+        ints, then slices: a frame's one sample costs few numpy calls)."""
+        if self.rows is None:
+            joints = None if self.joints_urad is None else tuple(self.joints_urad[i].tolist())
+            raw, base = tuple(self.raw[i].tolist()), tuple(self.base[i].tolist())
+            prox, flags = tuple(self.prox[i].tolist()), tuple(self.flags[i].tolist())
+        else:
+            v = self.rows[i].tolist()
+            n = self.raw.shape[1]
+            joints = None if self.joints_urad is None else tuple(v[4 * n :])
+            raw, base, prox, flags = (
+                tuple(v[:n]),
+                tuple(v[n : 2 * n]),
+                tuple(v[2 * n : 3 * n]),
+                tuple(v[3 * n : 4 * n]),
+            )
+        sample = object.__new__(Sample)  # the frozen dataclass' fields without its per-field __setattr__
+        sample.__dict__.update(
+            seq=int(self.seq[i]),
+            t_us=int(self.t_us[i]),
+            raw=raw,
+            base=base,
+            prox=prox,
+            flags=flags,
+            joints_urad=joints,
         )
+        return sample
 
 
 @dataclass(frozen=True)
@@ -343,6 +360,7 @@ def _items(meta: np.ndarray, bounds: list[int], out: bytes, ints: np.ndarray) ->
                 rows[:, 4 * n_ch :] if n_j >= 0 else None,
                 out,
                 meta[a:b, [1, 7]],
+                rows,
             )
         )
     return items
