@@ -35,15 +35,21 @@ def per_frame(chunks: list[bytes], max_frame: int) -> tuple[list[tuple], object]
 
 
 def batched(chunks: list[bytes], max_frame: int) -> tuple[list[tuple], object]:
-    d = BatchDecoder(max_frame)
-    out: list[tuple] = []
-    for c in chunks:
-        for item in d.feed(c):
-            if isinstance(item, SampleBlock):
-                out.extend((item.payload(i), "message", item.sample(i)) for i in range(len(item)))
-            else:
-                out.append(_outcome(item.payload))
-    return out, d.stats
+    """The batch path's outcomes; the session's decoder (`reuse=True`: scratch kept from one feed
+    to the next, each feed's blocks used before the next) gives the same ones."""
+    got = []
+    for reuse in (False, True):
+        d = BatchDecoder(max_frame, reuse=reuse)
+        out: list[tuple] = []
+        for c in chunks:
+            for item in d.feed(c):
+                if isinstance(item, SampleBlock):
+                    out.extend((item.payload(i), "message", item.sample(i)) for i in range(len(item)))
+                else:
+                    out.append(_outcome(item.payload))
+        got.append((out, d.stats))
+    assert got[1] == got[0]
+    return got[0]
 
 
 @st.composite

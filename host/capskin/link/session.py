@@ -93,7 +93,7 @@ class BoardSession:
     def __post_init__(self) -> None:
         self.status = BoardStatus(self.cfg.name)
         self.transport: Any = None
-        self.deframer = BatchDecoder()
+        self.deframer = BatchDecoder(reuse=True)  # blocks handed on within poll()
         self._cmd_seq = 0
         self._pending: dict[int, _Pending] = {}
         self._last_seq: int | None = None
@@ -121,7 +121,7 @@ class BoardSession:
                 log.warning("%s: %s (retrying every %.1f s)", self.cfg.name, exc, self.cfg.reconnect_s)
             return
         self._crc_base += self.deframer.stats.damaged
-        self.deframer = BatchDecoder()
+        self.deframer = BatchDecoder(reuse=True)  # blocks handed on within poll()
         self.state = "handshake"
         self.hello = None
         self._seen.clear()

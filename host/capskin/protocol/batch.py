@@ -279,14 +279,19 @@ class BatchDecoder:
     """Deframer + decode for a stream: `feed(data)` returns sample blocks and other frames in order.
 
     Same bounds and counters as framing.Deframer (max_frame on the wire, delimiter included).
+    `reuse=True` (the board session, which hands every block on before it reads again): the kernel's
+    scratch arrays are kept from one feed to the next, so a block's arrays hold only until the next
+    feed (payloads and `sample(i)` are copies and stay).
     """
 
-    def __init__(self, max_frame: int = MAX_FRAME) -> None:
+    def __init__(self, max_frame: int = MAX_FRAME, reuse: bool = False) -> None:
         self.max_frame = max_frame
         self.stats = DeframerStats()
         self._pending = b""
         self._overflow = False
         self._counts = np.zeros(5, np.int64)
+        self._reuse = reuse
+        self._scratch: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def feed(self, data: bytes | bytearray | memoryview) -> list[Item]:
         """Sample blocks and other frames completed by data, in order."""
@@ -314,10 +319,7 @@ class BatchDecoder:
     def _decode(self, buf: bytes, first_oversize: bool) -> list[Item]:
         n = len(buf)
         n_frames = buf.count(0)
-        out = np.empty(n, np.uint8)
-        ints = np.empty(n, np.int64)  # each value takes at least one byte
-        meta = np.empty((n_frames, 8), np.int64)
-        runs = np.empty(n_frames + 1, np.int64)
+        out, ints, meta, runs = self._arrays(n, n_frames)
         counts = self._counts
         _decode_frames(
             np.frombuffer(buf, np.uint8),
@@ -337,7 +339,25 @@ class BatchDecoder:
         stats.bad_crc += bad_crc
         stats.oversize += oversize
         runs[n_runs] = n_rows
-        return _items(meta, runs[: n_runs + 1].tolist(), out.tobytes(), ints)
+        return _items(meta, runs[: n_runs + 1].tolist(), out[:n].tobytes(), ints)
+
+    def _arrays(self, n: int, n_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The kernel's out bytes and ints (n each: a value takes at least one byte), meta rows and
+        run starts; with `reuse`, the kept ones (grown when a read is larger)."""
+        got = self._scratch
+        if got is not None and len(got[0]) >= n and len(got[2]) >= n_frames:
+            return got
+        if self._reuse:
+            n, n_frames = max(n, 4096), max(n_frames, 64)
+        arrays = (
+            np.empty(n, np.uint8),
+            np.empty(n, np.int64),
+            np.empty((n_frames, 8), np.int64),
+            np.empty(n_frames + 1, np.int64),
+        )
+        if self._reuse:
+            self._scratch = arrays
+        return arrays
 
 
 def _items(meta: np.ndarray, bounds: list[int], out: bytes, ints: np.ndarray) -> list[Item]:
@@ -359,7 +379,7 @@ def _items(meta: np.ndarray, bounds: list[int], out: bytes, ints: np.ndarray) ->
                 rows[:, 3 * n_ch : 4 * n_ch],
                 rows[:, 4 * n_ch :] if n_j >= 0 else None,
                 out,
-                meta[a:b, [1, 7]],
+                meta[a:b, 1::6],  # columns 1 and 7 (start, length) as a view, not a fancy-index copy
                 rows,
             )
         )
