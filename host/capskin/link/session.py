@@ -197,7 +197,8 @@ class BoardSession:
                 if type(item) is SampleBlock:  # decoded and checked in the batch: no codec.decode
                     for i in range(len(item)):
                         self._seen_frames += self.state == "handshake"
-                        self._isolated(item.sample(i), item.payload(i), now)
+                        payload, sample = item.frame(i)
+                        self._isolated(sample, payload, now)
                     n += len(item)
                     continue
                 self._seen_frames += self.state == "handshake"

@@ -209,57 +209,81 @@ def _decode_frames(buf, limit, first_oversize, table, out, ints, meta, runs, cou
     counts[4] = oversize
 
 
-@dataclass(frozen=True)
 class SampleBlock:
-    """Consecutive samples of one layout as (frames, channels) integer arrays (views, no copies)."""
+    """Consecutive samples of one layout; its (frames, channels) integer arrays are views of the
+    read's decoded rows, made when asked: a live read holds one frame, and `frame(i)` (what the
+    session takes) needs none of them, two `tolist` calls instead."""
 
-    seq: np.ndarray
-    t_us: np.ndarray
-    raw: np.ndarray
-    base: np.ndarray
-    prox: np.ndarray
-    flags: np.ndarray
-    joints_urad: np.ndarray | None  # (frames, joints), None when the frames carry no joints
-    payload_buf: bytes  # the read's payloads, back to back
-    payload_span: np.ndarray  # (frames, 2): start and length of each frame's payload in payload_buf
-    rows: np.ndarray | None = None  # (frames, 4 * channels + joints): raw, base, prox, flags, joints
+    __slots__ = ("_meta", "_rows", "_n_ch", "_n_j", "payload_buf")
+
+    def __init__(self, meta: np.ndarray, rows: np.ndarray, n_ch: int, n_j: int, payload_buf: bytes) -> None:
+        self._meta = meta  # the block's rows of the kernel's meta (seq, t_us, payload start, length)
+        self._rows = rows  # (frames, 4 * n_ch + joints): raw, base, prox, flags, joints
+        self._n_ch = n_ch
+        self._n_j = n_j  # -1: the frames carry no joints
+        self.payload_buf = payload_buf  # the read's payloads, back to back
 
     def __len__(self) -> int:
-        return len(self.seq)
+        return len(self._meta)
+
+    @property
+    def seq(self) -> np.ndarray:
+        return self._meta[:, 2]
+
+    @property
+    def t_us(self) -> np.ndarray:
+        return self._meta[:, 3]
+
+    @property
+    def raw(self) -> np.ndarray:
+        return self._rows[:, 0 : self._n_ch]
+
+    @property
+    def base(self) -> np.ndarray:
+        return self._rows[:, self._n_ch : 2 * self._n_ch]
+
+    @property
+    def prox(self) -> np.ndarray:
+        return self._rows[:, 2 * self._n_ch : 3 * self._n_ch]
+
+    @property
+    def flags(self) -> np.ndarray:
+        return self._rows[:, 3 * self._n_ch : 4 * self._n_ch]
+
+    @property
+    def joints_urad(self) -> np.ndarray | None:
+        """(frames, joints), None when the frames carry no joints."""
+        return self._rows[:, 4 * self._n_ch :] if self._n_j >= 0 else None
+
+    @property
+    def payload_span(self) -> np.ndarray:
+        """(frames, 2): start and length of each frame's payload in payload_buf."""
+        return self._meta[:, 1::6]
 
     def payload(self, i: int) -> bytes:
         """Frame i's payload, byte-exact (what a recording keeps)."""
-        start, length = self.payload_span[i].tolist()
-        return self.payload_buf[start : start + length]
+        return self.frame(i)[0]
 
     def sample(self, i: int) -> Sample:
-        """Row i as the typed message codec.decode gives for the same payload (one row to Python
-        ints, then slices: a frame's one sample costs few numpy calls)."""
-        if self.rows is None:
-            joints = None if self.joints_urad is None else tuple(self.joints_urad[i].tolist())
-            raw, base = tuple(self.raw[i].tolist()), tuple(self.base[i].tolist())
-            prox, flags = tuple(self.prox[i].tolist()), tuple(self.flags[i].tolist())
-        else:
-            v = self.rows[i].tolist()
-            n = self.raw.shape[1]
-            joints = None if self.joints_urad is None else tuple(v[4 * n :])
-            raw, base, prox, flags = (
-                tuple(v[:n]),
-                tuple(v[n : 2 * n]),
-                tuple(v[2 * n : 3 * n]),
-                tuple(v[3 * n : 4 * n]),
-            )
+        """Row i as the typed message codec.decode gives for the same payload."""
+        return self.frame(i)[1]
+
+    def frame(self, i: int) -> tuple[bytes, Sample]:
+        """Frame i's payload and its Sample, from one meta row and one data row as Python ints."""
+        _, start, seq, t_us, _, _, _, length = self._meta[i].tolist()
+        v = self._rows[i].tolist()
+        n = self._n_ch
         sample = object.__new__(Sample)  # the frozen dataclass' fields without its per-field __setattr__
         sample.__dict__.update(
-            seq=int(self.seq[i]),
-            t_us=int(self.t_us[i]),
-            raw=raw,
-            base=base,
-            prox=prox,
-            flags=flags,
-            joints_urad=joints,
+            seq=seq,
+            t_us=t_us,
+            raw=tuple(v[:n]),
+            base=tuple(v[n : 2 * n]),
+            prox=tuple(v[2 * n : 3 * n]),
+            flags=tuple(v[3 * n : 4 * n]),
+            joints_urad=tuple(v[4 * n :]) if self._n_j >= 0 else None,
         )
-        return sample
+        return self.payload_buf[start : start + length], sample
 
 
 @dataclass(frozen=True)
@@ -369,18 +393,5 @@ def _items(meta: np.ndarray, bounds: list[int], out: bytes, ints: np.ndarray) ->
             continue
         width = 4 * n_ch + max(n_j, 0)
         rows = ints[at : at + (b - a) * width].reshape(b - a, width)
-        items.append(
-            SampleBlock(
-                meta[a:b, 2],
-                meta[a:b, 3],
-                rows[:, 0:n_ch],
-                rows[:, n_ch : 2 * n_ch],
-                rows[:, 2 * n_ch : 3 * n_ch],
-                rows[:, 3 * n_ch : 4 * n_ch],
-                rows[:, 4 * n_ch :] if n_j >= 0 else None,
-                out,
-                meta[a:b, 1::6],  # columns 1 and 7 (start, length) as a view, not a fancy-index copy
-                rows,
-            )
-        )
+        items.append(SampleBlock(meta[a:b], rows, n_ch, n_j, out))
     return items
