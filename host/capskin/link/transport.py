@@ -97,6 +97,7 @@ class SerialTransport:
             raise LinkLost(f"cannot open {url}: {exc}") from exc
         self.url = url
         self._read = direct_reader(self.port) or self.port.read  # timeout=0: whatever is there now
+        self._fd = self._port_fileno()  # fixed while the port is open (asked once a loop pass)
 
     def read_available(self, limit: int = 65536) -> bytes:
         try:
@@ -106,6 +107,9 @@ class SerialTransport:
         return data if type(data) is bytes else bytes(data)
 
     def fileno(self) -> int | None:
+        return self._fd
+
+    def _port_fileno(self) -> int | None:
         try:
             return int(self.port.fileno())  # a tty, a pty, socket:// ; loop:// has none
         except (AttributeError, NotImplementedError, OSError, ValueError, TypeError):

@@ -60,30 +60,37 @@ class Fanout:
         self.errors: dict[str, int] = {}
         self._routes_of: list[Any] | None = None
         self._routes: list[tuple[Any, Any, bool]] = []
+        self._wants_text = False
+        self._enders: list[Any] = []  # the sinks with `ended`
 
     def add(self, sink: Any) -> None:
         self.sinks.append(sink)
 
     def _sink_routes(self) -> list[tuple[Any, Any, bool]]:
         """Per sink (sink, its send_text or None, is it the recorder), looked up once per list of
-        sinks instead of once per message (three messages a frame)."""
+        sinks instead of once per message (three messages a frame), with what `wants_text` and
+        `ended` ask of them."""
         if self._routes_of != self.sinks:
             self._routes = [
                 (sink, getattr(sink, "send_text", None), isinstance(sink, RecorderSink))
                 for sink in self.sinks
             ]
+            self._wants_text = any(send_text is not None for _, send_text, _ in self._routes)
+            self._enders = [sink for sink in self.sinks if hasattr(sink, "ended")]
             self._routes_of = list(self.sinks)
         return self._routes
 
     @property
     def wants_text(self) -> bool:
         """Some sink writes JSON text (`send_text`): worth making a message's text with it."""
-        return any(send_text is not None for _, send_text, _ in self._sink_routes())
+        self._sink_routes()
+        return self._wants_text
 
     @property
     def ended(self) -> bool:
         """An output that ends the run has ended (stdout's reader closed the pipe)."""
-        return any(getattr(sink, "ended", False) for sink in self.sinks)
+        self._sink_routes()
+        return any(sink.ended for sink in self._enders) if self._enders else False
 
     def send(
         self,
