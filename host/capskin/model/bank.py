@@ -44,6 +44,7 @@ from capskin.model.arena import Arena, slots
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
+from capskin.model.frame_rows import FrameBlocks
 from capskin.model.state import StateValue, load_object_state, object_state
 
 EVENT_NONE, EVENT_TRIGGER, EVENT_KEPT, EVENT_ADOPTED, EVENT_DRAW = 0, 1, 2, 3, 4
@@ -72,6 +73,60 @@ class ModelStep:
     def ok(self) -> np.ndarray:
         """The reference may be used: valid sample, trusted fit, pose seen."""
         return self.valid & self.ready & self.seen
+
+
+class _Row:
+    """A RowsStep field: its view of the blocks, taken at the first read and kept in the instance
+    dict (a non-data descriptor: the dict wins from then on)."""
+
+    def __init__(self, block: int, row: int) -> None:
+        self.block, self.row = block, row
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, step: object, owner: type | None = None) -> object:
+        if step is None:
+            return self
+        d = step.__dict__
+        view = d["_blocks"][self.block][d["_j"], self.row]
+        d[self.name] = view
+        return view
+
+
+class RowsStep(ModelStep):
+    """The compiled path's ModelStep: frame j's rows of the output blocks (capskin.model.frame_rows:
+    `kernel.evaluate`'s fout, iout, bout, and the event row), each view taken when first read."""
+
+
+def rows_step(out: FrameBlocks, j: int, pose_ok: bool) -> RowsStep:
+    """Frame j's ModelStep over the blocks `out` holds now (`kernel.evaluate` wrote its rows)."""
+    step = object.__new__(RowsStep)
+    step.__dict__.update(_blocks=out.blocks, _j=j, pose_ok=pose_ok)
+    return step
+
+
+EVENT_ROW = 0  # the int8 block's row of ModelStep.event (0: EVENT_NONE until _transitions)
+STEP_BLOCK_ROWS = (2, 5, 7, 1)  # the bank's rows of each block: fout, iout, bout, event
+_STEP_ROWS = {  # ModelStep field -> (block: f, i, b, c; row)
+    "ref_pf": (0, compiled.F_REF),
+    "candidate_pf": (0, compiled.F_CAND),
+    "n_fit": (1, compiled.I_N_FIT),
+    "n_candidate": (1, compiled.I_N_CAND),
+    "score_old": (1, compiled.I_SCORE_OLD),
+    "score_new": (1, compiled.I_SCORE_NEW),
+    "score_draw": (1, compiled.I_SCORE_DRAW),
+    "valid": (2, compiled.B_VALID),
+    "ready": (2, compiled.B_READY),
+    "seen": (2, compiled.B_SEEN),
+    "arbitrating": (2, compiled.B_ARB),
+    "above": (2, compiled.B_ABOVE),
+    "event": (3, EVENT_ROW),
+}
+for _name, (_block, _row) in _STEP_ROWS.items():
+    _field = _Row(_block, _row)
+    _field.__set_name__(RowsStep, _name)
+    setattr(RowsStep, _name, _field)
 
 
 class PoseModelBank:
@@ -175,6 +230,7 @@ class PoseModelBank:
         self._ipar = np.array(ipar, dtype=np.int64)  # compiled.Q_*
         self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
         self._arena = self._pack(nb, ring, nx)
+        self._out = FrameBlocks(k, STEP_BLOCK_ROWS)  # the compiled steps' arrays
         self._split_base = np.zeros((p, p))  # `compiled.split_off_packed`'s gc less the ring's sum
         # frozen fits whose old_gd the trigger frame left for later (`_write_old_gd`): sensors, their
         # groups then, the base then, the trigger's frame; and how many to write per frame
@@ -348,45 +404,58 @@ class PoseModelBank:
         hold_candidate: np.ndarray | None,
     ) -> ModelStep:
         """`update` by the compiled kernels (same arithmetic and decisions as the numpy path), over
-        the arena's four buffers (with the ~50 arrays themselves, numba's dispatch took ~3 us)."""
-        fits, k = self.fits, self.n_sensors
+        the arena's four buffers (with the ~50 arrays themselves, numba's dispatch took ~3 us); the
+        step's arrays are rows of `self._out`'s blocks."""
         c, q = np.ascontiguousarray(c), np.ascontiguousarray(q)
-        fout, iout, bout = np.empty((2, k)), np.empty((5, k), np.int64), np.empty((7, k), np.bool_)
+        out = self._out
+        j = out.take()
         every, none = self._k_true, self._k_false
         hold = self._k_zero if hold_above_pf is None else self._per_sensor(hold_above_pf, np.float64)
         wait = none if hold_candidate is None else self._per_sensor(hold_candidate, np.bool_)
         learn_k = every if learn is True else self._per_sensor(learn, np.bool_)
         release_k = every if release is None else self._per_sensor(release, np.bool_)
         sf, si, sb, s32 = self._arena.buffers
-        pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
-            c, q, sf, si, sb, s32, hold, hold_above_pf is not None, wait, learn_k, release_k,
-            fout, iout, bout, self.i, not fits._dirty, fits._ng, fits._ring_pos,
-        )  # fmt: skip
-        if ring_pos == -2:  # the pose left the fit range (nothing was touched): grow it, then again
-            self._rebase(self.basis.observe(q))
-            if compiled.leaves_fit_range(q, self._fpar):  # observe covers the pose as the kernel reads it
-                b = self.basis
-                raise RuntimeError(f"fit range {b.fit_lo_rad} + {b.fit_span_rad} does not cover pose {q}")
-            return self._update_compiled(c, q, learn, hold_above_pf, release, hold_candidate)
-        ref, cand = fout
-        n_fit, n_cand, s_old, s_new, s_draw = iout
-        valid, ready, seen_, arb, above, trig, slow = bout
-        step = _step(
-            ref_pf=ref,
-            candidate_pf=cand,
-            valid=valid,
-            ready=ready,
-            seen=seen_,
-            arbitrating=arb,
-            n_fit=n_fit,
-            n_candidate=n_cand,
-            score_old=s_old,
-            score_new=s_new,
-            score_draw=s_draw,
-            event=np.zeros(k, dtype=np.int8),
-            pose_ok=bool(pose_ok),
-            above=above,
-        )
+        fout, iout, bout = out.f[j], out.i[j], out.b[j]
+        while True:
+            pose_ok, busy, anyw, mixed, ring_pos = compiled.evaluate(
+                c, q, sf, si, sb, s32, hold, hold_above_pf is not None, wait, learn_k, release_k,
+                fout, iout, bout, *self._frame_scalars(),
+            )  # fmt: skip
+            if ring_pos != -2:
+                break
+            self._grow_range(q)  # the pose left the fit range (nothing was touched): grow it, then again
+        step = rows_step(out, j, pose_ok)
+        self._after_evaluate(step, busy, anyw, mixed, ring_pos, learn_k, release_k, bout)
+        return step
+
+    def _frame_scalars(self) -> tuple[int, bool, int, int]:
+        """`compiled.evaluate`'s last four arguments: the frame index, whether the groups are compact
+        (then it learns the frame itself), how many there are, the ring's position."""
+        fits = self.fits
+        return self.i, not fits._dirty, fits._ng, fits._ring_pos
+
+    def _grow_range(self, q: np.ndarray) -> None:
+        """The fit range grows to cover pose q (`evaluate` said ring position -2)."""
+        self._rebase(self.basis.observe(q))
+        if compiled.leaves_fit_range(q, self._fpar):  # observe covers the pose as the kernel reads it
+            b = self.basis
+            raise RuntimeError(f"fit range {b.fit_lo_rad} + {b.fit_span_rad} does not cover pose {q}")
+
+    def _after_evaluate(  # noqa: PLR0913
+        self,
+        step: ModelStep,
+        busy: bool,
+        anyw: bool,
+        mixed: bool,
+        ring_pos: int,
+        learn_k: np.ndarray,
+        release_k: np.ndarray,
+        bout: np.ndarray,
+    ) -> None:
+        """The rest of a compiled frame after `evaluate` (its flags and rows `bout`): on the common
+        frame (ring_pos >= 0, learnt by the kernel) the ring and the 1-in-16 refresh; else the
+        transitions, the learning weights, regrouping, `add` and the pending frozen G."""
+        fits = self.fits
         if ring_pos >= 0:  # learnt by `evaluate` already
             fits._ring_pos = ring_pos
             if fits._tick == 15:  # _refresh_some's own 1-in-16 count, without the call on the others
@@ -394,9 +463,10 @@ class PoseModelBank:
             else:
                 fits._tick += 1
             self.i += 1
-            return step
+            return
+        sf, si, sb, s32 = self._arena.buffers
         if busy:  # the weights follow the transitions (a split waiting for i_e^+ does not learn)
-            self._transitions(trig, step.event)
+            self._transitions(bout[compiled.B_TRIG], step.event)
             anyw, mixed = compiled.learn_weights_packed(sf, si, sb, s32, learn_k, release_k, bout)
         if anyw:  # learning changes the offsets (gs) of the groups that do not learn, and regroups
             self._write_old_gd()
@@ -410,7 +480,6 @@ class PoseModelBank:
         ):  # the trigger's old_gd, a share per frame after it
             self._write_old_gd(self._pend_step)
         self.i += 1
-        return step
 
     def _rows_in_box(
         self,
@@ -703,6 +772,7 @@ class PoseModelBank:
 
 _NOT_STATE = (
     "_arena",
+    "_out",
     "config",
     "basis._local_groups",
     "basis._local_index",
@@ -768,14 +838,6 @@ class _FrozenFit(FitStats):
 
 
 slots(_FrozenFit, tuple(attr for owner, attr in _BOUND.values() if owner == "old"))
-
-
-def _step(**fields: object) -> ModelStep:
-    """A ModelStep without the frozen dataclass' per-field object.__setattr__ (a few us per frame,
-    a third of the compiled path at one sensor); the same fields, all given."""
-    step = object.__new__(ModelStep)
-    step.__dict__.update(fields)
-    return step
 
 
 def _per_sensor(value: object, k: int, dtype: type) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from capskin.model.arena import slots
 from capskin.model.config import FusionConfig
 
 
@@ -84,3 +85,8 @@ class ContactDebouncer:
         self.run = np.where(above, np.minimum(self.run + 1, self.debounce), np.where(below, 0, self.run))
         self.state = (self.state | (above & (self.run >= self.debounce))) & ~clear
         return self.state.copy()
+
+
+# the compiled Fusion keeps these in its arena (capskin.model.arena): an assignment copies into them
+slots(ContactDebouncer, ("run", "state"))
+slots(ProximityDebouncer, ("_last",))

@@ -51,9 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from capskin.model import fusion_kernel as compiled
-from capskin.model.bank import ModelStep, PoseModelBank
+from capskin.model.arena import Arena, slots
+from capskin.model.bank import ModelStep, PoseModelBank, rows_step
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
+from capskin.model.frame_rows import FrameBlocks
 from capskin.protocol.keys import RefReason
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
@@ -197,7 +199,8 @@ class Fusion:
 
     def _init_compiled(self) -> None:
         """The compiled path's parameters and the state it keeps outside the numpy path's attributes
-        (the motion detector's, the scalars, the bank's flags); the arrays both paths name are shared."""
+        (the motion detector's, the scalars, the bank's flags), all in one arena (compiled.FUSION_FIELDS):
+        the arrays both paths name become its views."""
         cfg, k, c = self.config, self.n_sensors, self._contact
         fpar = np.zeros(compiled.N_FPAR)
         fpar[compiled.P_MOTION] = cfg.motion_threshold_rad_s
@@ -224,6 +227,16 @@ class Fusion:
         self._hold = np.zeros(k, dtype=bool)
         self._no_device = (np.full(k, np.nan), np.zeros(k), np.zeros(k, dtype=bool))  # base, prox, flags
         self._modes: dict[bytes, tuple[str, ...]] = {}
+        shapes = compiled.fusion_shapes(k, self.bank.n_joints, FLOOR_RING, self._prox._last.shape[0])
+        self._arena = arena = Arena(compiled.FUSION_FIELDS, shapes)
+        owners = {"": self, "contact": self._contact, "m_contact": self._m_contact, "prox": self._prox}
+        for name, (owner, attr) in _BOUND.items():
+            arena.bind(owners[owner], attr, name)
+        arena.views["hold_above"][:] = self.bank.config.beta_pf  # the bank's hold_above_pf
+        # one call a frame where the bank is compiled too (compiled.frame), else the three
+        self._one_call = self.bank._compiled
+        self._buffers = (*arena.buffers[:3], *self.bank._arena.buffers)  # (neither is ever replaced)
+        self._out = FrameBlocks(k, compiled.OUT_ROWS)
 
     def _follow(
         self,
@@ -292,21 +305,36 @@ class Fusion:
             base_d, prox_d, no = self._no_device
             contact_d = degraded_d = stuck_d = justified_d = no
         else:
-            base_d = _sensor_array(device.base_pf, k, np.float64)
-            prox_d = _sensor_array(device.proximity, k, np.float64)
-            contact_d = _sensor_array(device.contact, k, np.bool_)
-            degraded_d = _sensor_array(device.degraded, k, np.bool_)
-            stuck_d = (
-                self._no_device[2]
-                if device.ref_degraded is None
-                else _sensor_array(device.ref_degraded, k, np.bool_)
-            )
-            justified_d = (
-                self._no_device[2]
-                if device.justified is None
-                else _sensor_array(device.justified, k, np.bool_)
+            base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d = _device_arrays(
+                device, k, self._no_device[2]
             )
         has_device = device is not None
+        out = self._out
+        j = out.take()
+        if not self._one_call:
+            return self._step_three_calls(
+                t, c, q, has_device, (base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d), j
+            )
+        bank = self.bank
+        again = False
+        while True:
+            moving, pose_ok, busy, anyw, mixed, ring_pos = compiled.frame(
+                t, c, q, *self._buffers, has_device, base_d, prox_d, contact_d, degraded_d, stuck_d,
+                justified_d, out.f, out.i, out.b, out.c, j, *bank._frame_scalars(), again,
+            )  # fmt: skip
+            if ring_pos != -2:
+                break
+            bank._grow_range(q)  # the pose left the fit range (before_bank has run): grow it, then again
+            again = True
+        ms = rows_step(out, j, pose_ok)
+        bank._after_evaluate(ms, busy, anyw, mixed, ring_pos, self._learn, self._release, out.b[j])
+        return self._decisions(t, moving, j, ms)
+
+    def _step_three_calls(
+        self, t: float, c: np.ndarray, q: np.ndarray, has_device: bool, dev: tuple[np.ndarray, ...], j: int
+    ) -> Decisions:
+        """The compiled Fusion around a bank on its numpy path: before_bank, bank.update, after_bank."""
+        base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d = dev
         moving, settled = compiled.before_bank(
             t, q, c, self._last_base, self._fpar, self._ipar, self._motion_state, self._prev_q,
             has_device, contact_d, prox_d, self._contact.state, self._held_run, self._knew_pose, self._learn,
@@ -315,24 +343,29 @@ class Fusion:
         ms = self.bank.update(
             c,
             q,
-            t_s,
+            t,
             learn=self._learn,
             hold_above_pf=self.bank.config.beta_pf,
             release=self._release,
             hold_candidate=self._hold,
         )
         above = ms.above if ms.above is not None else self._no_device[2]
-        fout = np.empty((compiled.N_FOUT, k))
-        bout = np.empty((compiled.N_BOUT, k), dtype=np.bool_)
-        codes = np.empty(k, dtype=np.int8)
+        out = self._out
         compiled.after_bank(
             t, settled, c, has_device, base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d,
             ms.ref_pf, ms.valid, ms.ready, ms.seen, ms.n_fit, above, self._fpar, self._ipar,
             self._scalars, self._knew_pose, self._held_run, self._fresh, self._base_at_settle,
             self._last_base, self._learning, self._offset, self._justified, self._recent_t,
             self._recent_c, self._contact.run, self._contact.state, self._m_contact.run,
-            self._m_contact.state, self._prox._last, fout, bout, codes,
+            self._m_contact.state, self._prox._last, out.f[j, compiled.OUT_F0 :],
+            out.b[j, compiled.OUT_B0 :], out.c[j, compiled.OUT_MODE],
         )  # fmt: skip
+        return self._decisions(t, moving, j, ms)
+
+    def _decisions(self, t: float, moving: bool, j: int, ms: ModelStep) -> Decisions:
+        """Frame j's Decisions: rows of the output blocks (compiled.OUT_*), the mode tuple cached."""
+        out = self._out
+        f, b, codes = out.f, out.b, out.c[j, _C_MODE]
         mode = self._modes.get(key := codes.tobytes())
         if mode is None:
             if len(self._modes) >= MODE_CACHE:
@@ -341,15 +374,15 @@ class Fusion:
         d = object.__new__(Decisions)  # the frozen dataclass' fields without its per-field __setattr__
         d.__dict__.update(
             t_s=t,
-            moving=bool(moving),
-            base_pf=fout[compiled.F_BASE],
-            base_valid=bout[compiled.B_BASE_VALID],
-            proximity=fout[compiled.F_PROX],
-            contact=bout[compiled.B_CONTACT],
+            moving=moving,
+            base_pf=f[j, _F_BASE],
+            base_valid=b[j, _B_BASE_VALID],
+            proximity=f[j, _F_PROX],
+            contact=b[j, _B_CONTACT],
             mode=mode,
-            degraded=bout[compiled.B_DEGRADED],
-            disagree=bout[compiled.B_DISAGREE],
-            recalibrate=bout[compiled.B_RECAL],
+            degraded=b[j, _B_DEGRADED],
+            disagree=b[j, _B_DISAGREE],
+            recalibrate=b[j, _B_RECAL],
             model=ms,
         )
         return d
@@ -476,6 +509,72 @@ class Fusion:
             recalibrate=recal,
             model=ms,
         )
+
+
+# Fusion's rows of the output blocks (compiled.OUT_*)
+_F_BASE, _F_PROX = compiled.OUT_F0 + compiled.F_BASE, compiled.OUT_F0 + compiled.F_PROX
+_B_BASE_VALID, _B_CONTACT = compiled.OUT_B0 + compiled.B_BASE_VALID, compiled.OUT_B0 + compiled.B_CONTACT
+_B_DEGRADED, _B_DISAGREE = compiled.OUT_B0 + compiled.B_DEGRADED, compiled.OUT_B0 + compiled.B_DISAGREE
+_B_RECAL = compiled.OUT_B0 + compiled.B_RECAL
+_C_MODE = compiled.OUT_MODE
+# arena field (compiled.FUSION_FIELDS): (owner: Fusion "", its debouncers, attribute); hold_above
+# is the arena's own
+_BOUND = {
+    "fpar": ("", "_fpar"),
+    "motion": ("", "_motion_state"),
+    "prev_q": ("", "_prev_q"),
+    "scalars": ("", "_scalars"),
+    "last_base": ("", "_last_base"),
+    "base_at_settle": ("", "_base_at_settle"),
+    "offset": ("", "_offset"),
+    "recent_t": ("", "_recent_t"),
+    "recent_c": ("", "_recent_c"),
+    "prox_last": ("prox", "_last"),
+    "ipar": ("", "_ipar"),
+    "held_run": ("", "_held_run"),
+    "c_run": ("contact", "run"),
+    "m_run": ("m_contact", "run"),
+    "knew_pose": ("", "_knew_pose"),
+    "learn": ("", "_learn"),
+    "release": ("", "_release"),
+    "hold": ("", "_hold"),
+    "fresh": ("", "_fresh"),
+    "learning": ("", "_learning"),
+    "justified": ("", "_justified"),
+    "c_state": ("contact", "state"),
+    "m_state": ("m_contact", "state"),
+}
+# the numpy path assigns whole arrays to some of these: they copy into the arena's storage
+slots(Fusion, tuple(attr for owner, attr in _BOUND.values() if owner == ""))
+
+
+_F8, _B1 = np.dtype(np.float64), np.dtype(np.bool_)
+
+
+def _device_arrays(device: DeviceResult, k: int, no: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The device's fields as the kernels read them: (k,) float64 base and proximity, bool contact,
+    degraded, ref_degraded and justified (`no`, all False, for those None). Arrays of these dtypes
+    and shape are passed as they are (one check of all six: the usual case, rows of the device's
+    blocks); numba's dispatch takes any memory layout. Anything else through `_sensor_array`."""
+    base, prox, contact, degraded = device.base_pf, device.proximity, device.contact, device.degraded
+    stuck = no if device.ref_degraded is None else device.ref_degraded
+    justified = no if device.justified is None else device.justified
+    arrays = (base, prox, contact, degraded, stuck, justified)
+    try:
+        if (
+            base.dtype is _F8
+            and prox.dtype is _F8
+            and contact.dtype is degraded.dtype is stuck.dtype is justified.dtype is _B1
+            and base.shape == prox.shape == contact.shape == degraded.shape == stuck.shape == (k,)
+            and justified.shape == (k,)
+            and type(base) is type(prox) is type(contact) is type(degraded) is np.ndarray
+            and type(stuck) is type(justified) is np.ndarray
+        ):
+            return arrays
+    except AttributeError:  # (a list or a scalar)
+        pass
+    dtypes = (np.float64, np.float64, np.bool_, np.bool_, np.bool_, np.bool_)
+    return tuple(_sensor_array(a, k, dt) for a, dt in zip(arrays, dtypes, strict=True))
 
 
 def _sensor_array(value: object, k: int, dtype: type) -> np.ndarray:

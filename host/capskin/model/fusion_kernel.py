@@ -10,7 +10,12 @@ through np.maximum/np.clip stays NaN, np.fmax/np.nanmin skip it):
 * `after_bank`: the mode choice (device fresh and settled / pose model trusted / learning), the
   fallback reference, the learning floor, eqs. (1)-(4) with (23)-(24) and the contact debounce on
   the reference in use, the second opinion's follow offset and its own debounce, disagree and
-  recalibrate, the proximity entry debounce, degraded; results into one float and one bool block.
+  recalibrate, the proximity entry debounce, degraded; results into one float and one bool block;
+* `frame`: the common frame in one call: before_bank, the bank's `kernel.evaluate` (which learns
+  the frame itself when nothing else is to do), after_bank. Fusion's state lives in an arena
+  (capskin.model.arena, FUSION_FIELDS) as the bank's does, so the call takes 3 + 4 buffers, not
+  the ~75 arrays of the three calls (numba's dispatch costs ~0.055 us an array); the outputs are
+  frame j's rows of blocks made for many frames (capskin.model.frame_rows, OUT_*).
 
 `error_model="numpy"`: a float division by zero gives inf/NaN as numpy does, never an exception.
 Compiled on first call and cached on disk (`cache=True`, as model/kernel.py).
@@ -18,8 +23,14 @@ Compiled on first call and cached on disk (`cache=True`, as model/kernel.py).
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
+from numba import literal_unroll
+
+from capskin.model import kernel as bank_kernel
+from capskin.model.kernel import _borrow, _v1, _v2
 
 # float parameters (`fpar`), from FusionConfig and the contact debouncer
 P_MOTION, P_STILL_HOLD, P_SETTLE, P_TOUCH, P_CLEAR, P_MAX_OFFSET = range(6)
@@ -41,6 +52,59 @@ B_BASE_VALID, B_CONTACT, B_DEGRADED, B_DISAGREE, B_RECAL = range(5)
 N_BOUT = 5
 # mode codes (Fusion maps them to MODE_STILL, MODE_MOVING, MODE_LEARNING)
 CODE_STILL, CODE_MOVING, CODE_LEARNING = 0, 1, 2
+
+# Fusion's state as `frame` sees it (capskin.model.arena): one field per array, in this order, each
+# in the buffer of its dtype (the arena's float32 buffer is unused). hold_above (beta per sensor,
+# the bank's hold_above_pf) is a constant; the others are Fusion's, its debouncers' attributes.
+FUSION_FIELDS = (
+    ("fpar", np.float64),
+    ("motion", np.float64),
+    ("prev_q", np.float64),
+    ("scalars", np.float64),
+    ("last_base", np.float64),
+    ("base_at_settle", np.float64),
+    ("offset", np.float64),
+    ("recent_t", np.float64),
+    ("recent_c", np.float64),
+    ("prox_last", np.float64),
+    ("hold_above", np.float64),
+    ("ipar", np.int64),
+    ("held_run", np.int64),
+    ("c_run", np.int64),
+    ("m_run", np.int64),
+    ("knew_pose", np.bool_),
+    ("learn", np.bool_),
+    ("release", np.bool_),
+    ("hold", np.bool_),
+    ("fresh", np.bool_),
+    ("learning", np.bool_),
+    ("justified", np.bool_),
+    ("c_state", np.bool_),
+    ("m_state", np.bool_),
+)
+FState = namedtuple("FState", [name for name, _ in FUSION_FIELDS])  # noqa: PYI024 - numba builds it
+N_FUSION_FIELDS = len(FUSION_FIELDS)
+# rows of `frame`'s output blocks (frame_rows.FrameBlocks): the bank's step first (kernel.F_*, I_*,
+# B_*; int8 row 0 its event), then Fusion's (F_*, B_* above, shifted; int8 row 1 the mode codes)
+OUT_F0, OUT_B0 = 2, 7
+OUT_ROWS = (OUT_F0 + N_FOUT, 5, OUT_B0 + N_BOUT, 2)
+OUT_MODE = 1
+
+
+def fusion_shapes(k: int, nj: int, floor_ring: int, prox_last: int) -> dict[str, tuple[int, ...]]:
+    """The shape of every FUSION_FIELDS entry for k sensors, nj joints."""
+    shapes = {name: (k,) for name, _ in FUSION_FIELDS}
+    shapes.update(
+        fpar=(N_FPAR,),
+        motion=(N_MOTION,),
+        prev_q=(nj,),
+        scalars=(N_SCALARS,),
+        recent_t=(floor_ring,),
+        recent_c=(floor_ring, k),
+        prox_last=(prox_last, k),
+        ipar=(N_IPAR,),
+    )
+    return shapes
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -89,6 +153,12 @@ def _debounce(run, state, i, c, base, usable, touch, clear, debounce):  # noqa: 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _settled(t_s, moving, motion, fpar):  # noqa: ANN001, ANN202
+    """MotionDetector.settled."""
+    return not moving and t_s - motion[M_T_STOP] >= fpar[P_SETTLE]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
     t_s,
     q,
@@ -132,7 +202,7 @@ def before_bank(  # noqa: ANN201, PLR0913 - compiled, Fusion's state passed flat
             motion[M_HAS_PREV] = 1.0
             prev_q[:] = q
     moving = motion[M_MOVING] != 0.0
-    settled = not moving and t_s - motion[M_T_STOP] >= fpar[P_SETTLE]
+    settled = _settled(t_s, moving, motion, fpar)
     gamma, learn_still = ipar[Q_GAMMA], ipar[Q_LEARN_STILL] != 0
     for i in range(learn.shape[0]):
         ok = True
@@ -309,3 +379,116 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
         scalars[S_RECENT_POS] = (pos + 1) % ring
     if n_last:
         scalars[S_PROX_POS] = (ppos + 1) % n_last
+
+
+@numba.njit(cache=True)
+def _fstate(ff, fi, fb):  # noqa: ANN001, ANN202
+    """The views of FUSION_FIELDS (positions as listed there; tests check them against the arena's)."""
+    lay = _borrow(fi, 0, (N_FUSION_FIELDS, 4))
+    return FState(
+        _v1(ff, lay, 0),
+        _v1(ff, lay, 1),
+        _v1(ff, lay, 2),
+        _v1(ff, lay, 3),
+        _v1(ff, lay, 4),
+        _v1(ff, lay, 5),
+        _v1(ff, lay, 6),
+        _v1(ff, lay, 7),
+        _v2(ff, lay, 8),
+        _v2(ff, lay, 9),
+        _v1(ff, lay, 10),
+        _v1(fi, lay, 11),
+        _v1(fi, lay, 12),
+        _v1(fi, lay, 13),
+        _v1(fi, lay, 14),
+        _v1(fb, lay, 15),
+        _v1(fb, lay, 16),
+        _v1(fb, lay, 17),
+        _v1(fb, lay, 18),
+        _v1(fb, lay, 19),
+        _v1(fb, lay, 20),
+        _v1(fb, lay, 21),
+        _v1(fb, lay, 22),
+        _v1(fb, lay, 23),
+    )
+
+
+@numba.njit(cache=True)
+def fusion_layout(ff, fi, fb):  # noqa: ANN001, ANN201
+    """(N_FUSION_FIELDS, 2): each `_fstate` view's data address and size (tests)."""
+    views = _fstate(ff, fi, fb)[:]
+    out = np.empty((N_FUSION_FIELDS, 2), dtype=np.int64)
+    i = 0
+    for v in literal_unroll(views):
+        out[i, 0] = v.ctypes.data
+        out[i, 1] = v.size
+        i += 1
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def frame(  # noqa: ANN201, PLR0913 - compiled
+    t_s,
+    c,
+    q,
+    ff,
+    fi,
+    fb,
+    sf,
+    si,
+    sb,
+    s32,
+    has_device,
+    dev_base,
+    dev_prox,
+    dev_contact,
+    dev_degraded,
+    dev_stuck,
+    dev_justified,
+    out_f,
+    out_i,
+    out_b,
+    out_c,
+    j,
+    i_frame,
+    add_now,
+    ng,
+    ring_pos,
+    again,
+):
+    """Fusion.step in one call: before_bank, the bank's `evaluate` (hold_above_pf beta, Fusion's
+    learn, release and hold flags), after_bank, over Fusion's arena (ff, fi, fb) and the bank's
+    (sf, si, sb, s32), into frame j's rows of the output blocks (OUT_*). i_frame, add_now, ng,
+    ring_pos: `evaluate`'s (PoseModelBank._frame_scalars). `again`: before_bank ran already (the
+    call after the fit range grew).
+
+    Returns (moving, then `evaluate`'s pose_ok, busy, anyw, mixed, ring_pos); at ring position -2
+    (the pose left the fit range: the bank grows it, then calls again) after_bank has not run.
+    after_bank reads only the step's rows, so it runs before the bank's rare transitions that
+    follow in Python (PoseModelBank._after_evaluate), which read nothing it writes.
+    """
+    s = _fstate(ff, fi, fb)
+    if again:
+        moving = s.motion[M_MOVING] != 0.0
+        settled = _settled(t_s, moving, s.motion, s.fpar)
+    else:
+        moving, settled = before_bank(
+            t_s, q, c, s.last_base, s.fpar, s.ipar, s.motion, s.prev_q, has_device, dev_contact,
+            dev_prox, s.c_state, s.held_run, s.knew_pose, s.learn, s.release, s.hold,
+        )  # fmt: skip
+    fo, io, bo = out_f[j], out_i[j], out_b[j]
+    pose_ok, busy, anyw, mixed, ring_pos = bank_kernel.evaluate(
+        c, q, sf, si, sb, s32, s.hold_above, True, s.hold, s.learn, s.release, fo, io, bo, i_frame,
+        add_now, ng, ring_pos,
+    )  # fmt: skip
+    if ring_pos == -2:
+        return moving, pose_ok, busy, anyw, mixed, ring_pos
+    after_bank(
+        t_s, settled, c, has_device, dev_base, dev_prox, dev_contact, dev_degraded, dev_stuck,
+        dev_justified, fo[bank_kernel.F_REF], bo[bank_kernel.B_VALID], bo[bank_kernel.B_READY],
+        bo[bank_kernel.B_SEEN], io[bank_kernel.I_N_FIT], bo[bank_kernel.B_ABOVE], s.fpar, s.ipar,
+        s.scalars, s.knew_pose, s.held_run, s.fresh, s.base_at_settle, s.last_base, s.learning,
+        s.offset, s.justified, s.recent_t, s.recent_c, s.c_run, s.c_state, s.m_run, s.m_state,
+        s.prox_last, fo[OUT_F0:], bo[OUT_B0:], out_c[j, OUT_MODE],
+    )  # fmt: skip
+    return moving, pose_ok, busy, anyw, mixed, ring_pos
