@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 from capskin.model import ModelConfig
+from capskin.model import fusion_kernel as compiled
 from capskin.model.bank import ModelStep
 from capskin.model.config import FusionConfig
-from capskin.model.fusion import Decisions, DeviceResult, Fusion
+from capskin.model.fusion import _BOUND, Decisions, DeviceResult, Fusion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -93,10 +94,13 @@ def _same(a: Decisions, b: Decisions, i: int) -> None:
     prox_debounce=st.integers(1, 3),
     debounce=st.integers(1, 4),
     learn_while_still=st.booleans(),
+    bank_kernel=st.sampled_from(["compiled", "numpy"]),
 )
 def test_compiled_fusion_decides_as_the_numpy_path(
-    seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still
+    seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still, bank_kernel
 ):
+    """The compiled Fusion (one call a frame on a compiled bank, three on the bank's numpy path)
+    against the numpy Fusion on a bank alike."""
     model = ModelConfig(**{**SMALL.__dict__, "learn_while_still": learn_while_still})
     cfg = FusionConfig(
         settle_s=0.3,
@@ -105,7 +109,10 @@ def test_compiled_fusion_decides_as_the_numpy_path(
         prox_debounce=prox_debounce,
         debounce=debounce,
     )
-    fast, slow = (Fusion(k, nj, model, cfg, fusion_kernel=kern) for kern in ("compiled", "numpy"))
+    fast, slow = (
+        Fusion(k, nj, model, cfg, fusion_kernel=kern, kernel=bank_kernel) for kern in ("compiled", "numpy")
+    )
+    assert fast._one_call == (bank_kernel == "compiled")
     modes = set()
     for i, (t, c, q, device) in enumerate(_run(seed, k, nj, 400, with_device, optional_fields)):
         a, b = fast.step(t, c, q, device), slow.step(t, c, q, device)
@@ -132,14 +139,65 @@ def test_the_random_runs_reach_every_mode_and_outcome():
 
 
 def test_decisions_of_earlier_frames_are_not_overwritten():
-    """Each frame's arrays are its own: a caller keeping Decisions sees them unchanged later."""
+    """Each frame's arrays are its own, across the output blocks' boundaries (frame_rows): a caller
+    keeping Decisions and their ModelStep sees them unchanged later."""
     f = Fusion(2, 1, SMALL)
-    first = f.step(0.0, [20.0, 21.0], [0.0])
-    kept = {n: np.copy(getattr(first, n)) for n in FLOAT_FIELDS + BOOL_FIELDS}
-    for i in range(1, 50):
-        f.step(0.01 * i, [20.0 + 0.1 * i, 21.0], [0.01 * i])
-    for n, v in kept.items():
-        assert np.array_equal(getattr(first, n), v), n
+    per_block = f._out.frames
+    keep = (0, 1, per_block - 1, per_block, 2 * per_block + 3)
+    kept = {}
+    for i in range(3 * per_block + 5):
+        d = f.step(0.01 * i, [20.0 + 0.1 * i, 21.0 + 0.5 * math.sin(i)], [0.01 * i])
+        if i in keep:
+            names = FLOAT_FIELDS + BOOL_FIELDS
+            kept[i] = (d, {n: np.copy(getattr(d, n)) for n in names})
+            kept[i][1].update({"model." + n: np.copy(getattr(d.model, n)) for n in ModelStep.__dataclass_fields__})
+    for i, (d, values) in kept.items():
+        for n, v in values.items():
+            got = getattr(d.model, n[6:]) if n.startswith("model.") else getattr(d, n)
+            assert np.array_equal(got, v, equal_nan=True), (i, n)
+
+
+def _assert_bound(f: Fusion) -> None:
+    """Every bound attribute is still its arena view, and the kernel's views are the arena's."""
+    owners = {"": f, "contact": f._contact, "m_contact": f._m_contact, "prox": f._prox}
+    for name, (owner, attr) in _BOUND.items():
+        assert f._arena.bound(owners[owner], attr, name), (owner, attr)
+    got = compiled.fusion_layout(*f._arena.buffers[:3])
+    for i, (name, _) in enumerate(compiled.FUSION_FIELDS):
+        v = f._arena.views[name]
+        assert tuple(got[i]) == (v.ctypes.data, v.size), name
+
+
+def test_the_kernel_sees_fusions_arrays_through_steps_and_reset():
+    f = Fusion(3, 2, SMALL, FusionConfig(settle_s=0.3, still_hold_s=0.1, learning_floor_s=0.2))
+    _assert_bound(f)
+    for t, c, q, dev in _run(4, 3, 2, 300, True, True):
+        f.step(t, c, q, dev)
+    assert f.bank.basis.n_rebases > 0
+    _assert_bound(f)
+    f.reset()
+    _assert_bound(f)
+
+
+def test_the_one_call_meets_the_rare_frames_and_decides_as_the_numpy_path():
+    """The frames the one call hands back to Python (the fit range grows: the call again; the
+    bank's transitions, regrouping) happen in the random runs, and decide as the numpy path."""
+    seen = {"_grow_range": 0, "_transitions": 0, "_write_old_gd": 0}
+    for seed in range(4):
+        cfg = FusionConfig(settle_s=0.3, still_hold_s=0.1, learning_floor_s=0.2)
+        fast, slow = (Fusion(3, 2, SMALL, cfg, fusion_kernel=kern) for kern in ("compiled", "numpy"))
+        assert fast._one_call
+        for name in seen:
+            method = getattr(fast.bank, name)
+
+            def counted(*a, _m=method, _n=name, **kw):  # noqa: ANN002, ANN003, ANN202
+                seen[_n] += 1
+                return _m(*a, **kw)
+
+            setattr(fast.bank, name, counted)
+        for i, (t, c, q, device) in enumerate(_run(seed, 3, 2, 500, True, True)):
+            _same(fast.step(t, c, q, device), slow.step(t, c, q, device), i)
+    assert all(n > 0 for n in seen.values()), seen
 
 
 def test_reset_of_the_compiled_fusion_behaves_as_new():
