@@ -27,7 +27,6 @@ from collections import namedtuple
 
 import numba
 import numpy as np
-from numba import literal_unroll
 
 from capskin.model import kernel as bank_kernel
 from capskin.model.kernel import _borrow, _v1, _v2
@@ -415,15 +414,8 @@ def _fstate(ff, fi, fb):  # noqa: ANN001, ANN202
 
 @numba.njit(cache=True)
 def fusion_layout(ff, fi, fb):  # noqa: ANN001, ANN201
-    """(N_FUSION_FIELDS, 2): each `_fstate` view's data address and size (tests)."""
-    views = _fstate(ff, fi, fb)[:]
-    out = np.empty((N_FUSION_FIELDS, 2), dtype=np.int64)
-    i = 0
-    for v in literal_unroll(views):
-        out[i, 0] = v.ctypes.data
-        out[i, 1] = v.size
-        i += 1
-    return out
+    """(N_FUSION_FIELDS, 3): each `_fstate` view's data address, size and ndim (tests)."""
+    return bank_kernel.views_layout(_fstate(ff, fi, fb)[:])
 
 
 @numba.njit(cache=True, error_model="numpy")

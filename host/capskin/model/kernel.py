@@ -206,8 +206,13 @@ def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
 def state_layout(sf, si, sb, s32):  # noqa: ANN001, ANN201
     """(N_FIELDS, 3): each `_state` view's data address, size and ndim, for the tests that hold
     `_state`'s positions to STATE_FIELDS and the arena's views."""
-    views = _state(sf, si, sb, s32)[:]
-    out = np.empty((N_FIELDS, 3), dtype=np.int64)
+    return views_layout(_state(sf, si, sb, s32)[:])
+
+
+@numba.njit(cache=True)
+def views_layout(views):  # noqa: ANN001, ANN201
+    """(len(views), 3): each view's data address, size and ndim (a tuple of an arena's views)."""
+    out = np.empty((len(views), 3), dtype=np.int64)
     i = 0
     for v in literal_unroll(views):
         out[i, 0] = v.ctypes.data

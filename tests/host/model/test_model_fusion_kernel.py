@@ -96,9 +96,10 @@ def _same(a: Decisions, b: Decisions, i: int) -> None:
     learn_while_still=st.booleans(),
     bank_kernel=st.sampled_from(["compiled", "numpy"]),
 )
-def test_compiled_fusion_decides_as_the_numpy_path(
-    seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still, bank_kernel
-):
+def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
+    seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still,
+    bank_kernel,
+):  # fmt: skip
     """The compiled Fusion (one call a frame on a compiled bank, three on the bank's numpy path)
     against the numpy Fusion on a bank alike."""
     model = ModelConfig(**{**SMALL.__dict__, "learn_while_still": learn_while_still})
@@ -148,9 +149,11 @@ def test_decisions_of_earlier_frames_are_not_overwritten():
     for i in range(3 * per_block + 5):
         d = f.step(0.01 * i, [20.0 + 0.1 * i, 21.0 + 0.5 * math.sin(i)], [0.01 * i])
         if i in keep:
-            names = FLOAT_FIELDS + BOOL_FIELDS
-            kept[i] = (d, {n: np.copy(getattr(d, n)) for n in names})
-            kept[i][1].update({"model." + n: np.copy(getattr(d.model, n)) for n in ModelStep.__dataclass_fields__})
+            values = {n: np.copy(getattr(d, n)) for n in FLOAT_FIELDS + BOOL_FIELDS}
+            values.update(
+                {"model." + n: np.copy(getattr(d.model, n)) for n in ModelStep.__dataclass_fields__}
+            )
+            kept[i] = (d, values)
     for i, (d, values) in kept.items():
         for n, v in values.items():
             got = getattr(d.model, n[6:]) if n.startswith("model.") else getattr(d, n)
@@ -165,7 +168,7 @@ def _assert_bound(f: Fusion) -> None:
     got = compiled.fusion_layout(*f._arena.buffers[:3])
     for i, (name, _) in enumerate(compiled.FUSION_FIELDS):
         v = f._arena.views[name]
-        assert tuple(got[i]) == (v.ctypes.data, v.size), name
+        assert tuple(got[i]) == (v.ctypes.data, v.size, v.ndim), name
 
 
 def test_the_kernel_sees_fusions_arrays_through_steps_and_reset():
