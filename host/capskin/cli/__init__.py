@@ -17,11 +17,14 @@ from capskin.outputs.streams import silence
 COMMANDS = ["run", "replay", "recover", "sim", "score", "plot", "flash", "board", "config", "watch"]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of `only` (one of COMMANDS): a command's module imports what
+    it runs on (the pose model's numba kernels, MCAP, the daemon), about 0.3 s of CPU for all of
+    them, so `capskin replay` does not pay for `capskin run`'s imports."""
     parser = argparse.ArgumentParser(prog="capskin", description="capacitive robot skin: board, host, tools")
     parser.add_argument("--version", action="version", version=f"capskin {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else [only]:
         try:
             module = importlib.import_module(f"capskin.cli.{name}")
         except ModuleNotFoundError as exc:
@@ -35,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     if argv is None:  # a process of its own: Ctrl-C stops it even when started with SIGINT ignored
         _honour_ctrl_c()
-    args = build_parser().parse_args(argv)
+    args = build_parser(_command_of(sys.argv[1:] if argv is None else argv)).parse_args(argv)
     from capskin.link import transport  # noqa: F401  $CAPSKIN_SERIAL_HANDLERS, for every command's ports
 
     try:
@@ -45,6 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout's reader left (`| head`) somewhere not handled itself: end quietly
         silence(sys.stdout)
         return 0
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The command named by argv's first argument, if it is one (else None: all are registered,
+    for `capskin --help`, `--version` or an unknown command's list of choices)."""
+    return argv[0] if argv and argv[0] in COMMANDS else None
 
 
 def _honour_ctrl_c() -> None:
