@@ -110,26 +110,31 @@ def _iter(path, stop_on_error, on_error, header_only) -> Iterator[CsvRow | CsvHe
                             cols.append((i, kind, h[len(prefix) :]))
                 if not any(k == "cap" for _, k, _ in cols) and not any(k == "joint" for _, k, _ in cols):
                     raise CsvError(name, line, "header has no cap_<name> or joint_<name> column")
-                yield CsvHeader(
-                    [n for _, k, n in cols if k == "cap"], [n for _, k, n in cols if k == "joint"]
+                cap_names = [n for _, k, n in cols if k == "cap"]
+                joint_names = [n for _, k, n in cols if k == "joint"]
+                # the fields a row is read from: t, the cap_ columns, the joint_ columns
+                used = (
+                    [t_col] + [i for i, k, _ in cols if k == "cap"] + [i for i, k, _ in cols if k == "joint"]
                 )
+                yield CsvHeader(cap_names, joint_names)
                 if header_only:
                     return
                 continue
             try:
                 if len(fields) != len(header):
                     raise CsvError(name, line, f"{len(fields)} fields, header has {len(header)}")
-                t_s = _number(name, line, "t", fields[t_col])
+                values = _numbers(fields, used)
+                if values is None:  # the slow path names the column that is not a finite number
+                    values = [_number(name, line, header[i], fields[i]) for i in used]
+                t_s = values[0]
                 if t_s <= last_t:
                     raise CsvError(name, line, f"t = {t_s} does not increase (previous {last_t})")
                 if last_t > -math.inf and t_s - last_t > MAX_T_JUMP_S:
                     raise CsvError(
                         name, line, f"t jumps by {t_s - last_t:.6g} s (previous {last_t}), more than a day"
                     )
-                cap, joints = {}, {}
-                for i, kind, n in cols:
-                    v = _number(name, line, header[i], fields[i])
-                    (cap if kind == "cap" else joints)[n] = v
+                cap = dict(zip(cap_names, values[1 : 1 + len(cap_names)], strict=True))
+                joints = dict(zip(joint_names, values[1 + len(cap_names) :], strict=True))
             except CsvError as err:
                 if stop_on_error:
                     raise
@@ -160,6 +165,16 @@ def _text_lines(fh, name: str, stop_on_error: bool, on_error: Callable[[CsvError
             on_error(err)
             text = "\n"  # an empty line: skipped, the line count stays right
         yield text.removeprefix("\ufeff") if line == 1 else text
+
+
+def _numbers(fields: list[str], used: list[int]) -> list[float] | None:
+    """The used fields as floats, or None if one is not a number or not finite (a sum of finite
+    values that overflows also gives None: `_number` then finds each finite)."""
+    try:
+        values = [float(fields[i]) for i in used]
+    except ValueError:
+        return None
+    return values if math.isfinite(sum(values)) else None
 
 
 def _number(path: str, line: int, column: str, text: str) -> float:

@@ -71,3 +71,36 @@ def test_sample_period_is_the_step_despite_a_minority_of_lost_rows(tmp_path_fact
     rows = [f"{k * period_us / 1e6!r},20.0" for k in range(n) if k not in gaps]
     f.write_text("t,cap_s0\n" + "\n".join(rows) + "\n")
     assert sample_period_s(f) == period_us / 1e6
+
+
+FIELD = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["1e308", "-1e308", "abc", "", " 2.5 ", "nan", "-inf", "0x10", "1_0"]),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(FIELD, min_size=3, max_size=3))
+def test_a_row_reads_as_each_field_alone_says(tmp_path_factory, texts):
+    """The row's one-pass parse agrees with the field-by-field rule: every value as float() reads
+    it, or the first column (t, cap_a, joint_q) that is not a finite number named."""
+    f = tmp_path_factory.mktemp("fields") / "r.csv"
+    f.write_text("cap_a,joint_q,t\n" + f"{texts[1]},{texts[2]},{texts[0]}\n")
+    expected, problem = [], None
+    for column, text in zip(("t", "cap_a", "joint_q"), texts, strict=True):
+        try:
+            v = float(text)
+        except ValueError:
+            problem = f"column {column}: {text.strip()!r} is not a number"
+            break
+        if v != v or v in (float("inf"), float("-inf")):
+            problem = f"column {column}: {text.strip()!r} is not finite"
+            break
+        expected.append(v)
+    if problem is None:
+        (row,) = read_csv(f)
+        assert (row.t_s, row.cap_pf, row.joints_rad) == (expected[0], {"a": expected[1]}, {"q": expected[2]})
+    else:
+        with pytest.raises(CsvError) as info:
+            list(read_csv(f))
+        assert info.value.problem == problem
