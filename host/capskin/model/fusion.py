@@ -226,6 +226,9 @@ class Fusion:
         self._release = np.zeros(k, dtype=bool)
         self._hold = np.zeros(k, dtype=bool)
         self._no_device = (np.full(k, np.nan), np.zeros(k), np.zeros(k, dtype=bool))  # base, prox, flags
+        # the last DeviceResult whose own arrays the kernels read as they are, and those arrays: a
+        # caller that passes the same DeviceResult (its rows refilled) is not checked again
+        self._device_checked: tuple[DeviceResult | None, tuple[np.ndarray, ...]] = (None, ())
         self._modes: dict[bytes, tuple[str, ...]] = {}
         shapes = compiled.fusion_shapes(k, self.bank.n_joints, FLOOR_RING, self._prox._last.shape[0])
         self._arena = arena = Arena(compiled.FUSION_FIELDS, shapes)
@@ -304,10 +307,13 @@ class Fusion:
         if device is None:
             base_d, prox_d, no = self._no_device
             contact_d = degraded_d = stuck_d = justified_d = no
+        elif device is self._device_checked[0]:
+            base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d = self._device_checked[1]
         else:
-            base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d = _device_arrays(
-                device, k, self._no_device[2]
-            )
+            arrays, as_given = _device_arrays(device, k, self._no_device[2])
+            base_d, prox_d, contact_d, degraded_d, stuck_d, justified_d = arrays
+            if as_given:  # (a converted field would not follow the caller's later changes)
+                self._device_checked = (device, arrays)
         has_device = device is not None
         out = self._out
         j = out.take()
@@ -551,11 +557,12 @@ slots(Fusion, tuple(attr for owner, attr in _BOUND.values() if owner == ""))
 _F8, _B1 = np.dtype(np.float64), np.dtype(np.bool_)
 
 
-def _device_arrays(device: DeviceResult, k: int, no: np.ndarray) -> tuple[np.ndarray, ...]:
+def _device_arrays(device: DeviceResult, k: int, no: np.ndarray) -> tuple[tuple[np.ndarray, ...], bool]:
     """The device's fields as the kernels read them: (k,) float64 base and proximity, bool contact,
-    degraded, ref_degraded and justified (`no`, all False, for those None). Arrays of these dtypes
-    and shape are passed as they are (one check of all six: the usual case, rows of the device's
-    blocks); numba's dispatch takes any memory layout. Anything else through `_sensor_array`."""
+    degraded, ref_degraded and justified (`no`, all False, for those None), and whether they are
+    the device's own arrays. Arrays of these dtypes and shape are passed as they are (one check of
+    all six: the usual case, rows of the device's blocks); numba's dispatch takes any memory
+    layout. Anything else through `_sensor_array`."""
     base, prox, contact, degraded = device.base_pf, device.proximity, device.contact, device.degraded
     stuck = no if device.ref_degraded is None else device.ref_degraded
     justified = no if device.justified is None else device.justified
@@ -570,11 +577,11 @@ def _device_arrays(device: DeviceResult, k: int, no: np.ndarray) -> tuple[np.nda
             and type(base) is type(prox) is type(contact) is type(degraded) is np.ndarray
             and type(stuck) is type(justified) is np.ndarray
         ):
-            return arrays
+            return arrays, True
     except AttributeError:  # (a list or a scalar)
         pass
     dtypes = (np.float64, np.float64, np.bool_, np.bool_, np.bool_, np.bool_)
-    return tuple(_sensor_array(a, k, dt) for a, dt in zip(arrays, dtypes, strict=True))
+    return tuple(_sensor_array(a, k, dt) for a, dt in zip(arrays, dtypes, strict=True)), False
 
 
 def _sensor_array(value: object, k: int, dtype: type) -> np.ndarray:

@@ -13,16 +13,25 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from capskin.protocol.messages import ChannelConfig
 from capskin.protocol.units import RAW_FULL_SCALE
 
 _TWO_28 = float(1 << 28)
 
 
+def channel_table(channels: ChannelConfig) -> np.ndarray:
+    """(4, K) int64: rows l_nh, c_tank_ff, f_ref_hz, fin_sel of `device_view.channel_arrays`' result
+    (the kernels' one `consts` argument: each argument costs numba's dispatch ~0.1 us a call)."""
+    return np.stack((channels.l_nh, channels.c_tank_ff, channels.f_ref_hz, channels.fin_sel)).astype(np.int64)
+
+
 @numba.njit(cache=True, error_model="numpy")
-def to_counts(c_pf, l_nh, c_tank_ff, f_ref_hz, fin_sel, raw, fresh):  # noqa: ANN001, ANN201
+def to_counts(c_pf, consts, raw, fresh):  # noqa: ANN001, ANN201
     """Per channel: `fresh` where c_pf is finite and above -c_tank (a conversion this period), and
     there raw = pf_to_counts(c_pf); elsewhere raw keeps its last count. Returns False if a fresh
-    capacitance gives no positive total (pf_to_counts raises then; the caller does)."""
+    capacitance gives no positive total (pf_to_counts raises then; the caller does). `consts`:
+    `channel_table`."""
+    l_nh, c_tank_ff, f_ref_hz, fin_sel = consts[0], consts[1], consts[2], consts[3]
     ok = True
     for j in range(c_pf.shape[0]):
         c = c_pf[j]
@@ -85,12 +94,13 @@ def view(frame, idx, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, out,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def device_frame(state, fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, prox_scale, masks, seen_pf, dev, bits):  # noqa: ANN001, ANN201
+def device_frame(state, fresh, consts, prox_scale, masks, seen_pf, dev, bits):  # noqa: ANN001, ANN201
     """OfflinePipeline's device result of one row in one pass, from the trackers' `state` rows
     (raw, base where valid else 0, prox, flags per channel): seen_pf and dev[0] = to_pf(raw, base),
     dev[1] = prox / prox_scale, bits[r] = flags & masks[r] != 0, and dev[0] NaN where bits[0] is
-    not set: what to_pf, the division and policy.device_result make in numpy calls (tested equal)."""
-    to_pf(state[0], state[1], fresh, l_nh, c_tank_ff, f_ref_hz, fin_sel, seen_pf, dev[0])
+    not set: what to_pf, the division and policy.device_result make in numpy calls (tested equal).
+    `consts`: `channel_table`."""
+    to_pf(state[0], state[1], fresh, consts[0], consts[1], consts[2], consts[3], seen_pf, dev[0])
     for j in range(state.shape[1]):
         dev[1, j] = state[2, j] / prox_scale
         if not _flag_rows(state[3, j], masks, bits, j):

@@ -82,10 +82,18 @@ class OfflinePipeline:
         self.fusion = self.policy.fusion(board_params, period_s, **bank_kw)
         if self.policy.problem:
             raise ValueError(self.policy.problem)
+        self._consts = counts_kernel.channel_table(channel_arrays(self.channels))  # (4, K) constants
+        # the per-row arrays, made once: the trackers' rows (raw, base where valid, prox, flags) as
+        # one flat list is written into `_state`; the device result is rows of `_dev` and `_bits`
+        self._state = np.zeros((4, k), dtype=np.int64)
+        self._state_flat = self._state.reshape(-1)
         self._raw = np.zeros(k, dtype=np.int64)
-        self._consts = channel_arrays(self.channels)  # pf_to_counts/counts_to_pf for all channels at once
         self._fresh = np.zeros(k, dtype=bool)  # a conversion this period, per channel
+        self._dev, self._bits = np.empty((2, k)), np.empty((len(RESULT_BITS), k), dtype=bool)
         self._no_event = np.zeros(k, dtype=bool)  # read only: no reference_update this frame
+        # the same DeviceResult (its arrays are the rows above) on every row without an event:
+        # Fusion checks its arrays once, not every frame
+        self._device = device_result_of_rows(self._dev[0], self._dev[1], self._bits, self._no_event)
         self.commands_sent: dict[str, int] = {}  # command name -> count, as the daemon's Pipeline
 
     @property
@@ -101,32 +109,32 @@ class OfflinePipeline:
             raise ValueError(f"c_pf has shape {c.shape}, expected ({k},)")
         # a capacitance that is not finite, or not above -c_tank, is no conversion this period: the
         # count is repeated and flagged STALE; the others as the chip would count them (all at once)
-        fresh, ch = self._fresh, self._consts
-        if not counts_kernel.to_counts(c, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, self._raw, fresh):
+        fresh, consts = self._fresh, self._consts
+        if not counts_kernel.to_counts(c, consts, self._raw, fresh):
             raise ValueError("pf_to_counts: electrode + tank capacitance must be positive")
         raws, fresh_l = self._raw.tolist(), fresh.tolist()
         ss = self.ss
         stale, valid_bit = ss.STALE, ss.BASE_VALID
-        flags, bases, prox = [0] * k, [0] * k, [0] * k
-        justified = self._no_event
+        rows = raws + [0] * (3 * k)  # the _state rows: raw, base where valid (else 0), prox, flags
+        device = self._device
         for j, tracker in enumerate(self.trackers):
-            f = flags[j] = tracker.step(raws[j], 0 if fresh_l[j] else stale)
+            f = rows[3 * k + j] = tracker.step(raws[j], 0 if fresh_l[j] else stale)
             if f & valid_bit and tracker.base > 0:
-                bases[j] = int(tracker.base)
-            prox[j] = tracker.prox
+                rows[k + j] = int(tracker.base)
+            rows[2 * k + j] = tracker.prox
             if tracker.event:  # main.py sends it as a reference_update frame and clears it
-                if justified is self._no_event:
+                if device is self._device:
                     justified = np.zeros(k, dtype=bool)
-                justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
+                    device = device_result_of_rows(self._dev[0], self._dev[1], self._bits, justified)
+                device.justified[j] = tracker.event in JUSTIFIED_REASONS  # EV_* are the keys' REASON_*
                 tracker.event = 0
         # to_pf, prox / PROX_SCALE and device_result's flag rows in one compiled pass
-        state = np.array((raws, bases, prox, flags), dtype=np.int64)
-        seen_pf, dev, bits = np.empty(k), np.empty((2, k)), np.empty((len(RESULT_BITS), k), dtype=bool)
+        self._state_flat[:] = rows
+        seen_pf = np.empty(k)  # the frame's own: Fusion's numpy path may keep it
         counts_kernel.device_frame(
-            state, fresh, ch.l_nh, ch.c_tank_ff, ch.f_ref_hz, ch.fin_sel, ss.PROX_SCALE, RESULT_BITS,
-            seen_pf, dev, bits,
-        )  # fmt: skip
-        d = self.fusion.step(t_s, seen_pf, angles_rad, device_result_of_rows(dev[0], dev[1], bits, justified))
+            self._state, fresh, consts, ss.PROX_SCALE, RESULT_BITS, seen_pf, self._dev, self._bits
+        )
+        d = self.fusion.step(t_s, seen_pf, angles_rad, device)
         self._act(t_s, d, angles_rad)
         return d
 

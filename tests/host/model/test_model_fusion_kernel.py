@@ -122,6 +122,29 @@ def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
     assert "learning" in modes
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), k=st.integers(1, 4), optional_fields=st.booleans())
+def test_one_device_result_refilled_decides_as_a_new_one_a_frame(seed, k, optional_fields):
+    """The daemon's and OfflinePipeline's way: one DeviceResult whose arrays are refilled in place
+    every frame (Fusion checks it once) decides as a new DeviceResult every frame; a DeviceResult of
+    lists (converted, so not kept) too."""
+    cfg = FusionConfig(settle_s=0.3, still_hold_s=0.1, learning_floor_s=0.2)
+    fresh, refilled, lists = (Fusion(k, 2, SMALL, cfg) for _ in range(3))
+    rows = DeviceResult(*(np.zeros(k, dtype=dt) for dt in (float, float, bool, bool, bool, bool)))
+    for i, (t, c, q, device) in enumerate(_run(seed, k, 2, 300, True, optional_fields)):
+        if device is None:
+            a, b, d = (f.step(t, c, q) for f in (fresh, refilled, lists))
+        else:
+            for name in DeviceResult.__dataclass_fields__:
+                value = getattr(device, name)
+                getattr(rows, name)[:] = False if value is None else value
+            as_lists = DeviceResult(*(None if v is None else list(v) for v in device.__dict__.values()))
+            a, b, d = fresh.step(t, c, q, device), refilled.step(t, c, q, rows), lists.step(t, c, q, as_lists)
+        _same(a, b, i)
+        _same(a, d, i)
+    assert refilled._device_checked[0] is rows and lists._device_checked[0] is None
+
+
 def test_the_random_runs_reach_every_mode_and_outcome():
     """The equivalence runs above cover still, moving and learning, contact, disagree, recalibrate."""
     seen: dict[str, int] = {}

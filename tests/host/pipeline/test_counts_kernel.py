@@ -37,7 +37,7 @@ def test_to_counts_is_pf_to_counts_of_each_fresh_channel(cases):
     last = np.array([r for _, _, r in cases], dtype=np.int64)
     raw, fresh = last.copy(), np.zeros(len(cases), dtype=bool)
     a = channel_arrays(chans)
-    ok = counts_kernel.to_counts(c, a.l_nh, a.c_tank_ff, a.f_ref_hz, a.fin_sel, raw, fresh)
+    ok = counts_kernel.to_counts(c, counts_kernel.channel_table(a), raw, fresh)
     want_ok = True
     for j, (ch, v) in enumerate(zip(chans, c.tolist(), strict=True)):
         assert fresh[j] == (math.isfinite(v) and v + ch.c_tank_ff * 1e-3 > 0)
@@ -110,9 +110,8 @@ def test_device_frame_is_to_pf_and_device_result(cases, justified):
     want = device_result(flags, want_base, prox / PROX_SCALE, just)
     seen_pf, dev, bits = np.empty(k), np.empty((2, k)), np.empty((len(RESULT_BITS), k), dtype=bool)
     state = np.array((raw, base, prox, flags), dtype=np.int64)
-    counts_kernel.device_frame(
-        state, fresh, a.l_nh, a.c_tank_ff, a.f_ref_hz, a.fin_sel, PROX_SCALE, RESULT_BITS, seen_pf, dev, bits
-    )
+    table = counts_kernel.channel_table(a)
+    counts_kernel.device_frame(state, fresh, table, PROX_SCALE, RESULT_BITS, seen_pf, dev, bits)
     got = device_result_of_rows(dev[0], dev[1], bits, just)
     assert np.array_equal(seen_pf, want_seen, equal_nan=True)
     for field in ("base_pf", "proximity", "contact", "degraded", "ref_degraded", "justified"):
