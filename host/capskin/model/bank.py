@@ -44,7 +44,7 @@ from capskin.model.arena import Arena, slots
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
-from capskin.model.frame_rows import FrameBlocks
+from capskin.model.frame_rows import FrameBlocks, Row
 from capskin.model.state import StateValue, load_object_state, object_state
 
 EVENT_NONE, EVENT_TRIGGER, EVENT_KEPT, EVENT_ADOPTED, EVENT_DRAW = 0, 1, 2, 3, 4
@@ -73,25 +73,6 @@ class ModelStep:
     def ok(self) -> np.ndarray:
         """The reference may be used: valid sample, trusted fit, pose seen."""
         return self.valid & self.ready & self.seen
-
-
-class _Row:
-    """A RowsStep field: its view of the blocks, taken at the first read and kept in the instance
-    dict (a non-data descriptor: the dict wins from then on)."""
-
-    def __init__(self, block: int, row: int) -> None:
-        self.block, self.row = block, row
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, step: object, owner: type | None = None) -> object:
-        if step is None:
-            return self
-        d = step.__dict__
-        view = d["_blocks"][self.block][d["_j"], self.row]
-        d[self.name] = view
-        return view
 
 
 class RowsStep(ModelStep):
@@ -124,7 +105,7 @@ _STEP_ROWS = {  # ModelStep field -> (block: f, i, b, c; row)
     "event": (3, EVENT_ROW),
 }
 for _name, (_block, _row) in _STEP_ROWS.items():
-    _field = _Row(_block, _row)
+    _field = Row(_block, _row)
     _field.__set_name__(RowsStep, _name)
     setattr(RowsStep, _name, _field)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FrameBlocks"]
+__all__ = ["FrameBlocks", "Row"]
 
 FRAME_VALUES = 1 << 14  # sensor-frames a block holds at most (1024 sensors: 16 frames)
 MAX_FRAMES = 64
@@ -44,3 +44,23 @@ class FrameBlocks:
             j = 0
         self.j = j
         return j
+
+
+class Row:
+    """A field of a frame's outputs (bank.RowsStep, fusion.RowsDecisions): its view of the blocks,
+    `block` (0-3: f, i, b, c) row `row` of frame `_j`, taken at the first read and kept in the
+    instance dict (a non-data descriptor: the dict wins from then on)."""
+
+    def __init__(self, block: int, row: int) -> None:
+        self.block, self.row = block, row
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, step: object, owner: type | None = None) -> object:
+        if step is None:
+            return self
+        d = step.__dict__
+        view = d["_blocks"][self.block][d["_j"], self.row]
+        d[self.name] = view
+        return view

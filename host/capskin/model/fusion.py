@@ -55,7 +55,7 @@ from capskin.model.arena import Arena, slots
 from capskin.model.bank import ModelStep, PoseModelBank, rows_step
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
-from capskin.model.frame_rows import FrameBlocks
+from capskin.model.frame_rows import FrameBlocks, Row
 from capskin.protocol.keys import RefReason
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
@@ -369,28 +369,9 @@ class Fusion:
         return self._decisions(t, moving, j, ms)
 
     def _decisions(self, t: float, moving: bool, j: int, ms: ModelStep) -> Decisions:
-        """Frame j's Decisions: rows of the output blocks (compiled.OUT_*), the mode tuple cached."""
-        out = self._out
-        f, b, codes = out.f, out.b, out.c[j, _C_MODE]
-        mode = self._modes.get(key := codes.tobytes())
-        if mode is None:
-            if len(self._modes) >= MODE_CACHE:
-                self._modes.clear()
-            mode = self._modes[key] = tuple(MODE_OF_CODE[m] for m in codes.tolist())
-        d = object.__new__(Decisions)  # the frozen dataclass' fields without its per-field __setattr__
-        d.__dict__.update(
-            t_s=t,
-            moving=moving,
-            base_pf=f[j, _F_BASE],
-            base_valid=b[j, _B_BASE_VALID],
-            proximity=f[j, _F_PROX],
-            contact=b[j, _B_CONTACT],
-            mode=mode,
-            degraded=b[j, _B_DEGRADED],
-            disagree=b[j, _B_DISAGREE],
-            recalibrate=b[j, _B_RECAL],
-            model=ms,
-        )
+        """Frame j's Decisions: rows of the output blocks (compiled.OUT_*), read when asked."""
+        d = object.__new__(RowsDecisions)  # the frozen dataclass' fields without its per-field __setattr__
+        d.__dict__.update(_blocks=self._out.blocks, _j=j, _modes=self._modes, t_s=t, moving=moving, model=ms)
         return d
 
     def _step_numpy(self, t_s: float, c_pf, angles_rad, device: DeviceResult | None) -> Decisions:
@@ -523,6 +504,77 @@ _B_BASE_VALID, _B_CONTACT = compiled.OUT_B0 + compiled.B_BASE_VALID, compiled.OU
 _B_DEGRADED, _B_DISAGREE = compiled.OUT_B0 + compiled.B_DEGRADED, compiled.OUT_B0 + compiled.B_DISAGREE
 _B_RECAL = compiled.OUT_B0 + compiled.B_RECAL
 _C_MODE = compiled.OUT_MODE
+
+
+class _ModeRow:
+    """RowsDecisions.mode: the tuple of frame `_j`'s mode codes (its int8 row), one tuple per
+    combination kept in the Fusion's cache `_modes`; made at the first read."""
+
+    def __get__(self, d: object, owner: type | None = None) -> object:
+        if d is None:
+            return self
+        dd = d.__dict__
+        codes = dd["_blocks"][3][dd["_j"], _C_MODE]
+        modes = dd["_modes"]
+        mode = modes.get(key := codes.tobytes())
+        if mode is None:
+            if len(modes) >= MODE_CACHE:
+                modes.clear()
+            mode = modes[key] = tuple(MODE_OF_CODE[m] for m in codes.tolist())
+        dd["mode"] = mode
+        return mode
+
+
+class RowsDecisions(Decisions):
+    """The compiled path's Decisions: frame `_j`'s rows of Fusion's output blocks (frame_rows), each
+    field's view taken when first read (a replay writes them from the blocks: `decision_columns`)."""
+
+    mode = _ModeRow()
+
+
+_DECISION_ROWS = {  # Decisions field -> (block: f, i, b, c; row)
+    "base_pf": (0, _F_BASE),
+    "proximity": (0, _F_PROX),
+    "base_valid": (2, _B_BASE_VALID),
+    "contact": (2, _B_CONTACT),
+    "degraded": (2, _B_DEGRADED),
+    "disagree": (2, _B_DISAGREE),
+    "recalibrate": (2, _B_RECAL),
+}
+for _name, (_block, _row) in _DECISION_ROWS.items():
+    _field = Row(_block, _row)
+    _field.__set_name__(RowsDecisions, _name)
+    setattr(RowsDecisions, _name, _field)
+
+
+def decision_columns(ds: list[Decisions]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Of n Decisions of one Fusion's compiled path (RowsDecisions), the (n, K) blocks taken at
+    once instead of a view per field and frame: base_pf and proximity (float), contact, degraded
+    and disagree (bool, (n, 3, K)), the mode codes (int8; MODE_OF_CODE names them). None if one is
+    not a RowsDecisions."""
+    parts: list[tuple[tuple[np.ndarray, ...], int, int]] = []
+    blocks: tuple[np.ndarray, ...] | None = None
+    j0 = end = 0
+    for d in ds:
+        if type(d) is not RowsDecisions:
+            return None
+        dd = d.__dict__
+        if dd["_blocks"] is blocks and dd["_j"] == end:
+            end += 1
+            continue
+        if blocks is not None:
+            parts.append((blocks, j0, end))
+        blocks, j0 = dd["_blocks"], dd["_j"]
+        end = j0 + 1
+    if blocks is None:
+        return None
+    parts.append((blocks, j0, end))
+    f = np.concatenate([b[0][a:e][:, [_F_BASE, _F_PROX]] for b, a, e in parts])
+    flags = np.concatenate([b[2][a:e][:, [_B_CONTACT, _B_DEGRADED, _B_DISAGREE]] for b, a, e in parts])
+    codes = np.concatenate([b[3][a:e, _C_MODE] for b, a, e in parts])
+    return f[:, 0], f[:, 1], flags, codes
+
+
 # arena field (compiled.FUSION_FIELDS): (owner: Fusion "", its debouncers, attribute); hold_above
 # is the arena's own
 _BOUND = {

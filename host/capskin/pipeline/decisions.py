@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from capskin.model.fusion import Decisions
+from capskin.model.fusion import MODE_OF_CODE, Decisions, decision_columns
 from capskin.pipeline.json_text import plain_number
 from capskin.pipeline.policy import MOVING
 
@@ -295,11 +295,15 @@ class FusedRecords:
         n, k = len(ds), len(self.names)
         if not self._text_ok or n == 0 or len(t_s) != n or not all(type(t) is float for t in t_s):
             return None
+        columns = decision_columns(ds)  # the compiled Fusion's: sliced from its output blocks
         try:
             c = np.array(c_pf, dtype=np.float64)
-            base = np.array([d.base_pf for d in ds], dtype=np.float64)
-            prox = np.array([d.proximity for d in ds], dtype=np.float64)
-            flags = np.array([(d.contact, d.degraded, d.disagree) for d in ds], dtype=bool)
+            if columns is None:
+                base = np.array([d.base_pf for d in ds], dtype=np.float64)
+                prox = np.array([d.proximity for d in ds], dtype=np.float64)
+                flags = np.array([(d.contact, d.degraded, d.disagree) for d in ds], dtype=bool)
+            else:
+                base, prox, flags, codes = columns
         except (TypeError, ValueError):  # ragged or not numbers
             return None
         shape = (n, k)
@@ -309,7 +313,10 @@ class FusedRecords:
             return None
         if not np.isfinite(prox).all():
             return None
-        modes = list(chain.from_iterable(d.mode for d in ds))
+        if columns is None:
+            modes = list(chain.from_iterable(d.mode for d in ds))
+        else:
+            modes = list(map(MODE_OF_CODE.__getitem__, codes.ravel().tolist()))
         if len(modes) != n * k or not all(m in self._strings for m in set(modes)):
             return None
         r, tf = float.__repr__, _JSON_BOOL.__getitem__

@@ -10,7 +10,7 @@ from capskin.model import ModelConfig
 from capskin.model import fusion_kernel as compiled
 from capskin.model.bank import ModelStep
 from capskin.model.config import FusionConfig
-from capskin.model.fusion import _BOUND, Decisions, DeviceResult, Fusion
+from capskin.model.fusion import _BOUND, MODE_OF_CODE, Decisions, DeviceResult, Fusion, decision_columns
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -248,3 +248,22 @@ def test_wrong_shapes_raise_as_on_the_numpy_path():
             f.step(0.0, [1.0, 2.0, 3.0], [0.0, 0.0])
         with pytest.raises(ValueError, match="angles_rad has shape"):
             f.step(0.0, [1.0, 2.0], [0.0])
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), k=st.integers(1, 4), start=st.integers(0, 100), n=st.integers(1, 200))
+def test_decision_columns_are_the_fields_of_each_frame(seed, k, start, n):
+    """decision_columns of consecutive (and not consecutive) compiled Decisions, across the output
+    blocks' boundaries, equals each frame's own fields; a numpy-path Decisions among them: None."""
+    cfg = FusionConfig(settle_s=0.3, still_hold_s=0.1, learning_floor_s=0.2)
+    f = Fusion(k, 2, SMALL, cfg)
+    ds = [f.step(t, c, q, device) for t, c, q, device in _run(seed, k, 2, start + n, True, True)][start:]
+    for chosen in (ds, ds[::3], ds[::-1]):
+        base, prox, flags, codes = decision_columns(chosen)
+        assert np.array_equal(base, np.array([d.base_pf for d in chosen]), equal_nan=True)
+        assert np.array_equal(prox, np.array([d.proximity for d in chosen]), equal_nan=True)
+        want = np.array([(d.contact, d.degraded, d.disagree) for d in chosen])
+        assert flags.dtype == np.bool_ and np.array_equal(flags, want)
+        assert [tuple(MODE_OF_CODE[m] for m in row) for row in codes.tolist()] == [d.mode for d in chosen]
+    slow = Fusion(k, 2, SMALL, cfg, fusion_kernel="numpy")
+    assert decision_columns([*ds[:2], slow.step(0.0, np.full(k, 20.0), np.zeros(2))]) is None
