@@ -44,7 +44,7 @@ from capskin.model.arena import Arena, slots
 from capskin.model.basis import PoseBasis, default_masks
 from capskin.model.config import ModelConfig
 from capskin.model.fits import FitStats, GrowingFits, seen
-from capskin.model.frame_rows import FrameBlocks, Row
+from capskin.model.frame_rows import FrameBlocks, bind_rows
 from capskin.model.state import StateValue, load_object_state, object_state
 
 EVENT_NONE, EVENT_TRIGGER, EVENT_KEPT, EVENT_ADOPTED, EVENT_DRAW = 0, 1, 2, 3, 4
@@ -104,10 +104,7 @@ _STEP_ROWS = {  # ModelStep field -> (block: f, i, b, c; row)
     "above": (2, compiled.B_ABOVE),
     "event": (3, EVENT_ROW),
 }
-for _name, (_block, _row) in _STEP_ROWS.items():
-    _field = Row(_block, _row)
-    _field.__set_name__(RowsStep, _name)
-    setattr(RowsStep, _name, _field)
+bind_rows(RowsStep, _STEP_ROWS)
 
 
 class PoseModelBank:

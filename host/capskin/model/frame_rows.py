@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["FrameBlocks", "Row"]
+__all__ = ["FrameBlocks", "Row", "bind_rows"]
 
 FRAME_VALUES = 1 << 14  # sensor-frames a block holds at most (1024 sensors: 16 frames)
 MAX_FRAMES = 64
@@ -64,3 +64,11 @@ class Row:
         view = d["_blocks"][self.block][d["_j"], self.row]
         d[self.name] = view
         return view
+
+
+def bind_rows(cls: type, rows: dict[str, tuple[int, int]]) -> None:
+    """Each field name -> (block, row) of `rows` becomes a `Row` of class `cls`."""
+    for name, (block, row) in rows.items():
+        field = Row(block, row)
+        field.__set_name__(cls, name)
+        setattr(cls, name, field)

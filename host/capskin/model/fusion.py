@@ -55,7 +55,7 @@ from capskin.model.arena import Arena, slots
 from capskin.model.bank import ModelStep, PoseModelBank, rows_step
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
-from capskin.model.frame_rows import FrameBlocks, Row
+from capskin.model.frame_rows import FrameBlocks, bind_rows
 from capskin.protocol.keys import RefReason
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
@@ -541,10 +541,7 @@ _DECISION_ROWS = {  # Decisions field -> (block: f, i, b, c; row)
     "disagree": (2, _B_DISAGREE),
     "recalibrate": (2, _B_RECAL),
 }
-for _name, (_block, _row) in _DECISION_ROWS.items():
-    _field = Row(_block, _row)
-    _field.__set_name__(RowsDecisions, _name)
-    setattr(RowsDecisions, _name, _field)
+bind_rows(RowsDecisions, _DECISION_ROWS)
 
 
 def decision_columns(ds: list[Decisions]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
