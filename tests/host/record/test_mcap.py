@@ -153,3 +153,80 @@ def test_kill_9_leaves_a_readable_file(tmp_path):
     got = [int.from_bytes(m.data, "big") for m in msgs]
     assert printed >= 300 and rec.truncated
     assert len(got) >= printed and got == list(range(len(got)))
+
+
+JSON_TOPIC = "/capskin/decisions"
+
+
+def _later_ops():
+    """Messages as the daemon hands them over: device bytes, a dict alone, a dict with its text,
+    with a LaterText (made when asked), or with one that cannot write it (None: the dict)."""
+    kind = st.sampled_from(["bytes", "dict", "text", "later", "later_none", "now"])
+    return st.lists(st.tuples(kind, st.integers(0, 255), st.floats(0.0, 0.7)), min_size=1, max_size=60)
+
+
+@settings(max_examples=60, deadline=None)
+@given(ops=_later_ops(), rotate_s=st.sampled_from([0.0, 1.5]))
+def test_write_later_records_what_writing_at_once_records(tmp_path_factory, ops, rotate_s):
+    """Queued or not, the recording holds the same messages in the same order (rotated parts
+    included), and a crash loses no more than writing each at once: everything queued before
+    the flush interval passed is on disk."""
+    from capskin.record.mcap_writer import LaterText
+
+    d = tmp_path_factory.mktemp("later")
+    clocks = FakeClock(), FakeClock()
+    now = Recorder(d / "now.mcap", flush_s=1.0, rotate_s=rotate_s, clock=clocks[0])
+    later = Recorder(d / "later.mcap", flush_s=1.0, rotate_s=rotate_s, clock=clocks[1])
+    t = 0.0
+    flushed_at = 0  # messages written before the last time the interval had passed
+    for i, (kind, v, dt) in enumerate(ops):
+        before = later._last_flush
+        t += dt
+        clocks[0].t = clocks[1].t = t
+        msg = {"timestamp": float(v), "v": v}
+        text = json.dumps(msg, separators=(",", ":"))
+        if kind == "bytes":
+            now.write_bytes(DEV, bytes([v]), i, i + 1)
+            later.write_later(DEV, bytes([v]), None, i, i + 1)
+        else:
+            now.write_json(JSON_TOPIC, msg, i)
+            if kind == "now":
+                later.write_json(JSON_TOPIC, msg, i)
+            else:
+                given_text = {
+                    "dict": None,
+                    "text": text,
+                    "later": LaterText(lambda s: s, text),
+                    "later_none": LaterText(lambda: None),
+                }[kind]
+                later.write_later(JSON_TOPIC, msg, given_text, i)
+        if later._last_flush != before:  # flushed (or a new part begun) with this message
+            flushed_at = i + 1
+    torn = d / "torn.mcap"
+    torn.write_bytes(later.parts[-1].read_bytes())  # the process dies now
+    _, on_disk = read_recording(torn)
+    first_of_part = sum(len(read_recording(p)[1]) for p in later.parts[:-1]) if len(later.parts) > 1 else 0
+    assert first_of_part + len(on_disk) >= flushed_at
+    now.close()
+    later.close()
+
+    def messages(r):
+        return [
+            (m.topic, m.log_time_ns, m.publish_time_ns, m.data) for p in r.parts for m in read_recording(p)[1]
+        ]
+
+    assert messages(later) == messages(now)
+    assert len(messages(later)) == len(ops)
+
+
+def test_a_queued_message_that_fails_does_not_lose_the_others(tmp_path):
+    clock = FakeClock()
+    r = Recorder(tmp_path / "e.mcap", flush_s=1.0, clock=clock)
+    r.write_later(DEV, b"\x01", None, 1)
+    r.write_later(JSON_TOPIC, {"timestamp": float("nan")}, None, 2)  # json refuses NaN
+    r.write_later(DEV, b"\x03", None, 3)
+    clock.t = 1.0
+    with pytest.raises(ValueError):
+        r.write_later(DEV, b"\x04", None, 4)  # the flush is due: the queue is written
+    r.close()
+    assert [m.data for m in read_recording(tmp_path / "e.mcap")[1]] == [b"\x01", b"\x03", b"\x04"]
