@@ -29,7 +29,9 @@ Choices the paper leaves open, made explicit:
 * a sample more than `rise_band_pf` above the trusted fit is learnt on every `rise_every`-th frame
   only (rises slowly, drops at once, as commercial baselines track): the paper learns a hand that
   hovers below beta into the reference (the cost: a real rise below beta is taken in slowly, and
-  reads as proximity meanwhile; docs/daemon.md).
+  reads as proximity meanwhile; docs/daemon.md);
+* with `hold_drop`, a learning fit does not learn a sample more than hold_above_pf below its
+  prediction on the first such frame, only from the second in a row (`update`).
 """
 
 from __future__ import annotations
@@ -168,6 +170,7 @@ class PoseModelBank:
         self.c0_pf = np.zeros(k)  # centring offset: the first valid sample of each sensor
         self._has_c0 = np.zeros(k, dtype=bool)
         self.split = np.zeros(k, dtype=bool)
+        self.dropped = np.zeros(k, dtype=bool)  # last frame was a learning fit's drop (hold_drop)
         self.gap = np.zeros(k, dtype=np.int64)  # frames until the candidate starts (i_e^+)
         self.score_old = np.zeros(k, dtype=np.int64)
         self.score_new = np.zeros(k, dtype=np.int64)
@@ -205,6 +208,7 @@ class PoseModelBank:
         self._k_zero = np.zeros(k)
         degree, bins, n_cells = cfg.degree, self.basis.bins, self.basis.n_cells
         ipar = (degree, bins, cfg.combo_bins, n_cells, cfg.min_seen, self.n_min, cfg.gamma, cfg.rise_every)
+        ipar += (int(cfg.hold_drop),)
         self._ipar = np.array(ipar, dtype=np.int64)  # compiled.Q_*
         self._scalar_arrays: dict[tuple[object, str], np.ndarray] = {}
         self._arena = self._pack(nb, ring, nx)
@@ -233,7 +237,10 @@ class PoseModelBank:
         above the fit's a priori prediction is not learnt (`above` in the step): the paper assumes the
         environment unchanged while it learns, and a hand arriving then must not become the reference.
         `release` True for a sensor: such samples are still reported `above` but learnt (Fusion: a
-        level that stays is the environment).
+        level that stays is the environment). With the config's `hold_drop`, a sample more than
+        hold_above_pf below that prediction is not learnt either where it is the first such frame
+        (a negative spike at an unseen pose would otherwise pull the fit down at once); the second
+        in a row is learnt, as every drop is without it (`release` does not apply; not reported).
         `hold_candidate` True for a sensor (None: the paper): its arbitration scores nothing this
         frame (eqs. 16-22: no points for the old fit, the candidate or a draw), so the candidate
         cannot be adopted; Fusion holds it while it reports contact, so a hand resting on a moving
@@ -309,10 +316,17 @@ class PoseModelBank:
         # eq. (11): the fit in charge misses the new sample by more than beta
         trig = ~split & valid & ready_g & seen_g & (np.abs(c_safe - pred_g) > cfg.beta_pf)
         above = np.zeros(self.n_sensors, dtype=bool)
+        first_drop = np.zeros(self.n_sensors, dtype=bool)
         if hold_above_pf is not None:  # learning, nothing judges the sample: do not learn a rise
+            learning = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0)
             with np.errstate(invalid="ignore"):
                 rise = c_safe - pred_g > hold_above_pf
-            above = ~split & valid & ~(ready_g & seen_g) & (fits.n > 0) & rise
+                fall = pred_g - c_safe > hold_above_pf
+            above = learning & rise
+            if cfg.hold_drop:  # nor a first drop (a spike); a second in a row is learnt (a real change)
+                drop = learning & fall
+                first_drop = drop & ~self.dropped
+                self.dropped = drop
         # a rise above the trusted fit by more than rise_band_pf (a hand hovering below beta, which the
         # paper learns) is learnt on every rise_every-th frame only: rises slowly, drops at once
         slow = np.zeros(self.n_sensors, dtype=bool)
@@ -357,6 +371,7 @@ class PoseModelBank:
             & np.broadcast_to(np.asarray(learn, dtype=bool), valid.shape)
             & ~(above & (False if release is None else ~np.asarray(release, dtype=bool)))
             & ~slow
+            & ~first_drop
         )
         wf = w.astype(np.float64)
         w_local = wf
@@ -804,6 +819,7 @@ _BOUND = {
     "ring_slot": ("fits", "_ring_slot"),
     "has_c0": ("", "_has_c0"),
     "split": ("", "split"),
+    "dropped": ("", "dropped"),
     "old_cells": ("old", "cells"),
     "cells": ("fits", "cells"),
 }

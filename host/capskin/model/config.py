@@ -80,6 +80,10 @@ class ModelConfig:
     rise_band_pf: float = 0.1  # a sample this far above the trusted fit ... (0: off)
     rise_every: int = 16  # ... is learnt on every rise_every-th frame only (rises slowly, drops at once)
     tie_margin_pf: float = 0.0  # eqs. (16)-(21): the candidate scores only if better by more than this
+    # learning (no eq. (11) judges the sample; `update`'s hold_above_pf given): a sample more than
+    # hold_above_pf below the fit's prediction is not learnt on the first such frame, only from the
+    # second in a row (a single negative spike at an unseen pose is not taken in; a real drop is)
+    hold_drop: bool = False
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)

@@ -37,14 +37,17 @@ from numba.np.arrayobj import make_array, populate_array
 # Rows of the step outputs: fout (2, K) floats, iout (5, K) integers, bout (7, K) flags
 F_REF, F_CAND = range(2)
 I_N_FIT, I_N_CAND, I_SCORE_OLD, I_SCORE_NEW, I_SCORE_DRAW = range(5)
+# (B_SLOW: not learnt this frame, a rise above the trusted fit (rise_every) or a learning fit's
+# first drop (hold_drop))
 B_VALID, B_READY, B_SEEN, B_ARB, B_ABOVE, B_TRIG, B_SLOW = range(7)
 # ipar: the kernels' integer parameters (PoseModelBank._ipar)
-Q_DEGREE, Q_BINS, Q_COMBO_BINS, Q_CELLS, Q_MIN_SEEN, Q_N_MIN, Q_GAMMA, Q_RISE_EVERY = range(8)
-N_IPAR = 8
+Q_DEGREE, Q_BINS, Q_COMBO_BINS, Q_CELLS, Q_MIN_SEEN, Q_N_MIN, Q_GAMMA, Q_RISE_EVERY, Q_HOLD_DROP = range(9)
+N_IPAR = 9
 
 # The bank's state as the kernels see it (capskin.model.arena): one field per array, in this order,
 # each in the buffer of its dtype. The bank binds most to its own and its fits' attributes; phi, u,
-# cc, w, bins and cell are one frame's scratch, exps, cell_w and joint_masks copies of the basis'.
+# cc, w, bins and cell are one frame's scratch, exps, cell_w and joint_masks copies of the basis';
+# dropped: the sensor's last frame was a learning fit's drop (ModelConfig.hold_drop).
 STATE_FIELDS = (
     ("fpar", np.float64),
     ("tmask", np.float64),
@@ -93,6 +96,7 @@ STATE_FIELDS = (
     ("joint_masks", np.bool_),
     ("has_c0", np.bool_),
     ("split", np.bool_),
+    ("dropped", np.bool_),
     ("old_cells", np.float32),
     ("cells", np.float32),
 )
@@ -197,8 +201,9 @@ def _state(sf, si, sb, s32):  # noqa: ANN001, ANN202
         _v2(sb, lay, 44),
         _v1(sb, lay, 45),
         _v1(sb, lay, 46),
-        _v2(s32, lay, 47),
+        _v1(sb, lay, 47),
         _v2(s32, lay, 48),
+        _v2(s32, lay, 49),
     )
 
 
@@ -277,6 +282,7 @@ def state_shapes(  # noqa: PLR0913
         "joint_masks": (k, nj),
         "has_c0": (k,),
         "split": (k,),
+        "dropped": (k,),
         "old_cells": (k, n_cells),
         "cells": (k, n_cells),
     }
@@ -535,7 +541,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     ng,
     ring_pos,
 ):
-    """One frame's judgement for all sensors; updates c0 and the scores in place.
+    """One frame's judgement for all sensors; updates c0, the scores and `dropped` in place.
 
     The bank's state is the arena's buffers sf, si, sb, s32 (`_state`). fpar = (c_limit_pf, beta_pf,
     then per joint: the grid's lo_rad and span_rad, the fit range's lo and span, then leverage_max,
@@ -555,7 +561,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     if leaves_fit_range(q, fpar):
         return False, False, False, False, -2
     exps, tmask, cell_w, joint_masks = st.exps, st.tmask, st.cell_w, st.joint_masks
-    c0_pf, has_c0, split, gap = st.c0_pf, st.has_c0, st.split, st.gap
+    c0_pf, has_c0, split, gap, dropped = st.c0_pf, st.has_c0, st.split, st.gap, st.dropped
     score_old, score_new, score_draw = st.score_old, st.score_new, st.score_draw
     theta_old, old_n, old_hist, old_cells = st.theta_old, st.old_n, st.old_hist, st.old_cells
     theta, n, hist, cells, box = st.theta, st.n, st.hist, st.cells, st.box
@@ -578,6 +584,7 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
     lev_y = scratch[k_n : k_n + p_n]
     degree, n_bins, combo_bins, n_cells = ipar[Q_DEGREE], ipar[Q_BINS], ipar[Q_COMBO_BINS], ipar[Q_CELLS]
     min_seen, n_min, gamma = ipar[Q_MIN_SEEN], ipar[Q_N_MIN], ipar[Q_GAMMA]
+    hold_drop = use_hold_above and ipar[Q_HOLD_DROP] != 0
     pose_ok = True
     for j in range(nj):
         if not np.isfinite(q[j]):
@@ -677,8 +684,12 @@ def evaluate(  # noqa: ANN201, PLR0913, PLR0915 - compiled
         slow = slow and c_safe - pred_g > rise_band_pf
         above = False
         if use_hold_above:
-            above = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
-            above = above and (c_safe - pred_g > hold_above_pf[k])
+            learning = (not sp) and valid and not (ready_g and seen_g) and n[k] > 0
+            above = learning and (c_safe - pred_g > hold_above_pf[k])
+            if hold_drop:  # a learning fit's first drop is not learnt now, a second in a row is
+                drop = learning and (pred_g - c_safe > hold_above_pf[k])
+                slow = slow or (drop and not dropped[k])
+                dropped[k] = drop
         growing = sp and gap[k] == 0 and n[k] >= 1
         scoring = growing and valid and not hold_candidate[k]
         d_old = abs(pred_o - c_safe)

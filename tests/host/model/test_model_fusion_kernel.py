@@ -95,14 +95,15 @@ def _same(a: Decisions, b: Decisions, i: int) -> None:
     debounce=st.integers(1, 4),
     learn_while_still=st.booleans(),
     bank_kernel=st.sampled_from(["compiled", "numpy"]),
+    hold_drop=st.booleans(),
 )
 def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
     seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still,
-    bank_kernel,
+    bank_kernel, hold_drop,
 ):  # fmt: skip
     """The compiled Fusion (one call a frame on a compiled bank, three on the bank's numpy path)
     against the numpy Fusion on a bank alike."""
-    model = ModelConfig(**{**SMALL.__dict__, "learn_while_still": learn_while_still})
+    model = ModelConfig(**{**SMALL.__dict__, "learn_while_still": learn_while_still, "hold_drop": hold_drop})
     cfg = FusionConfig(
         settle_s=0.3,
         still_hold_s=0.1,

@@ -74,9 +74,10 @@ def run_pair(seed: int, k: int, nj: int, n: int, cfg: ModelConfig, masks: np.nda
     leverage_max=st.sampled_from([0.0, 2.0, 10.0]),
     rise_band_pf=st.sampled_from([0.0, 0.02]),
     tie_margin_pf=st.sampled_from([0.0, 0.05]),
+    hold_drop=st.booleans(),
 )
 def test_compiled_path_steps_like_the_numpy_path(  # noqa: PLR0913
-    seed, k, nj, degree, epsilon, gamma, masked, leverage_max, rise_band_pf, tie_margin_pf
+    seed, k, nj, degree, epsilon, gamma, masked, leverage_max, rise_band_pf, tie_margin_pf, hold_drop
 ):
     cfg = ModelConfig(
         degree=degree,
@@ -88,6 +89,7 @@ def test_compiled_path_steps_like_the_numpy_path(  # noqa: PLR0913
         rise_band_pf=rise_band_pf,
         rise_every=4,
         tie_margin_pf=tie_margin_pf,
+        hold_drop=hold_drop,
     )
     masks = None
     if masked:
