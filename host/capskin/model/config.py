@@ -82,8 +82,11 @@ class ModelConfig:
     tie_margin_pf: float = 0.0  # eqs. (16)-(21): the candidate scores only if better by more than this
     # learning (no eq. (11) judges the sample; `update`'s hold_above_pf given): a sample more than
     # hold_above_pf below the fit's prediction is not learnt on the first such frame, only from the
-    # second in a row (a single negative spike at an unseen pose is not taken in; a real drop is)
-    hold_drop: bool = False
+    # second in a row (a single negative spike at an unseen pose is not taken in; a real drop is).
+    # On by measurement (100 seeds of each family): fewer false contact events (moving 131 -> 120,
+    # mixed 96 -> 91) and missed touches (moving 2 -> 1, one of them a new seed), medians and tails
+    # no worse; the standstill scenarios alike
+    hold_drop: bool = True
 
     def __post_init__(self) -> None:
         _positive("beta_pf", self.beta_pf)

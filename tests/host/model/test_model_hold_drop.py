@@ -10,8 +10,9 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from capskin.config import loads_config
 from capskin.model import ModelConfig, PoseModelBank
-from capskin.model.config import FusionConfig
+from capskin.model.config import FusionConfig, configs_from_mapping
 from capskin.model.fusion import Fusion
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -89,7 +90,7 @@ def bank_steps(c: np.ndarray, cfg: ModelConfig, kernel: str, skip: int = -1) -> 
 
 
 # never trusted (no pose is ever seen): every frame is a learning frame, judged by hold_above_pf alone
-LEARNING = ModelConfig(min_seen=10**6)
+LEARNING = ModelConfig(min_seen=10**6, hold_drop=False)
 
 
 @settings(max_examples=20, deadline=None)
@@ -114,6 +115,13 @@ def test_a_drop_of_two_frames_or_more_is_learnt_from_its_second(drop_pf, start, 
         same_step(held[i], first_left_out[i], f"frame {i}")
     assert held[start + 1].n_fit[0] == held[start].n_fit[0]  # the first frame left out
     assert held[start + 2].n_fit[0] == held[start].n_fit[0] + 1  # the second learnt
+
+
+def test_on_by_default_and_read_from_the_model_table():
+    assert ModelConfig().hold_drop
+    assert configs_from_mapping({"hold_drop": False})[0].hold_drop is False
+    board = '[[boards]]\nport = "/dev/null"\n[[boards.sensors]]\nname = "s0"\nchannel = 0\n'
+    assert loads_config(board + "[model]\nhold_drop = false\n").model == {"hold_drop": False}
 
 
 def test_off_learns_the_first_drop_and_the_equivalence_runs_meet_first_drops(monkeypatch):
