@@ -739,7 +739,7 @@ class PoseModelBank:
     def load_state(self, state: Mapping[str, StateValue]) -> None:
         """Restore a `state()` of a bank built alike; checked whole first (ValueError), then assigned."""
         self._write_old_gd()  # (a state that does not load leaves the bank as it was, whole)
-        load_object_state(self, state, skip=_NOT_STATE)
+        load_object_state(self, state, skip=_NOT_STATE, may_lack=_ADDED_STATE)
         self.basis.rebuild_local_index()
         self._set_fpar()
         self._copy_constants(self._arena)
@@ -763,6 +763,9 @@ class PoseModelBank:
         arena.views["joint_masks"][...] = self.basis.joint_masks
 
 
+# state keys added after state files were saved, none of them learnt (a file without one keeps the
+# fresh value): "dropped", hold_drop's flag of the frame before
+_ADDED_STATE = ("dropped",)
 _NOT_STATE = (
     "_arena",
     "_out",

@@ -47,9 +47,18 @@ def object_state(obj: object, skip: Iterable[str] = ()) -> dict[str, StateValue]
     return out
 
 
-def load_object_state(obj: object, state: Mapping[str, StateValue], skip: Iterable[str] = ()) -> None:
-    """Assign a state from `object_state` to obj (built like the saved one); all checked first."""
+def load_object_state(
+    obj: object, state: Mapping[str, StateValue], skip: Iterable[str] = (), may_lack: Iterable[str] = ()
+) -> None:
+    """Assign a state from `object_state` to obj (built like the saved one); all checked first.
+    `may_lack`: array keys added after states were saved (a frame's transient flag, not a learnt
+    value): a state without one loads it as zeros (a fresh object's)."""
     expected = object_state(obj, skip)
+    state = dict(state)
+    for key in may_lack:
+        have = expected.get(key)
+        if key not in state and isinstance(have, np.ndarray):
+            state[key] = np.zeros_like(have)
     missing = sorted(set(expected) - set(state))
     extra = sorted(set(state) - set(expected))
     if missing or extra:

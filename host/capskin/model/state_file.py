@@ -75,7 +75,8 @@ def fingerprint(
 def differences(saved: Mapping[str, Any], now: Mapping[str, Any]) -> list[str]:
     """Names of the fingerprint entries that differ (`model_config.degree`, `sensors`, ...). A
     ModelConfig field the saved file does not name (it was written before the field existed) counts
-    as its default, which keeps the behaviour from before the field."""
+    as its default: the learnt fit is reused under today's default (hold_drop is on by default and
+    only changes what is learnt from the next frame on, not what was)."""
     out = []
     for key in sorted(set(saved) | set(now)):
         a, b = saved.get(key), now.get(key)

@@ -119,6 +119,22 @@ def test_every_array_and_scalar_is_in_the_state_and_loaded():
     same_state(after, changed)
 
 
+def test_a_state_saved_before_hold_drop_loads_with_its_flag_fresh():
+    """A state file from before hold_drop's "dropped" flag (the frame before's, not learnt) loads:
+    the learnt model is kept, the flag starts clear; any other missing key still refuses it."""
+    bank = make_bank(2, 1)
+    feed(bank, frames(3, 60, 2, 1), 0)
+    old = {key: v for key, v in bank.state().items() if key != "dropped"}
+    other = make_bank(2, 1)
+    other.dropped[:] = True
+    other.load_state(old)
+    assert not other.dropped.any()
+    same_state({key: v for key, v in other.state().items() if key != "dropped"}, old)
+    del old["split"]
+    with pytest.raises(ValueError, match="missing .'split'."):
+        make_bank(2, 1).load_state(old)
+
+
 def test_a_new_attribute_is_saved_without_listing_it():
     bank = make_bank(1, 1)
     bank.new_stat = np.arange(3.0)  # as the next refinement of the fit will add
