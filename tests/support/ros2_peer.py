@@ -1,7 +1,8 @@
 """Stand-alone Zenoh peers for the e2e tests, run as their own processes (peer mode, no scouting).
 
 `publish`: sensor_msgs/msg/JointState the rmw_zenoh way (or the bridge's plain key), good samples
-with stamps on the host clock until `--good-s` or `--stop-file` exists, and bad ones among them
+with stamps on the host clock until `--good-s` or `--stop-file` exists (and until SIGTERM
+unless `--total-s` is set), and bad ones among them
 (`--bad`): a malformed CDR, a wrong type hash, names that do not match, NaN positions; after that
 only bad ones, so the daemon's joints must go stale. Bad messages carry POISON_RAD, so a test
 sees if one was ever used.
@@ -16,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import time
 
@@ -60,7 +62,7 @@ def publish(a: argparse.Namespace) -> int:
     t0, i = time.time(), 0
     while True:
         now = time.time()
-        if now - t0 > a.total_s:
+        if a.total_s > 0 and now - t0 > a.total_s:
             break
         good = now - t0 < a.good_s and not (a.stop_file and os.path.exists(a.stop_file))
         q = [0.5 * math.sin(0.5 * (now - t0)), 0.25]
@@ -111,7 +113,10 @@ def subscribe(a: argparse.Namespace) -> int:
     subs = [s.declare_subscriber(k, on_sample) for k in a.key]
     print("ready", flush=True)
     try:
-        time.sleep(a.total_s)
+        if a.total_s > 0:
+            time.sleep(a.total_s)
+        else:
+            signal.pause()
     finally:
         for sub in subs:
             sub.undeclare()
@@ -150,11 +155,12 @@ def main(argv: list[str]) -> int:
     p.add_argument("--topic", default="/joint_states")
     p.add_argument("--key", action="append", default=[])
     p.add_argument("--good-s", type=float, default=1e9)
-    p.add_argument("--total-s", type=float, default=60.0)
+    p.add_argument("--total-s", type=float, default=0.0, help="0: until SIGTERM (a test never races a timer)")
     p.add_argument("--bad", action="store_true")
     p.add_argument("--stop-file", default="", help="publish: good samples only while this file is absent")
     p.add_argument("--out", default="", help="subscribe: JSON lines to this file (default stdout)")
     a = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))  # so the subscriber's finally closes its session
     return publish(a) if a.mode == "publish" else subscribe(a)
 
 
