@@ -1,12 +1,11 @@
 """The one interface every output implements, and the fan-out the daemon writes to.
 
 Messages are addressed by topic (`capskin.record.schemas`): device topics carry CBOR payload bytes,
-the others JSON-able dicts with a top-level `timestamp` in float seconds. A sender that can make the
-dict's JSON text (json.dumps(msg, separators=(",", ":"), allow_nan=False), from the same values)
-passes it as `text`, a str or a `LaterText` that makes it when first asked; a sink with
-`send_text` (JSON lines) writes it instead of encoding the dict again, the others get the dict.
-The recorder (`send_later`) queues every message as it comes (`Recorder.write_later`). An output
-that fails is logged and counted, never allowed to stop the daemon or the recording.
+the others JSON-able dicts with a top-level `timestamp` in float seconds. A sender that has the
+dict's JSON text already (json.dumps(msg, separators=(",", ":"), allow_nan=False), made from the
+same values) passes it as `text`; a sink with `send_text` (the recorder, JSON lines) writes it
+instead of encoding the dict again, the others get the dict. An output that fails is
+logged and counted, never allowed to stop the daemon or the recording.
 """
 
 from __future__ import annotations
@@ -14,9 +13,7 @@ from __future__ import annotations
 import logging
 from typing import Any, Protocol
 
-from capskin.record.mcap_writer import LaterText, Recorder, text_of
-
-__all__ = ["Fanout", "LaterText", "RecorderSink", "Sink", "text_of"]
+from capskin.record.mcap_writer import Recorder
 
 log = logging.getLogger(__name__)
 
@@ -30,29 +27,20 @@ class Sink(Protocol):
 
 
 class RecorderSink:
-    """Everything to the MCAP file: device bytes as CBOR, the rest as JSON, each message queued
-    in the recorder (`Recorder.write_later`) and written with the others when its flush is due."""
+    """Everything to the MCAP file: device bytes as CBOR, the rest as JSON."""
 
     def __init__(self, recorder: Recorder) -> None:
         self.recorder = recorder
 
     def send(self, topic: str, msg: dict[str, Any] | bytes, log_time_ns: int, publish_time_ns: int) -> None:
-        self.recorder.write_later(topic, msg, None, log_time_ns, publish_time_ns)
+        if isinstance(msg, bytes):
+            self.recorder.write_bytes(topic, msg, log_time_ns, publish_time_ns)
+        else:
+            self.recorder.write_json(topic, msg, log_time_ns)
 
     def send_text(self, topic: str, text: str, log_time_ns: int, publish_time_ns: int) -> None:
         """A JSON message as its text: the bytes write_json writes for the dict."""
-        self.recorder.write_later(topic, None, text, log_time_ns, publish_time_ns)
-
-    def send_later(
-        self,
-        topic: str,
-        msg: dict[str, Any] | bytes | None,
-        text: str | LaterText | None,
-        log_time_ns: int,
-        publish_time_ns: int,
-    ) -> None:
-        """Any message: CBOR bytes, or a dict and (if any) its text or LaterText."""
-        self.recorder.write_later(topic, msg, text, log_time_ns, publish_time_ns)
+        self.recorder.write_bytes(topic, text.encode(), log_time_ns)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.recorder.metadata(name, data)
@@ -71,20 +59,20 @@ class Fanout:
         self.sinks: list[Any] = list(sinks or [])
         self.errors: dict[str, int] = {}
         self._routes_of: list[Any] | None = None
-        self._routes: list[tuple[Any, Any, Any]] = []
+        self._routes: list[tuple[Any, Any, bool]] = []
         self._wants_text = False
         self._enders: list[Any] = []  # the sinks with `ended`
 
     def add(self, sink: Any) -> None:
         self.sinks.append(sink)
 
-    def _sink_routes(self) -> list[tuple[Any, Any, Any]]:
-        """Per sink (sink, its send_text or None, its send_later or None: the recorder's queue),
-        looked up once per list of sinks instead of once per message (three messages a frame),
-        with what `wants_text` and `ended` ask of them."""
+    def _sink_routes(self) -> list[tuple[Any, Any, bool]]:
+        """Per sink (sink, its send_text or None, is it the recorder), looked up once per list of
+        sinks instead of once per message (three messages a frame), with what `wants_text` and
+        `ended` ask of them."""
         if self._routes_of != self.sinks:
             self._routes = [
-                (sink, getattr(sink, "send_text", None), getattr(sink, "send_later", None))
+                (sink, getattr(sink, "send_text", None), isinstance(sink, RecorderSink))
                 for sink in self.sinks
             ]
             self._wants_text = any(send_text is not None for _, send_text, _ in self._routes)
@@ -111,19 +99,17 @@ class Fanout:
         log_time_ns: int,
         publish_time_ns: int | None = None,
         record: bool = True,
-        text: str | LaterText | None = None,
+        text: str | None = None,
     ):
         """`record=False`: the live outputs only (not the recording), e.g. "unknown" records;
-        `text`: the dict's JSON text (or a LaterText making it), for the sinks that write JSON
-        text (`send_text`); the recorder queues it as it is."""
+        `text`: the dict's JSON text, for the sinks that write JSON text (`send_text`)."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
-        for sink, send_text, send_later in self._sink_routes():
+        for sink, send_text, recorder in self._sink_routes():
+            if not record and recorder:
+                continue
             try:
-                if send_later is not None:
-                    if record:
-                        send_later(topic, msg, text, log_time_ns, pub)
-                elif text is not None and send_text is not None and (t := text_of(text)) is not None:
-                    send_text(topic, t, log_time_ns, pub)
+                if text is not None and send_text is not None:
+                    send_text(topic, text, log_time_ns, pub)
                 else:
                     sink.send(topic, msg, log_time_ns, pub)
             except Exception as exc:  # an output must never take the daemon down

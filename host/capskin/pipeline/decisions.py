@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from capskin.model.fusion import MODE_OF_CODE, Decisions, decision_columns
-from capskin.outputs.base import LaterText
 from capskin.pipeline.json_text import plain_number
 from capskin.pipeline.policy import MOVING
 
@@ -206,24 +205,6 @@ class FusedRecords:
         sensors = _fused_dicts(columns, fl, moving)
         msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
         return msg, self._text(t_s, columns, fl, moving, board, seq, joints_stale) if text else None
-
-    def later(
-        self,
-        t_s: float,
-        c_pf: Any,
-        d: Decisions,
-        flags: np.ndarray | None = None,
-        *,
-        board: str | None = None,
-        seq: int | None = None,
-        joints_stale: bool | None = None,
-    ) -> tuple[dict[str, Any], LaterText]:
-        """(the record, its JSON text made when first asked): the live pipeline's, whose recorder
-        asks for it at its flush."""
-        columns, fl, moving = _fused_columns(self.names, c_pf, d, flags)
-        sensors = _fused_dicts(columns, fl, moving)
-        msg = decision_record(t_s, sensors, board=board, seq=seq, joints_stale=joints_stale)
-        return msg, LaterText(self._text, t_s, columns, fl, moving, board, seq, joints_stale)
 
     def text(
         self,

@@ -53,7 +53,7 @@ from capskin.model import configs_from_mapping
 from capskin.model.contact import ProximityDebouncer
 from capskin.model.fusion import JUSTIFIED_REASONS, Fusion
 from capskin.model.store import ModelStore
-from capskin.outputs.base import Fanout, LaterText
+from capskin.outputs.base import Fanout
 from capskin.pipeline.decisions import (
     FusedRecords,
     decision_record,
@@ -197,7 +197,7 @@ class Pipeline:
         assert self.joints is not None
         names = self.joints.names
         msg = {"timestamp": t_s, "angles_rad": dict(zip(names, angles, strict=True))}
-        text = LaterText(self._joints_json, t_s, angles) if self.out.wants_text else None
+        text = self._joints_json(t_s, angles) if self.out.wants_text else None
         self.out.send(schemas.JOINTS_TOPIC, msg, _ns(t_s), text=text)
 
     def on_event(self, ev: LinkEvent) -> None:
@@ -357,15 +357,16 @@ class Pipeline:
         if board.fusion is not None and not joints_stale and angles is not None:
             d = self._fuse(board, view, t_s, angles)
             assert board.records is not None
-            if self.out.wants_text:
-                msg, text = board.records.later(
-                    t_s, view["c_pf"], d, view["flags"], board=board.name, seq=sample.seq, joints_stale=stale
-                )
-            else:
-                msg, _ = board.records(
-                    t_s, view["c_pf"], d, view["flags"], board=board.name, seq=sample.seq, joints_stale=stale,
-                    text=False,
-                )  # fmt: skip
+            msg, text = board.records(
+                t_s,
+                view["c_pf"],
+                d,
+                view["flags"],
+                board=board.name,
+                seq=sample.seq,
+                joints_stale=stale,
+                text=self.out.wants_text,
+            )
             sensors = msg["sensors"]
         else:  # no joints configured, or stale: the pose model is paused, the device's answer stands
             sensors = self._decide(board, view, joints_stale)

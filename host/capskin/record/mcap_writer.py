@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -29,33 +28,6 @@ _JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 def part_path(path: Path, index: int) -> Path:
     """Rotated parts: run.mcap, run.001.mcap, run.002.mcap, ..."""
     return path if index == 0 else path.with_name(f"{path.stem}.{index:03d}{path.suffix}")
-
-
-QUEUE_MAX = 1024  # messages write_later holds at most before it writes them (~3 s at 100 Hz x 3)
-
-
-class LaterText:
-    """A JSON message's text made by `make(*args)` when first asked (None: `make` could not write
-    it, the dict is encoded instead), then kept: the recorder asks at its flush."""
-
-    __slots__ = ("_make", "_args", "_text")
-
-    def __init__(self, make: Callable[..., str | None], *args: Any) -> None:
-        self._make: Callable[..., str | None] | None = make
-        self._args = args
-        self._text: str | None = None
-
-    def text(self) -> str | None:
-        make = self._make
-        if make is not None:
-            self._text = make(*self._args)
-            self._make, self._args = None, ()
-        return self._text
-
-
-def text_of(text: str | LaterText | None) -> str | None:
-    """The text itself (None: none, encode the dict)."""
-    return text if text is None or type(text) is str else text.text()
 
 
 class Recorder:
@@ -79,8 +51,6 @@ class Recorder:
         self.clock = clock
         self.parts: list[Path] = []
         self.n_messages = 0
-        self._in_batch = False  # write_queued: the flush and rotation checks once, after the last
-        self._queue: list[tuple[str, Any, str | LaterText | None, int, int | None]] = []
         self._metadata: dict[str, dict[str, str]] = {}
         self._kept: dict[str, tuple[bytes, int]] = {}  # topic -> message repeated in every new part
         self._fh: IO[bytes] | None = None
@@ -99,7 +69,7 @@ class Recorder:
         for name, data in self._metadata.items():
             self._writer.add_metadata(name, data)
         for topic, (data, t_ns) in self._kept.items():
-            self._write(topic, data, t_ns, None)
+            self.write_bytes(topic, data, t_ns, _keep=False)
         self._writer.flush()
         log.info("recording to %s", p)
 
@@ -128,19 +98,10 @@ class Recorder:
         publish_time_ns: int | None = None,
         _keep: bool = False,
     ) -> None:
-        """One message now (after the queue's); log_time is the host arrival time, publish_time the
-        mapped device time."""
-        first = self._drain() if self._queue else None
-        self._write(topic, data, log_time_ns, publish_time_ns, _keep)  # then the flush check
-        if first is not None:
-            raise first
-
-    def _write(
-        self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None, keep: bool = False
-    ) -> None:
+        """One message; log_time is the host arrival time, publish_time the mapped device time."""
         if self._writer is None:
             raise ValueError(f"recorder for {self.path} is closed")
-        if keep:
+        if _keep:
             self._kept[topic] = (data, log_time_ns)
         cid = self._channels.get(topic)
         if cid is None:
@@ -150,58 +111,6 @@ class Recorder:
         self._writer.add_message(cid, log_time_ns, data, pub, seq)
         self.n_messages += 1
         self._after_write()
-
-    def write_later(
-        self,
-        topic: str,
-        msg: dict[str, Any] | bytes | None,
-        text: str | LaterText | None,
-        log_time_ns: int,
-        publish_time_ns: int | None = None,
-    ) -> None:
-        """Queue one message (CBOR bytes, or a dict and its text, a LaterText or None: the dict is
-        encoded). The queue is written in order when the flush is due, so nothing waits longer than
-        `flush_s` (as a message written at once waits in the chunk), and before any other write,
-        metadata, flush, rotation or the close: a second's texts and records are made in one warm
-        pass, not one cold frame at a time (tools/bench_daemon.py: a frame 10 ms after the last
-        costs several times its back-to-back CPU)."""
-        queue = self._queue
-        queue.append((topic, msg, text, log_time_ns, publish_time_ns))
-        if len(queue) >= QUEUE_MAX or self.clock() - self._last_flush >= self.flush_s:
-            self.write_queued()
-
-    def write_queued(self) -> None:
-        """The queue, in order, then the flush and rotation checks once. A message that fails (a
-        dict json refuses, a closed recorder) does not stop the others: the first error is raised
-        after them."""
-        if not self._queue:
-            return
-        first = self._drain()
-        if self._writer is not None:
-            self._after_write()
-        if first is not None:
-            raise first
-
-    def _drain(self) -> Exception | None:
-        """Write the queue with no flush or rotation check (the caller checks once, after); the
-        first error, if any."""
-        queue, self._queue = self._queue, []
-        first: Exception | None = None
-        self._in_batch = True
-        try:
-            for topic, msg, text, log_time_ns, publish_time_ns in queue:
-                try:
-                    if type(msg) is bytes:
-                        self._write(topic, msg, log_time_ns, publish_time_ns)
-                    elif (t := text_of(text)) is not None:
-                        self._write(topic, t.encode(), log_time_ns, None)
-                    else:
-                        self._write(topic, _JSON.encode(msg).encode(), log_time_ns, None)
-                except Exception as exc:
-                    first = first or exc
-        finally:
-            self._in_batch = False
-        return first
 
     def keep(self, topic: str, data: bytes, log_time_ns: int) -> None:
         """Write and repeat at the start of every later part (a board's hello: each part replays alone)."""
@@ -215,16 +124,11 @@ class Recorder:
         """Run information (board, firmware, parameters); repeated in every rotated part."""
         clean = {str(k): str(v) for k, v in data.items()}
         self._metadata[name] = clean
-        first = self._drain()
         if self._writer is not None:
             self._writer.add_metadata(name, clean)
             self.flush()
-        if first is not None:
-            raise first
 
     def _after_write(self) -> None:
-        if self._in_batch:
-            return
         now = self.clock()
         if now - self._last_flush >= self.flush_s:
             self.flush()
@@ -234,20 +138,14 @@ class Recorder:
             self.rotate()
 
     def flush(self) -> None:
-        """The queue, then finish the chunk in progress and hand everything to the OS."""
-        first = self._drain()
+        """Finish the chunk in progress and hand everything to the OS."""
         if self._writer is not None:
             self._writer.flush()
             self._last_flush = self.clock()
-        if first is not None:
-            raise first
 
     def rotate(self) -> None:
-        first = self._drain()
         self._close_part()
         self._open_part()
-        if first is not None:
-            raise first
 
     def _close_part(self) -> None:
         if self._writer is not None:
@@ -258,11 +156,8 @@ class Recorder:
             self._fh = None
 
     def close(self) -> None:
-        """The queue, then the summary and footer; idempotent (safe from a signal path and a finally)."""
-        first = self._drain() if self._writer is not None else None
+        """Write the summary and footer; idempotent (safe from a signal path and a finally)."""
         self._close_part()
-        if first is not None:
-            raise first
 
     def __enter__(self) -> Recorder:
         return self
