@@ -34,6 +34,8 @@ MAX_COMBO_BINS = 256
 MAX_COMBO_CELLS = 1_000_000  # cells per sensor
 MAX_REFRESH = 4096
 MAX_LOCAL_CELLS = 1_000_000  # per sensor (a few floats each)  # exact re-solves per frame
+MAX_MEMORY_RAD = 2 * math.pi  # learning_memory_rad (a cell wider than a turn is one cell)
+MAX_MEMORY_CELLS = 65_536  # learning_memory_cells per sensor (16 bytes each)
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,12 @@ class FusionConfig:
     # "learning": contact also against the reading's own minimum over this long (a touch is a step,
     # a hover is not: proximity is judged against the best guess; fusion.py); 0: the best guess alone
     learning_floor_s: float = 0.5
+    # "learning": contact also against this pose cell's lowest reading with no hand near (cells this
+    # wide in rad in every joint; a steep pose curve seen before is no touch: model/pose_memory.py);
+    # 0: off (the default: over 100 seeds a family it cut false contacts but delayed one touch,
+    # docs/daemon.md). learning_memory_cells cells kept per sensor (a full table forgets old cells)
+    learning_memory_rad: float = 0.0
+    learning_memory_cells: int = 1024
     prox_debounce: int = 2  # proximity level = min of the last this many samples (1: none); contact.py
     debounce: int | None = None  # samples above touch before contact (exact; overrides the time)
     debounce_ms: float | None = None  # contact must persist this long (>= the device's floor, 2 samples)
@@ -180,6 +188,9 @@ class FusionConfig:
         _int_in("prox_debounce", self.prox_debounce, 1, MAX_DEBOUNCE)
         _non_negative("learning_floor_s", self.learning_floor_s)
         _at_most("learning_floor_s", self.learning_floor_s, MAX_TIME_S)
+        _non_negative("learning_memory_rad", self.learning_memory_rad)
+        _at_most("learning_memory_rad", self.learning_memory_rad, MAX_MEMORY_RAD)
+        _int_in("learning_memory_cells", self.learning_memory_cells, 1, MAX_MEMORY_CELLS)
         if self.debounce is not None:
             _int_in("debounce", self.debounce, 1, MAX_DEBOUNCE)
         if self.debounce_ms is not None:

@@ -56,6 +56,7 @@ from capskin.model.bank import ModelStep, PoseModelBank, rows_step
 from capskin.model.config import FusionConfig, ModelConfig
 from capskin.model.contact import ContactDebouncer, ProximityDebouncer, proximity_contact
 from capskin.model.frame_rows import FrameBlocks, bind_rows
+from capskin.model.pose_memory import EMPTY, cell_key, recall, remember
 from capskin.protocol.keys import RefReason
 
 __all__ = ["Decisions", "DeviceResult", "Fusion", "MotionDetector", "proximity_contact"]
@@ -188,6 +189,10 @@ class Fusion:
         self._recent_t = np.full(FLOOR_RING, -math.inf)
         self._recent_c = np.full((FLOOR_RING, n_sensors), np.nan)
         self._recent_pos = 0
+        # the last reading with no hand near at each pose cell, per sensor (see step; pose_memory.py)
+        cells = self.config.learning_memory_cells if self.config.learning_memory_rad > 0 else 1
+        self._mem_key = np.full((n_sensors, cells), EMPTY, dtype=np.int64)
+        self._mem_val = np.full((n_sensors, cells), np.nan)
         self._compiled = fusion_kernel == "compiled"
         if self._compiled:
             self._init_compiled()
@@ -230,7 +235,9 @@ class Fusion:
         # caller that passes the same DeviceResult (its rows refilled) is not checked again
         self._device_checked: tuple[DeviceResult | None, tuple[np.ndarray, ...]] = (None, ())
         self._modes: dict[bytes, tuple[str, ...]] = {}
-        shapes = compiled.fusion_shapes(k, self.bank.n_joints, FLOOR_RING, self._prox._last.shape[0])
+        shapes = compiled.fusion_shapes(
+            k, self.bank.n_joints, FLOOR_RING, self._prox._last.shape[0], self._mem_key.shape[1]
+        )
         self._arena = arena = Arena(compiled.FUSION_FIELDS, shapes)
         owners = {"": self, "contact": self._contact, "m_contact": self._m_contact, "prox": self._prox}
         for name, (owner, attr) in _BOUND.items():
@@ -278,6 +285,13 @@ class Fusion:
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: no floor
             return np.nanmin(self._recent_c[recent], axis=0)
+
+    def _cell(self, q: np.ndarray) -> int:
+        """This frame's pose memory cell (pose_memory.EMPTY: the memory is off, or no finite pose)."""
+        width = self.config.learning_memory_rad
+        if width <= 0 or q.shape != (self.bank.n_joints,):
+            return EMPTY
+        return cell_key(q.tolist(), width)
 
     def _remember(self, t_s: float, c: np.ndarray, contact: np.ndarray) -> None:
         """Keep this frame's samples for the floor, except where a hand is near (above c_max, or in
@@ -327,6 +341,7 @@ class Fusion:
             moving, pose_ok, busy, anyw, mixed, ring_pos = compiled.frame(
                 t, c, q, *self._buffers, has_device, base_d, prox_d, contact_d, degraded_d, stuck_d,
                 justified_d, out.f, out.i, out.b, out.c, j, *bank._frame_scalars(), again,
+                self._cell(q),
             )  # fmt: skip
             if ring_pos != -2:
                 break
@@ -362,7 +377,8 @@ class Fusion:
             ms.ref_pf, ms.valid, ms.ready, ms.seen, ms.n_fit, above, self._fpar, self._ipar,
             self._scalars, self._knew_pose, self._held_run, self._fresh, self._base_at_settle,
             self._last_base, self._learning, self._offset, self._justified, self._recent_t,
-            self._recent_c, self._contact.run, self._contact.state, self._m_contact.run,
+            self._recent_c, self._cell(q), self._mem_key, self._mem_val, self._contact.run,
+            self._contact.state, self._m_contact.run,
             self._m_contact.state, self._prox._last, out.f[j, compiled.OUT_F0 :],
             out.b[j, compiled.OUT_B0 :], out.c[j, compiled.OUT_MODE],
         )  # fmt: skip
@@ -444,11 +460,21 @@ class Fusion:
             # held, so the contact lasts as long as the touch). A hover is no step: proximity is
             # judged against the guess alone (measured: the floor cost proximity recall, README)
             judge = np.where(learning, np.fmax(base, self._floor(float(t_s))), base)
+        at_floor = judge  # what a hand near is judged against (the floor's ring, the memory)
+        cell = self._cell(q)
+        if cell != EMPTY and learning.any():
+            # ... and above this pose's last reading with no hand near: a steep pose curve seen
+            # before (by any fit) is the environment, not a touch (model/pose_memory.py)
+            seen = np.array([recall(self._mem_key, self._mem_val, i, cell) for i in range(k)])
+            judge = np.where(learning, np.fmax(judge, seen), judge)
         _, prox = proximity_contact(c_eval, base, cfg)
         contact = self._contact.update(c_eval, judge, ms.valid)  # eq. (3), debounced as on the device
         with np.errstate(invalid="ignore"):  # above c_max (a hand near), or contact: the floor holds
-            near = contact | (c_eval > judge + cfg.max_offset_pf)
+            near = contact | (c_eval > at_floor + cfg.max_offset_pf)
         self._remember(float(t_s), np.where(ms.valid, c, np.nan), near)
+        if cell != EMPTY:
+            for i in np.flatnonzero(ms.valid & ~near).tolist():
+                remember(self._mem_key, self._mem_val, i, cell, float(c[i]))
         prox = np.where(contact, 1.0, prox)
         disagree = np.zeros(k, dtype=bool)
         both = use_dev & model_ok
@@ -584,6 +610,8 @@ _BOUND = {
     "offset": ("", "_offset"),
     "recent_t": ("", "_recent_t"),
     "recent_c": ("", "_recent_c"),
+    "mem_val": ("", "_mem_val"),
+    "mem_key": ("", "_mem_key"),
     "prox_last": ("prox", "_last"),
     "ipar": ("", "_ipar"),
     "held_run": ("", "_held_run"),

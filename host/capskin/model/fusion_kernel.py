@@ -8,9 +8,10 @@ through np.maximum/np.clip stays NaN, np.fmax/np.nanmin skip it):
 * `before_bank`: MotionDetector.update and settled, then the bank's per-sensor `learn`, `release`
   and `hold_candidate` flags;
 * `after_bank`: the mode choice (device fresh and settled / pose model trusted / learning), the
-  fallback reference, the learning floor, eqs. (1)-(4) with (23)-(24) and the contact debounce on
-  the reference in use, the second opinion's follow offset and its own debounce, disagree and
-  recalibrate, the proximity entry debounce, degraded; results into one float and one bool block;
+  fallback reference, the learning floor and pose memory, eqs. (1)-(4) with (23)-(24) and the
+  contact debounce on the reference in use, the second opinion's follow offset and its own
+  debounce, disagree and recalibrate, the proximity entry debounce, degraded; results into one
+  float and one bool block;
 * `frame`: the common frame in one call: before_bank, the bank's `kernel.evaluate` (which learns
   the frame itself when nothing else is to do), after_bank. Fusion's state lives in an arena
   (capskin.model.arena, FUSION_FIELDS) as the bank's does, so the call takes 3 + 4 buffers, not
@@ -29,6 +30,7 @@ import numba
 import numpy as np
 
 from capskin.model import kernel as bank_kernel
+from capskin.model import pose_memory
 from capskin.model.kernel import _borrow, _v1, _v2
 
 # float parameters (`fpar`), from FusionConfig and the contact debouncer
@@ -80,6 +82,8 @@ FUSION_FIELDS = (
     ("justified", np.bool_),
     ("c_state", np.bool_),
     ("m_state", np.bool_),
+    ("mem_val", np.float64),
+    ("mem_key", np.int64),
 )
 FState = namedtuple("FState", [name for name, _ in FUSION_FIELDS])  # noqa: PYI024 - numba builds it
 N_FUSION_FIELDS = len(FUSION_FIELDS)
@@ -90,7 +94,9 @@ OUT_ROWS = (OUT_F0 + N_FOUT, 5, OUT_B0 + N_BOUT, 2)
 OUT_MODE = 1
 
 
-def fusion_shapes(k: int, nj: int, floor_ring: int, prox_last: int) -> dict[str, tuple[int, ...]]:
+def fusion_shapes(
+    k: int, nj: int, floor_ring: int, prox_last: int, mem_cells: int
+) -> dict[str, tuple[int, ...]]:
     """The shape of every FUSION_FIELDS entry for k sensors, nj joints."""
     shapes = {name: (k,) for name, _ in FUSION_FIELDS}
     shapes.update(
@@ -102,8 +108,15 @@ def fusion_shapes(k: int, nj: int, floor_ring: int, prox_last: int) -> dict[str,
         recent_c=(floor_ring, k),
         prox_last=(prox_last, k),
         ipar=(N_IPAR,),
+        mem_val=(k, mem_cells),
+        mem_key=(k, mem_cells),
     )
     return shapes
+
+
+EMPTY = pose_memory.EMPTY
+_recall = numba.njit(cache=True)(pose_memory.recall)  # the numpy Fusion's own functions, compiled
+_remember = numba.njit(cache=True)(pose_memory.remember)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -248,6 +261,9 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
     justified,
     recent_t,
     recent_c,
+    cell,
+    mem_key,
+    mem_val,
     c_run,
     c_state,
     m_run,
@@ -311,13 +327,21 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
                         low = v
             if low == low and low > b:
                 judge = low
+        at_floor = judge  # what a hand near is judged against (the floor's ring, the memory)
+        if cell != EMPTY and in_learning:  # and above this pose's reading with no hand near
+            seen_v = _recall(mem_key, mem_val, i, cell)
+            if seen_v == seen_v and seen_v > judge:
+                judge = seen_v
         prox = _level(ce, b, max_offset, touch)  # a hover is no step: the guess
         contact = _debounce(c_run, c_state, i, ce, judge, valid[i], touch, clear, debounce)
+        near = contact or ce > at_floor + max_offset
         if t_finite:  # the floor's ring; a hand near (above c_max) repeats the value before it
-            if contact or ce > judge + max_offset:
+            if near:
                 recent_c[pos, i] = recent_c[before, i] if have_before else np.nan
             else:
                 recent_c[pos, i] = c[i] if valid[i] else np.nan
+        if cell != EMPTY and valid[i] and not near:
+            _remember(mem_key, mem_val, i, cell, c[i])
         if contact:
             prox = 1.0
         # the second opinion: the model's reference plus the offset that follows the device's here
@@ -409,6 +433,8 @@ def _fstate(ff, fi, fb):  # noqa: ANN001, ANN202
         _v1(fb, lay, 21),
         _v1(fb, lay, 22),
         _v1(fb, lay, 23),
+        _v2(ff, lay, 24),
+        _v2(fi, lay, 25),
     )
 
 
@@ -447,12 +473,13 @@ def frame(  # noqa: ANN201, PLR0913 - compiled
     ng,
     ring_pos,
     again,
+    cell,
 ):
     """Fusion.step in one call: before_bank, the bank's `evaluate` (hold_above_pf beta, Fusion's
     learn, release and hold flags), after_bank, over Fusion's arena (ff, fi, fb) and the bank's
     (sf, si, sb, s32), into frame j's rows of the output blocks (OUT_*). i_frame, add_now, ng,
     ring_pos: `evaluate`'s (PoseModelBank._frame_scalars). `again`: before_bank ran already (the
-    call after the fit range grew).
+    call after the fit range grew). `cell`: the frame's pose memory cell (pose_memory.cell_key).
 
     Returns (moving, then `evaluate`'s pose_ok, busy, anyw, mixed, ring_pos); at ring position -2
     (the pose left the fit range: the bank grows it, then calls again) after_bank has not run.
@@ -480,7 +507,8 @@ def frame(  # noqa: ANN201, PLR0913 - compiled
         dev_justified, fo[bank_kernel.F_REF], bo[bank_kernel.B_VALID], bo[bank_kernel.B_READY],
         bo[bank_kernel.B_SEEN], io[bank_kernel.I_N_FIT], bo[bank_kernel.B_ABOVE], s.fpar, s.ipar,
         s.scalars, s.knew_pose, s.held_run, s.fresh, s.base_at_settle, s.last_base, s.learning,
-        s.offset, s.justified, s.recent_t, s.recent_c, s.c_run, s.c_state, s.m_run, s.m_state,
+        s.offset, s.justified, s.recent_t, s.recent_c, cell, s.mem_key, s.mem_val, s.c_run,
+        s.c_state, s.m_run, s.m_state,
         s.prox_last, fo[OUT_F0:], bo[OUT_B0:], out_c[j, OUT_MODE],
     )  # fmt: skip
     return moving, pose_ok, busy, anyw, mixed, ring_pos

@@ -96,10 +96,11 @@ def _same(a: Decisions, b: Decisions, i: int) -> None:
     learn_while_still=st.booleans(),
     bank_kernel=st.sampled_from(["compiled", "numpy"]),
     hold_drop=st.booleans(),
+    memory=st.sampled_from([(0.0, 1024), (0.05, 1024), (0.3, 1024), (0.3, 2)]),
 )
 def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
     seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still,
-    bank_kernel, hold_drop,
+    bank_kernel, hold_drop, memory,
 ):  # fmt: skip
     """The compiled Fusion (one call a frame on a compiled bank, three on the bank's numpy path)
     against the numpy Fusion on a bank alike."""
@@ -110,6 +111,8 @@ def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
         learning_floor_s=floor_s,
         prox_debounce=prox_debounce,
         debounce=debounce,
+        learning_memory_rad=memory[0],  # (2 cells: the table full, old cells overwritten)
+        learning_memory_cells=memory[1],
     )
     fast, slow = (
         Fusion(k, nj, model, cfg, fusion_kernel=kern, kernel=bank_kernel) for kern in ("compiled", "numpy")
@@ -121,6 +124,9 @@ def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
         _same(a, b, i)
         modes.update(b.mode)
     assert "learning" in modes
+    assert memory[0] == 0 or (slow._mem_key >= 0).any()  # the memory was used
+    assert np.array_equal(fast._mem_key, slow._mem_key)  # the same cells kept, the same readings
+    assert np.array_equal(fast._mem_val, slow._mem_val, equal_nan=True)
 
 
 @settings(max_examples=15, deadline=None)

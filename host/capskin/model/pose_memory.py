@@ -1,0 +1,73 @@
+"""Per sensor, the last reading at each pose cell with no hand near: what "learning" judges against.
+
+Why: in "learning" the fit in charge does not know the pose (a young fit after a split, joints in a
+combination never seen together), and its guess can read pF low where the link's curve rises
+steeply. A contact there is judged against the guess and the reading's own recent minimum (a touch
+is a step), but a steep pose curve crossed fast is a step too. A reading at a pose seen before,
+with no hand near then, says what the environment reads there, so a contact must stand above it
+as well (fusion.py). Measured over 100 seeds of each family (README.md, "Scenario families").
+
+A cell is `width` rad in every joint. Each sensor keeps a fixed table of cells (open addressing,
+PROBES slots from the cell's home slot; a chain with no free slot overwrites its home), so memory
+stays bounded on a run of any length: an old cell may be forgotten (its sensor judges as without
+the memory there), never confused with another. Plain Python on numpy arrays: the numpy Fusion
+calls these, and fusion_kernel compiles the same functions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+PROBES = 8  # slots looked at from a cell's home slot
+EMPTY = -1  # a free slot's key, and the key of no cell
+_KEY_MASK = (1 << 63) - 1
+
+
+def cell_key(q: Sequence[float], width: float) -> int:
+    """The pose's cell as a key >= 0; EMPTY when there is none (width 0: off, or an angle not finite).
+    Python's hash of a tuple of ints is the same in every process (only str and bytes are salted)."""
+    if not width > 0:
+        return EMPTY
+    cells = []
+    for x in q:
+        if not math.isfinite(x):
+            return EMPTY
+        cells.append(math.floor(x / width))
+    return hash(tuple(cells)) & _KEY_MASK
+
+
+def recall(keys: np.ndarray, values: np.ndarray, i: int, key: int) -> float:
+    """Sensor i's reading kept for cell `key` (NaN: none)."""
+    size = keys.shape[1]
+    home = key % size
+    for p in range(PROBES):
+        s = (home + p) % size
+        got = keys[i, s]
+        if got == key:
+            return values[i, s]
+        if got == EMPTY:
+            break
+    return math.nan
+
+
+def remember(keys: np.ndarray, values: np.ndarray, i: int, key: int, value: float) -> None:
+    """Keep `value` as sensor i's reading for cell `key`: its slot, else the first free one, else
+    the home slot (whose cell is forgotten)."""
+    size = keys.shape[1]
+    home = key % size
+    for p in range(PROBES):
+        s = (home + p) % size
+        got = keys[i, s]
+        if got == key:
+            if value < values[i, s]:
+                values[i, s] = value
+            return
+        if got == EMPTY:
+            keys[i, s] = key
+            values[i, s] = value
+            return
+    keys[i, home] = key
+    values[i, home] = value
