@@ -189,7 +189,7 @@ class Fusion:
         self._recent_t = np.full(FLOOR_RING, -math.inf)
         self._recent_c = np.full((FLOOR_RING, n_sensors), np.nan)
         self._recent_pos = 0
-        # the last reading with no hand near at each pose cell, per sensor (see step; pose_memory.py)
+        # the lowest reading with no hand near at each pose cell, per sensor (see step; pose_memory.py)
         cells = self.config.learning_memory_cells if self.config.learning_memory_rad > 0 else 1
         self._mem_key = np.full((n_sensors, cells), EMPTY, dtype=np.int64)
         self._mem_val = np.full((n_sensors, cells), np.nan)
@@ -463,7 +463,7 @@ class Fusion:
         at_floor = judge  # what a hand near is judged against (the floor's ring, the memory)
         cell = self._cell(q)
         if cell != EMPTY and learning.any():
-            # ... and above this pose's last reading with no hand near: a steep pose curve seen
+            # ... and above this pose's lowest reading with no hand near: a steep pose curve seen
             # before (by any fit) is the environment, not a touch (model/pose_memory.py)
             seen = np.array([recall(self._mem_key, self._mem_val, i, cell) for i in range(k)])
             judge = np.where(learning, np.fmax(judge, seen), judge)

@@ -1,11 +1,12 @@
-"""Per sensor, the last reading at each pose cell with no hand near: what "learning" judges against.
+"""Per sensor, the lowest reading at each pose cell with no hand near: what "learning" also judges by.
 
 Why: in "learning" the fit in charge does not know the pose (a young fit after a split, joints in a
 combination never seen together), and its guess can read pF low where the link's curve rises
 steeply. A contact there is judged against the guess and the reading's own recent minimum (a touch
 is a step), but a steep pose curve crossed fast is a step too. A reading at a pose seen before,
-with no hand near then, says what the environment reads there, so a contact must stand above it
-as well (fusion.py). Measured over 100 seeds of each family (README.md, "Scenario families").
+with no hand near then, says what the environment reads there (a hand only adds capacitance: the
+lowest such reading), so a contact must stand above it as well (fusion.py). Off by default: the
+measurement over the families, and its cost, are in docs/daemon.md (`learning_memory_rad`).
 
 A cell is `width` rad in every joint. Each sensor keeps a fixed table of cells (open addressing,
 PROBES slots from the cell's home slot; a chain with no free slot overwrites its home), so memory
@@ -40,7 +41,7 @@ def cell_key(q: Sequence[float], width: float) -> int:
 
 
 def recall(keys: np.ndarray, values: np.ndarray, i: int, key: int) -> float:
-    """Sensor i's reading kept for cell `key` (NaN: none)."""
+    """Sensor i's lowest reading kept for cell `key` (NaN: none, or forgotten)."""
     size = keys.shape[1]
     home = key % size
     for p in range(PROBES):
@@ -54,8 +55,8 @@ def recall(keys: np.ndarray, values: np.ndarray, i: int, key: int) -> float:
 
 
 def remember(keys: np.ndarray, values: np.ndarray, i: int, key: int, value: float) -> None:
-    """Keep `value` as sensor i's reading for cell `key`: its slot, else the first free one, else
-    the home slot (whose cell is forgotten)."""
+    """Keep `value` for sensor i's cell `key` where it is lower than the kept one: the cell's slot,
+    else the first free one, else the home slot (whose cell is forgotten)."""
     size = keys.shape[1]
     home = key % size
     for p in range(PROBES):
