@@ -115,7 +115,7 @@ class DaemonLines:
     def __init__(self, p: subprocess.Popen) -> None:
         import threading
 
-        self.p, self.lines, self.unknown = p, [], 0
+        self.p, self.lines, self.unknown, self.unknown_records = p, [], 0, []
         self.t = threading.Thread(target=self._read, daemon=True)
         self.t.start()
 
@@ -124,6 +124,7 @@ class DaemonLines:
             m = json.loads(line)
             if "link" in m:
                 self.unknown += 1
+                self.unknown_records.append(m)
             else:
                 self.lines.append(m)
 
@@ -215,7 +216,8 @@ def test_rmw_zenoh_joints_in_bad_ones_counted_decisions_out_as_ros2(tmp_path):
     assert all(len(g) == 1 for g in gids.values()) and len({next(iter(g)) for g in gids.values()}) == len(
         gids
     )
-    by_stamp_ns = {round(m["timestamp"] * 1e9): m for m in d.lines}
+    # (diagnostics go out for the unknown records too: a board not live yet, as under load at start)
+    by_stamp_ns = {round(m["timestamp"] * 1e9): m for m in d.lines + d.unknown_records}
     for r in diags:  # level ERROR exactly when the daemon said degraded
         st_ns = r["msg"]["header"]["stamp"]["sec"] * 1_000_000_000 + r["msg"]["header"]["stamp"]["nanosec"]
         m = by_stamp_ns[st_ns]
