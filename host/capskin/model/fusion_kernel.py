@@ -115,8 +115,7 @@ def fusion_shapes(
 
 
 EMPTY = pose_memory.EMPTY
-_recall = numba.njit(cache=True)(pose_memory.recall)  # the numpy Fusion's own functions, compiled
-_remember = numba.njit(cache=True)(pose_memory.remember)
+_recall, _remember = pose_memory.recall, pose_memory.remember  # the numpy Fusion's own (jitable)
 
 
 @numba.njit(cache=True, error_model="numpy")

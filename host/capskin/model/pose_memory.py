@@ -11,8 +11,8 @@ measurement over the families, and its cost, are in docs/daemon.md (`learning_me
 A cell is `width` rad in every joint. Each sensor keeps a fixed table of cells (open addressing,
 PROBES slots from the cell's home slot; a chain with no free slot overwrites its home), so memory
 stays bounded on a run of any length: an old cell may be forgotten (its sensor judges as without
-the memory there), never confused with another. Plain Python on numpy arrays: the numpy Fusion
-calls these, and fusion_kernel compiles the same functions.
+the memory there), never confused with another. Plain Python on numpy arrays (`register_jitable`): the numpy
+Fusion calls them as they are, and fusion_kernel's compiled code calls the same functions.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba.extending import register_jitable
 
 PROBES = 8  # slots looked at from a cell's home slot
 EMPTY = -1  # a free slot's key, and the key of no cell
@@ -40,35 +41,38 @@ def cell_key(q: Sequence[float], width: float) -> int:
     return hash(tuple(cells)) & _KEY_MASK
 
 
-def recall(keys: np.ndarray, values: np.ndarray, i: int, key: int) -> float:
-    """Sensor i's lowest reading kept for cell `key` (NaN: none, or forgotten)."""
+@register_jitable
+def _slot(keys: np.ndarray, i: int, key: int) -> int:
+    """Sensor i's slot holding cell `key`, else the chain's first free slot, else -1 (chain full)."""
     size = keys.shape[1]
     home = key % size
     for p in range(PROBES):
         s = (home + p) % size
         got = keys[i, s]
-        if got == key:
-            return values[i, s]
-        if got == EMPTY:
-            break
+        if got == key or got == EMPTY:
+            return s
+    return -1
+
+
+@register_jitable
+def recall(keys: np.ndarray, values: np.ndarray, i: int, key: int) -> float:
+    """Sensor i's lowest reading kept for cell `key` (NaN: none, or forgotten)."""
+    s = _slot(keys, i, key)
+    if s >= 0 and keys[i, s] == key:
+        return values[i, s]
     return math.nan
 
 
+@register_jitable
 def remember(keys: np.ndarray, values: np.ndarray, i: int, key: int, value: float) -> None:
     """Keep `value` for sensor i's cell `key` where it is lower than the kept one: the cell's slot,
     else the first free one, else the home slot (whose cell is forgotten)."""
-    size = keys.shape[1]
-    home = key % size
-    for p in range(PROBES):
-        s = (home + p) % size
-        got = keys[i, s]
-        if got == key:
-            if value < values[i, s]:
-                values[i, s] = value
-            return
-        if got == EMPTY:
-            keys[i, s] = key
+    s = _slot(keys, i, key)
+    if s >= 0 and keys[i, s] == key:
+        if value < values[i, s]:
             values[i, s] = value
-            return
-    keys[i, home] = key
-    values[i, home] = value
+        return
+    if s < 0:
+        s = key % keys.shape[1]
+    keys[i, s] = key
+    values[i, s] = value
