@@ -110,12 +110,12 @@ def wait_for(cond, what: str, timeout_s: float = WAIT_S, detail=None):
 
 class DaemonLines:
     """The daemon's --jsonl frame decisions, read as they come (its stdout must keep draining);
-    `unknown` counts its unknown records (board not live yet, or late), which have no seq."""
+    `unknown_records` are its unknown records (board not live yet, or late), which have no seq."""
 
     def __init__(self, p: subprocess.Popen) -> None:
         import threading
 
-        self.p, self.lines, self.unknown, self.unknown_records = p, [], 0, []
+        self.p, self.lines, self.unknown_records = p, [], []
         self.t = threading.Thread(target=self._read, daemon=True)
         self.t.start()
 
@@ -123,7 +123,6 @@ class DaemonLines:
         for line in self.p.stdout:
             m = json.loads(line)
             if "link" in m:
-                self.unknown += 1
                 self.unknown_records.append(m)
             else:
                 self.lines.append(m)
@@ -253,7 +252,7 @@ def test_bridge_layout_late_subscriber_and_daemon_restart(tmp_path):
             "fresh joints (bridge)",
             detail=lambda: (
                 f"{len(d.lines)} decisions, {count(d.lines, lambda m: not m['joints_stale'])} "
-                f"with fresh joints, {d.unknown} unknown records"
+                f"with fresh joints, {len(d.unknown_records)} unknown records"
             ),
         )
         joined_after = d.lines[-1]["seq"]
