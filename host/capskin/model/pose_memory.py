@@ -37,7 +37,7 @@ def cell_key(q: Sequence[float], width: float) -> int:
     for x in q:
         if not math.isfinite(x):
             return EMPTY
-        cells.append(math.floor(x / width))
+        cells.append(2 * math.floor(x / width))  # doubled: hash(-1) == hash(-2), no even n is -1
     return hash(tuple(cells)) & _KEY_MASK
 
 
