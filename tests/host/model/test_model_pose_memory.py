@@ -15,7 +15,7 @@ from capskin.model import ModelConfig
 from capskin.model.config import FusionConfig
 from capskin.model.fusion import Fusion
 from capskin.model.pose_memory import EMPTY, PROBES, cell_key, recall, remember
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 ops = st.lists(st.tuples(st.integers(0, 40), st.floats(-5, 5, allow_nan=False)), max_size=200)
@@ -56,6 +56,7 @@ def test_a_table_with_room_forgets_nothing(ops, size):
     q=st.lists(st.floats(-4, 4, allow_nan=False), min_size=1, max_size=4),
     width=st.sampled_from([0.02, 0.1, 0.5]),
 )
+@example(q=[-1.0], width=0.5)  # cells -2 and -1: CPython's hash(-1) == hash(-2)
 def test_poses_of_one_cell_share_its_key(q, width):
     key = cell_key(q, width)
     assert key >= 0
