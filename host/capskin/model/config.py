@@ -29,6 +29,7 @@ MAX_EPSILON = 10_000  # samples (a ring of this per sensor)
 MAX_GAMMA = 1_000_000  # samples
 MAX_TIME_S = 3600.0  # gamma_s, epsilon_s (converted to samples), settle_s, still_hold_s
 MAX_DEGREE = 12
+MAX_CEILING_PF = 100.0  # learning_ceiling_pf (pF above the window's highest reading)
 MAX_BINS = 4096  # coverage_bins (a histogram per joint per sensor)
 MAX_COMBO_BINS = 256
 MAX_COMBO_CELLS = 1_000_000  # cells per sensor
@@ -162,6 +163,11 @@ class FusionConfig:
     # "learning": contact also against the reading's own minimum over this long (a touch is a step,
     # a hover is not: proximity is judged against the best guess; fusion.py); 0: the best guess alone
     learning_floor_s: float = 0.5
+    # "learning": contact is judged against at most this much above the highest reading with no hand
+    # near over the floor's window: a guess extrapolating high at a pose it does not know hid touches
+    # (docs/daemon.md: over 200 seeds of moving and mixed it found 4 of 5 missed touches, for 18-23 %
+    # more false contacts); < 0: off
+    learning_ceiling_pf: float = 0.0
     # "learning": contact also against this pose cell's lowest reading with no hand near (cells this
     # wide in rad in every joint; a steep pose curve seen before is no touch: model/pose_memory.py);
     # 0: off (the default: over 100 seeds a family it cut false contacts but delayed one touch,
@@ -188,6 +194,8 @@ class FusionConfig:
         _int_in("prox_debounce", self.prox_debounce, 1, MAX_DEBOUNCE)
         _non_negative("learning_floor_s", self.learning_floor_s)
         _at_most("learning_floor_s", self.learning_floor_s, MAX_TIME_S)
+        _finite("learning_ceiling_pf", self.learning_ceiling_pf)
+        _at_most("learning_ceiling_pf", self.learning_ceiling_pf, MAX_CEILING_PF)
         _non_negative("learning_memory_rad", self.learning_memory_rad)
         _at_most("learning_memory_rad", self.learning_memory_rad, MAX_MEMORY_RAD)
         _int_in("learning_memory_cells", self.learning_memory_cells, 1, MAX_MEMORY_CELLS)
@@ -272,6 +280,11 @@ def _coerce(key: str, value: float, type_name: object) -> object:
             raise ValueError(f"model.{key}: must be a whole number, got {value}")
         return int(value)
     return float(value)
+
+
+def _finite(name: str, value: float) -> None:
+    if isinstance(value, bool) or not (isinstance(value, int | float) and math.isfinite(value)):
+        raise ValueError(f"{name}: must be a finite number, got {value!r}")
 
 
 def _positive(name: str, value: float) -> None:

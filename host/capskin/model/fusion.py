@@ -188,6 +188,7 @@ class Fusion:
         # recent samples for the "learning" floor (see step): times and values, a ring
         self._recent_t = np.full(FLOOR_RING, -math.inf)
         self._recent_c = np.full((FLOOR_RING, n_sensors), np.nan)
+        self._recent_h = np.full((FLOOR_RING, n_sensors), np.nan)  # the same, NaN where a hand was near
         self._recent_pos = 0
         # the lowest reading with no hand near at each pose cell, per sensor (see step; pose_memory.py)
         cells = self.config.learning_memory_cells if self.config.learning_memory_rad > 0 else 1
@@ -215,6 +216,7 @@ class Fusion:
         fpar[compiled.P_CLEAR] = c.clear_pf
         fpar[compiled.P_MAX_OFFSET] = cfg.max_offset_pf
         fpar[compiled.P_FLOOR_S] = cfg.learning_floor_s
+        fpar[compiled.P_CEILING] = cfg.learning_ceiling_pf
         fpar[compiled.P_FOLLOW] = cfg.follow_pf_s
         fpar[compiled.P_RECAL_MAX] = cfg.recal_max_proximity
         fpar[compiled.P_DISAGREE] = cfg.disagree_proximity
@@ -277,14 +279,16 @@ class Fusion:
         self._justified &= ~both
         return self._offset
 
-    def _floor(self, t_s: float) -> np.ndarray:
-        """Per sensor, the minimum valid sample of the last learning_floor_s (NaN: none)."""
+    def _window(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per sensor, over the valid samples of the last learning_floor_s: the lowest (a hand near
+        repeats the value before it), and the highest with no hand near (NaN: none)."""
         recent = self._recent_t >= t_s - self.config.learning_floor_s
         if not recent.any():
-            return np.full(self.n_sensors, np.nan)
+            none = np.full(self.n_sensors, np.nan)
+            return none, none
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: no floor
-            return np.nanmin(self._recent_c[recent], axis=0)
+            return np.nanmin(self._recent_c[recent], axis=0), np.nanmax(self._recent_h[recent], axis=0)
 
     def _cell(self, q: np.ndarray) -> int:
         """This frame's pose memory cell (pose_memory.EMPTY: the memory is off, or no finite pose)."""
@@ -295,12 +299,15 @@ class Fusion:
 
     def _remember(self, t_s: float, c: np.ndarray, contact: np.ndarray) -> None:
         """Keep this frame's samples for the floor, except where a hand is near (above c_max, or in
-        contact: frozen there, the value before it is repeated)."""
+        contact: frozen there, the value before it is repeated; NaN in the ceiling's ring)."""
         if not math.isfinite(t_s):
             return
         j = self._recent_pos
-        prev = self._recent_c[j - 1] if self._recent_t[j - 1] > -math.inf else np.full(self.n_sensors, np.nan)
+        have = self._recent_t[j - 1] > -math.inf
+        none = np.full(self.n_sensors, np.nan)
+        prev = self._recent_c[j - 1] if have else none
         self._recent_c[j] = np.where(contact, prev, c)  # a held contact repeats the value before it
+        self._recent_h[j] = np.where(contact, np.nan, c)
         self._recent_t[j] = t_s
         self._recent_pos = (j + 1) % FLOOR_RING
 
@@ -377,7 +384,7 @@ class Fusion:
             ms.ref_pf, ms.valid, ms.ready, ms.seen, ms.n_fit, above, self._fpar, self._ipar,
             self._scalars, self._knew_pose, self._held_run, self._fresh, self._base_at_settle,
             self._last_base, self._learning, self._offset, self._justified, self._recent_t,
-            self._recent_c, self._cell(q), self._mem_key, self._mem_val, self._contact.run,
+            self._recent_c, self._recent_h, self._cell(q), self._mem_key, self._mem_val, self._contact.run,
             self._contact.state, self._m_contact.run,
             self._m_contact.state, self._prox._last, out.f[j, compiled.OUT_F0 :],
             out.b[j, compiled.OUT_B0 :], out.c[j, compiled.OUT_MODE],
@@ -459,7 +466,15 @@ class Fusion:
             # stand above its own minimum over the last learning_floor_s (frozen while a contact is
             # held, so the contact lasts as long as the touch). A hover is no step: proximity is
             # judged against the guess alone (measured: the floor cost proximity recall, README)
-            judge = np.where(learning, np.fmax(base, self._floor(float(t_s))), base)
+            low, high = self._window(float(t_s))
+            judge = np.where(learning, np.fmax(base, low), base)
+            if cfg.learning_ceiling_pf >= 0:
+                # ... but at most learning_ceiling_pf above the window's highest reading with no hand
+                # near: a guess extrapolating high at a pose it does not know hid touches. A hand near
+                # enters no reading, so after a window of one the guess stands again (no latch)
+                with np.errstate(invalid="ignore"):
+                    lowered = high + cfg.learning_ceiling_pf
+                    judge = np.where(learning & (lowered < judge), lowered, judge)
         at_floor = judge  # what a hand near is judged against (the floor's ring, the memory)
         cell = self._cell(q)
         if cell != EMPTY and learning.any():
@@ -610,6 +625,7 @@ _BOUND = {
     "offset": ("", "_offset"),
     "recent_t": ("", "_recent_t"),
     "recent_c": ("", "_recent_c"),
+    "recent_h": ("", "_recent_h"),
     "mem_val": ("", "_mem_val"),
     "mem_key": ("", "_mem_key"),
     "prox_last": ("prox", "_last"),

@@ -8,7 +8,7 @@ through np.maximum/np.clip stays NaN, np.fmax/np.nanmin skip it):
 * `before_bank`: MotionDetector.update and settled, then the bank's per-sensor `learn`, `release`
   and `hold_candidate` flags;
 * `after_bank`: the mode choice (device fresh and settled / pose model trusted / learning), the
-  fallback reference, the learning floor and pose memory, eqs. (1)-(4) with (23)-(24) and the
+  fallback reference, the learning floor, ceiling and pose memory, eqs. (1)-(4) with (23)-(24) and the
   contact debounce on the reference in use, the second opinion's follow offset and its own
   debounce, disagree and recalibrate, the proximity entry debounce, degraded; results into one
   float and one bool block;
@@ -35,8 +35,8 @@ from capskin.model.kernel import _borrow, _v1, _v2
 
 # float parameters (`fpar`), from FusionConfig and the contact debouncer
 P_MOTION, P_STILL_HOLD, P_SETTLE, P_TOUCH, P_CLEAR, P_MAX_OFFSET = range(6)
-P_FLOOR_S, P_FOLLOW, P_RECAL_MAX, P_DISAGREE = range(6, 10)
-N_FPAR = 10
+P_FLOOR_S, P_FOLLOW, P_RECAL_MAX, P_DISAGREE, P_CEILING = range(6, 11)
+N_FPAR = 11
 # integer parameters (`ipar`)
 Q_GAMMA, Q_DEBOUNCE, Q_LEARN_STILL = range(3)
 N_IPAR = 3
@@ -67,6 +67,7 @@ FUSION_FIELDS = (
     ("offset", np.float64),
     ("recent_t", np.float64),
     ("recent_c", np.float64),
+    ("recent_h", np.float64),
     ("prox_last", np.float64),
     ("hold_above", np.float64),
     ("ipar", np.int64),
@@ -106,6 +107,7 @@ def fusion_shapes(
         scalars=(N_SCALARS,),
         recent_t=(floor_ring,),
         recent_c=(floor_ring, k),
+        recent_h=(floor_ring, k),
         prox_last=(prox_last, k),
         ipar=(N_IPAR,),
         mem_val=(k, mem_cells),
@@ -260,6 +262,7 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
     justified,
     recent_t,
     recent_c,
+    recent_h,
     cell,
     mem_key,
     mem_val,
@@ -277,6 +280,7 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
     gamma, debounce = ipar[Q_GAMMA], ipar[Q_DEBOUNCE]
     touch, clear, max_offset = fpar[P_TOUCH], fpar[P_CLEAR], fpar[P_MAX_OFFSET]
     floor_s = fpar[P_FLOOR_S]
+    ceiling = fpar[P_CEILING]  # how far above the window's highest reading the guess counts; < 0: off
     if settled and scalars[S_WAS_SETTLED] == 0.0:  # the window has refilled since the stop
         base_at_settle[:] = dev_base
         fresh[:] = False
@@ -319,13 +323,19 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
         if floor_s > 0 and in_learning:  # the reading's own minimum over learning_floor_s
             since = t_s - floor_s
             low = np.nan
+            high = np.nan  # and its highest since the last hand near (none while one is)
             for r in range(ring):
                 if recent_t[r] >= since:
                     v = recent_c[r, i]
                     if v == v and (low != low or v < low):
                         low = v
+                    v = recent_h[r, i]
+                    if v == v and (high != high or v > high):
+                        high = v
             if low == low and low > b:
                 judge = low
+            if ceiling >= 0 and high == high and high + ceiling < judge:
+                judge = high + ceiling  # a guess far above all it read here: lowered to them
         at_floor = judge  # what a hand near is judged against (the floor's ring, the memory)
         if cell != EMPTY and in_learning:  # and above this pose's reading with no hand near
             seen_v = _recall(mem_key, mem_val, i, cell)
@@ -337,8 +347,10 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
         if t_finite:  # the floor's ring; a hand near (above c_max) repeats the value before it
             if near:
                 recent_c[pos, i] = recent_c[before, i] if have_before else np.nan
+                recent_h[pos, i] = np.nan
             else:
                 recent_c[pos, i] = c[i] if valid[i] else np.nan
+                recent_h[pos, i] = c[i] if valid[i] else np.nan
         if cell != EMPTY and valid[i] and not near:
             _remember(mem_key, mem_val, i, cell, c[i])
         if contact:
@@ -418,12 +430,12 @@ def _fstate(ff, fi, fb):  # noqa: ANN001, ANN202
         _v1(ff, lay, 7),
         _v2(ff, lay, 8),
         _v2(ff, lay, 9),
-        _v1(ff, lay, 10),
-        _v1(fi, lay, 11),
+        _v2(ff, lay, 10),
+        _v1(ff, lay, 11),
         _v1(fi, lay, 12),
         _v1(fi, lay, 13),
         _v1(fi, lay, 14),
-        _v1(fb, lay, 15),
+        _v1(fi, lay, 15),
         _v1(fb, lay, 16),
         _v1(fb, lay, 17),
         _v1(fb, lay, 18),
@@ -432,8 +444,9 @@ def _fstate(ff, fi, fb):  # noqa: ANN001, ANN202
         _v1(fb, lay, 21),
         _v1(fb, lay, 22),
         _v1(fb, lay, 23),
-        _v2(ff, lay, 24),
-        _v2(fi, lay, 25),
+        _v1(fb, lay, 24),
+        _v2(ff, lay, 25),
+        _v2(fi, lay, 26),
     )
 
 
@@ -506,7 +519,7 @@ def frame(  # noqa: ANN201, PLR0913 - compiled
         dev_justified, fo[bank_kernel.F_REF], bo[bank_kernel.B_VALID], bo[bank_kernel.B_READY],
         bo[bank_kernel.B_SEEN], io[bank_kernel.I_N_FIT], bo[bank_kernel.B_ABOVE], s.fpar, s.ipar,
         s.scalars, s.knew_pose, s.held_run, s.fresh, s.base_at_settle, s.last_base, s.learning,
-        s.offset, s.justified, s.recent_t, s.recent_c, cell, s.mem_key, s.mem_val, s.c_run,
+        s.offset, s.justified, s.recent_t, s.recent_c, s.recent_h, cell, s.mem_key, s.mem_val, s.c_run,
         s.c_state, s.m_run, s.m_state,
         s.prox_last, fo[OUT_F0:], bo[OUT_B0:], out_c[j, OUT_MODE],
     )  # fmt: skip

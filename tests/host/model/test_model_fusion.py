@@ -354,3 +354,46 @@ def test_a_touch_during_the_arbitration_is_learnt_by_no_fit(fusion_kernel):
     after = adopted[0] + np.flatnonzero([d.mode[0] == MODE_MOVING for d in steps[adopted[0] :]])
     worst = float(np.max([steps[j].base_pf[0] - env[j] for j in after]))
     assert worst < 0.1, f"the reference read {worst:.2f} pF above the environment after the touch"
+
+
+def _object_taken_away_then_touch(ceiling_pf: float, fusion_kernel: str):
+    """Always "learning", and not learning while still: the arm sweeps, stands, an object is taken
+    away at 12 s (the guess is left 3 pF above the readings), a 1.8 pF touch from 15 s to 17 s."""
+    model = ModelConfig(min_samples=10**6, gamma=10**5, learn_while_still=False)
+    fu = Fusion(1, 1, model, FusionConfig(learning_ceiling_pf=ceiling_pf), fusion_kernel=fusion_kernel)
+    t = np.arange(0, 20, PERIOD_S)
+    q = np.where(t < 8, 0.8 * np.sin(0.8 * t), 0.8 * np.sin(6.4))
+    env = 60 + 0.5 * np.sin(2 * q) - np.where(t >= 12, 3.0, 0.0)
+    touch = (t >= 15) & (t < 17)
+    out = [fu.step(float(a), [e + 1.8 * h], [float(x)]) for a, e, h, x in zip(t, env, touch, q, strict=True)]
+    assert {d.mode[0] for d in out[1:]} == {MODE_LEARNING}
+    assert out[1490].base_pf[0] - env[1490] > 2.9  # the guess: 3 pF above the environment
+    return t, touch, np.array([d.contact[0] for d in out])
+
+
+@pytest.mark.parametrize("fusion_kernel", ["compiled", "numpy"])
+def test_a_guess_far_above_the_readings_does_not_hide_a_touch(fusion_kernel):
+    t, touch, contact = _object_taken_away_then_touch(-1.0, fusion_kernel)
+    assert not contact.any()  # without the ceiling the touch is hidden under the guess
+    t, touch, contact = _object_taken_away_then_touch(0.0, fusion_kernel)
+    first = t[np.flatnonzero(contact)[0]]
+    assert 15.0 < first <= 15.0 + 2 * PERIOD_S + 1e-9  # the debounce's two conversions
+    assert contact[(t >= first) & (t < first + 0.45)].all()  # held for the floor's window at least
+    assert not contact[~touch].any()
+
+
+@pytest.mark.parametrize("fusion_kernel", ["compiled", "numpy"])
+def test_the_ceiling_holds_no_false_contact_beyond_its_window(fusion_kernel):
+    """A step of the pose curve the guess knows (the arm jumps from where it read 60 pF to a pose it
+    extrapolates 63.2 pF for, reading 63): against the window's readings alone that reads as contact,
+    but no reading of a hand near enters the ceiling's window, so the guess stands again after it."""
+    model = ModelConfig(min_samples=10**6, gamma=10**5)
+    fu = Fusion(1, 1, model, FusionConfig(learning_ceiling_pf=0.0), fusion_kernel=fusion_kernel)
+    t = np.arange(0, 16, PERIOD_S)
+    q = np.where(t < 10, -0.5 + 0.5 * np.sin(1.1 * t), np.minimum((t - 10) * 2.0, 0.8))
+    env = 60 + np.where(q < 0, 3 * (q + 1) ** 2, 3.0)
+    steps = [fu.step(float(a), [e], [float(x)]) for a, e, x in zip(t, env, q, strict=True)]
+    contact = np.array([d.contact[0] for d in steps])
+    assert not contact[(t > 2) & (t < 10)].any()
+    assert contact[(t >= 10) & (t < 10.6)].any()  # the scenario does meet the ceiling
+    assert not contact[t > 10.0 + 0.5 + 0.1].any()  # the window (learning_floor_s), then the guess

@@ -97,10 +97,11 @@ def _same(a: Decisions, b: Decisions, i: int) -> None:
     bank_kernel=st.sampled_from(["compiled", "numpy"]),
     hold_drop=st.booleans(),
     memory=st.sampled_from([(0.0, 1024), (0.05, 1024), (0.3, 1024), (0.3, 2)]),
+    ceiling_pf=st.sampled_from([-1.0, 0.0, 0.25, 2.0]),
 )
 def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
     seed, k, nj, with_device, optional_fields, floor_s, prox_debounce, debounce, learn_while_still,
-    bank_kernel, hold_drop, memory,
+    bank_kernel, hold_drop, memory, ceiling_pf,
 ):  # fmt: skip
     """The compiled Fusion (one call a frame on a compiled bank, three on the bank's numpy path)
     against the numpy Fusion on a bank alike."""
@@ -113,6 +114,7 @@ def test_compiled_fusion_decides_as_the_numpy_path(  # noqa: PLR0913
         debounce=debounce,
         learning_memory_rad=memory[0],  # (2 cells: the table full, old cells overwritten)
         learning_memory_cells=memory[1],
+        learning_ceiling_pf=ceiling_pf,
     )
     fast, slow = (
         Fusion(k, nj, model, cfg, fusion_kernel=kern, kernel=bank_kernel) for kern in ("compiled", "numpy")

@@ -134,3 +134,9 @@ def test_a_steep_pose_curve_seen_before_is_no_touch_and_a_touch_there_still_is(f
 def test_a_bad_memory_setting_is_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
         FusionConfig(**{field: value})
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, 101.0, True])
+def test_a_bad_ceiling_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="learning_ceiling_pf"):
+        FusionConfig(learning_ceiling_pf=value)
