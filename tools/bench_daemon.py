@@ -15,7 +15,9 @@ loop (select() and recv() on the same socket:// link, the bytes discarded, no ca
 the same board's frames for as long. Each is shown for the whole run and after
 its first WARM_S (the one-off loading of the compiled kernels and modules at the first frames).
 Between the two, the same frames one at a time, back to back and 10 ms apart (as live), next to a
-plain Python loop timed the same way: what waking up every 10 ms costs on this machine.
+plain Python loop timed the same way: what waking up every 10 ms costs on this machine; and one
+compiled call, three numpy reductions and three new numpy arrays timed alike: each kind of call a
+frame makes costs 20-30x more on a frame that arrives cold than back to back (2026-12-25).
 """
 
 from __future__ import annotations
@@ -25,13 +27,17 @@ import dataclasses
 import math
 import random
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import numba
+import numpy as np
 from capskin.config import JointsConfig, SensorConfig, default_config
 from capskin.joints.sources import JointInput
 from capskin.link.session import DeviceMessage
@@ -44,6 +50,12 @@ from capskin.record.mcap_writer import Recorder
 
 PERIOD_S = 0.01
 CH = ChannelConfig("e", **TANK_DEFAULTS)
+_SMALL = np.arange(4.0)
+
+
+@numba.njit(cache=True)
+def _noop_kernel(a, b):  # noqa: ANN001, ANN202 - compiled
+    return a[0] + b[0]
 
 
 def make_frames(k: int, n: int) -> tuple[Hello, bytes, bytes]:
@@ -158,6 +170,36 @@ def loop_us(gap_s: float) -> float:
     return total / 300 / 1e3
 
 
+def _one_compiled_call() -> None:
+    _noop_kernel(_SMALL, _SMALL)
+
+
+def _three_reductions() -> None:
+    _SMALL.sum()
+    _SMALL.max()
+    np.isfinite(_SMALL).all()
+
+
+def _three_new_arrays() -> None:
+    np.empty(4)
+    np.zeros(4)
+    np.array([1.0, 2.0])
+
+
+def wake_us(work: Callable[[], None], gap_s: float, runs: int = 200) -> float:
+    """Median CPU µs of one call of `work`, `gap_s` of sleep before each (the first 20 not counted):
+    what one kind of call costs on a frame that arrives cold."""
+    work()
+    times = []
+    for _ in range(runs):
+        if gap_s:
+            time.sleep(gap_s)
+        c0 = time.thread_time_ns()
+        work()
+        times.append(time.thread_time_ns() - c0)
+    return statistics.median(times[20:]) / 1e3
+
+
 def apart_table(k: int = 4, frames: int = 400) -> None:
     print()
     print(f"one frame at a time, {k} sensors, pipeline + Fusion + MCAP (CPU µs/frame of this thread)")
@@ -171,6 +213,13 @@ def apart_table(k: int = 4, frames: int = 400) -> None:
     near, apart = loop_us(0.0), loop_us(PERIOD_S)
     label = "a 300-iteration Python loop (no capskin code)"
     print(f"| {label} | {near:.1f} | {apart:.1f} | {apart / near:.1f}x |")
+    for work, label in (
+        (_one_compiled_call, "one call of a compiled (numba) function, 2 small arrays (median)"),
+        (_three_reductions, "three numpy reductions of a 4-element array (median)"),
+        (_three_new_arrays, "three small new numpy arrays (median)"),
+    ):
+        near, apart = wake_us(work, 0.0), wake_us(work, PERIOD_S)
+        print(f"| {label} | {near:.1f} | {apart:.1f} | {apart / near:.1f}x |")
 
 
 STAGES = (
