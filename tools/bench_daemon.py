@@ -17,7 +17,7 @@ its first WARM_S (the one-off loading of the compiled kernels and modules at the
 Between the two, the same frames one at a time, back to back and 10 ms apart (as live), next to a
 plain Python loop timed the same way: what waking up every 10 ms costs on this machine; and one
 compiled call, three numpy reductions and three new numpy arrays timed alike: each kind of call a
-frame makes costs 20-30x more on a frame that arrives cold than back to back (2026-12-25).
+frame makes costs 20-45x more on a frame that arrives cold than back to back (2026-12-25).
 """
 
 from __future__ import annotations
