@@ -356,18 +356,23 @@ def test_a_touch_during_the_arbitration_is_learnt_by_no_fit(fusion_kernel):
     assert worst < 0.1, f"the reference read {worst:.2f} pF above the environment after the touch"
 
 
-def _object_taken_away_then_touch(ceiling_pf: float, fusion_kernel: str):
+def _object_taken_away_then_touch(
+    ceiling_pf: float, fusion_kernel: str, drop_pf: float = 3.0, touch_pf: float = 1.8, seed: int = 0
+):
     """Always "learning", and not learning while still: the arm sweeps, stands, an object is taken
-    away at 12 s (the guess is left 3 pF above the readings), a 1.8 pF touch from 15 s to 17 s."""
+    away at 12 s (the guess is left `drop_pf` above the readings), a `touch_pf` touch from 15 s to
+    17 s (0: none); 0.01 pF of noise."""
     model = ModelConfig(min_samples=10**6, gamma=10**5, learn_while_still=False)
     fu = Fusion(1, 1, model, FusionConfig(learning_ceiling_pf=ceiling_pf), fusion_kernel=fusion_kernel)
     t = np.arange(0, 20, PERIOD_S)
     q = np.where(t < 8, 0.8 * np.sin(0.8 * t), 0.8 * np.sin(6.4))
-    env = 60 + 0.5 * np.sin(2 * q) - np.where(t >= 12, 3.0, 0.0)
+    env = 60 + 0.5 * np.sin(2 * q) - np.where(t >= 12, drop_pf, 0.0)
+    env = env + np.random.default_rng(seed).normal(0.0, 0.01, t.size)
     touch = (t >= 15) & (t < 17)
-    out = [fu.step(float(a), [e + 1.8 * h], [float(x)]) for a, e, h, x in zip(t, env, touch, q, strict=True)]
+    c = env + touch_pf * touch
+    out = [fu.step(float(a), [ci], [float(x)]) for a, ci, x in zip(t, c, q, strict=True)]
     assert {d.mode[0] for d in out[1:]} == {MODE_LEARNING}
-    assert out[1490].base_pf[0] - env[1490] > 2.9  # the guess: 3 pF above the environment
+    assert out[1490].base_pf[0] - env[1490] > drop_pf - 0.1  # the guess: drop_pf above the environment
     return t, touch, np.array([d.contact[0] for d in out])
 
 
@@ -397,3 +402,23 @@ def test_the_ceiling_holds_no_false_contact_beyond_its_window(fusion_kernel):
     assert not contact[(t > 2) & (t < 10)].any()
     assert contact[(t >= 10) & (t < 10.6)].any()  # the scenario does meet the ceiling
     assert not contact[t > 10.0 + 0.5 + 0.1].any()  # the window (learning_floor_s), then the guess
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    drop_pf=st.floats(0.0, 5.0),
+    touch_pf=st.floats(1.3, 3.0),
+    seed=st.integers(0, 2**31 - 1),
+    fusion_kernel=st.sampled_from(["compiled", "numpy"]),
+)
+def test_with_the_ceiling_a_touch_is_seen_under_any_guess_and_no_guess_makes_one(
+    drop_pf, touch_pf, seed, fusion_kernel
+):
+    """However far the guess stands above the readings, a touch 1.3-3 pF above them is contact within
+    the debounce's two conversions, and held for the floor's window; with no touch, none."""
+    t, touch, contact = _object_taken_away_then_touch(0.0, fusion_kernel, drop_pf, touch_pf, seed)
+    assert contact[(t >= 15.0) & (t < 15.0 + 2 * PERIOD_S + 1e-9)].any(), "touch not seen within the debounce"
+    assert contact[(t >= 15.03) & (t < 15.45)].all()
+    assert not contact[~touch].any()
+    t, touch, contact = _object_taken_away_then_touch(0.0, fusion_kernel, drop_pf, 0.0, seed)
+    assert not contact.any()
