@@ -25,6 +25,9 @@ Which reference is in charge (`mode`):
   the first seconds of motion, so that the pose model can learn it; that is exactly the time it is in
   "learning". A learning sensor is never "all clear": proximity and contact are still computed
   against the best value available (so a large change still alarms), and `base_valid` is False.
+  Contact there is a step: above the reading's own floor over `learning_floor_s`, and above the
+  guess only as far as the guess stands no higher than the window's readings with no hand near
+  (`learning_ceiling_pf`: a guess far high, at a pose the fit does not know, hid touches).
 
 After a stop, where the device is not fresh and the trusted pose model sees nothing
 (proximity <= recal_max_proximity), `recalibrate` asks for the device's `recalibrate` command
