@@ -6,8 +6,10 @@
 The floor reads the same CSV with the csv module and writes one JSON line of the same shape per
 row (every sensor's c, base, proximity, contact, mode, degraded...), with no model: what any
 replay must cost. Both run as subprocesses, as a user runs them; CPU is user + system time of the
-child (resource.getrusage), so the load of other processes does not count. Prints figures,
-asserts nothing; the goal (issue: replay <= 3x its I/O floor) is printed as met or not.
+child (resource.getrusage), so the load of other processes does not count. The floor and the
+replay runs alternate (the shared VM's speed drifts by tens of % between runs) and the minimum of
+each is compared; each pair's own ratio is printed too. Prints figures, asserts nothing; the goal
+(issue: replay <= 3x its I/O floor) is printed as met or not.
 """
 
 from __future__ import annotations
@@ -87,8 +89,10 @@ def main() -> int:
         write_config(cfg, sensors, joints)
         replay = [str(CAPSKIN), "replay", str(csv_path), "--config", str(cfg), "--jsonl", "--no-progress"]
         floor = [sys.executable, "-c", FLOOR, str(csv_path), ",".join(sensors), ",".join(joints)]
-        t_floor = min(child_cpu_s(floor) for _ in range(args.repeats))
-        t_replay = min(child_cpu_s(replay) for _ in range(args.repeats))
+        runs = [(child_cpu_s(floor), child_cpu_s(replay)) for _ in range(args.repeats)]  # interleaved:
+        t_floor = min(f for f, _ in runs)  # the machine's speed drifts between runs (shared VM)
+        t_replay = min(r for _, r in runs)
+        pairs = " ".join(f"{r / f:.1f}x" for f, r in runs)
     n = args.frames
     ratio = t_replay / t_floor
     print(f"## CSV replay, {n} frames x {args.sensors} sensors, {args.joints} joints", end="")
@@ -98,6 +102,7 @@ def main() -> int:
     floor_name = "I/O floor: csv module + the same JSON lines, no model"
     print(f"| {floor_name} | {t_floor:.2f} | {n / t_floor:,.0f} | 1.00x |")
     print(f"| `capskin replay FILE.csv --jsonl` | {t_replay:.2f} | {n / t_replay:,.0f} | {ratio:.1f}x |")
+    print(f"\neach run's replay over the floor run just before it: {pairs}")
     print(f"\ngoal replay <= 3x its I/O floor: {'met' if ratio <= 3 else 'NOT met'} ({ratio:.1f}x)")
     return 0
 
