@@ -306,11 +306,9 @@ class Fusion:
         if not math.isfinite(t_s):
             return
         j = self._recent_pos
-        have = self._recent_t[j - 1] > -math.inf
-        none = np.full(self.n_sensors, np.nan)
-        prev = self._recent_c[j - 1] if have else none
+        prev = self._recent_c[j - 1] if self._recent_t[j - 1] > -math.inf else np.full(self.n_sensors, np.nan)
         self._recent_c[j] = np.where(contact, prev, c)  # a held contact repeats the value before it
-        self._recent_h[j] = np.where(contact, np.nan, c)
+        self._recent_h[j] = np.where(contact, np.nan, c)  # the ceiling's: no reading while a hand is near
         self._recent_t[j] = t_s
         self._recent_pos = (j + 1) % FLOOR_RING
 

@@ -323,7 +323,7 @@ def after_bank(  # noqa: ANN201, PLR0913, PLR0915 - compiled, Fusion's state pas
         if floor_s > 0 and in_learning:  # the reading's own minimum over learning_floor_s
             since = t_s - floor_s
             low = np.nan
-            high = np.nan  # and its highest since the last hand near (none while one is)
+            high = np.nan  # and its highest reading with no hand near (the ceiling)
             for r in range(ring):
                 if recent_t[r] >= since:
                     v = recent_c[r, i]
