@@ -155,19 +155,11 @@ def apart_us(k: int, hello: Hello, hello_bytes: bytes, data: bytes, tmp: Path, g
     return cpu_ns / (len(frames) - 100) / 1e3
 
 
-def loop_us(gap_s: float) -> float:
-    """CPU µs of a plain 300-iteration Python loop, `gap_s` of sleep before each of 300 runs: the
-    machine's own cost of waking up, with no capskin code in it."""
-    total = 0
-    for _ in range(300):
-        if gap_s:
-            time.sleep(gap_s)
-        c0 = time.thread_time_ns()
-        acc = 0
-        for i in range(300):
-            acc += i
-        total += time.thread_time_ns() - c0
-    return total / 300 / 1e3
+def _python_loop() -> None:
+    """A plain 300-iteration Python loop: the machine's own cost of waking up, no capskin code."""
+    acc = 0
+    for i in range(300):
+        acc += i
 
 
 def _one_compiled_call() -> None:
@@ -210,10 +202,8 @@ def apart_table(k: int = 4, frames: int = 400) -> None:
         near = apart_us(k, hello, hb, data, Path(d), 0.0)
         apart = apart_us(k, hello, hb, data, Path(d), PERIOD_S)
     print(f"| one frame | {near:.0f} | {apart:.0f} | {apart / near:.1f}x |")
-    near, apart = loop_us(0.0), loop_us(PERIOD_S)
-    label = "a 300-iteration Python loop (no capskin code)"
-    print(f"| {label} | {near:.1f} | {apart:.1f} | {apart / near:.1f}x |")
     for work, label in (
+        (_python_loop, "a 300-iteration Python loop, no capskin code (median)"),
         (_one_compiled_call, "one call of a compiled (numba) function, 2 small arrays (median)"),
         (_three_reductions, "three numpy reductions of a 4-element array (median)"),
         (_three_new_arrays, "three small new numpy arrays (median)"),
