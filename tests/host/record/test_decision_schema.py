@@ -228,6 +228,9 @@ def test_foxglove_output_is_valid_against_the_advertised_schema():
 
     sink = FoxgloveSink(port=0)
     records = run_pipeline(FRAMES, joints="fresh")
+    # the channel exists before the client connects: one made while the client's connection is
+    # being set up was advertised to it but unknown to its subscribe (6 of 25 runs on a busy machine)
+    sink.send(schemas.DECISIONS_TOPIC, records[0], 1, 1)
     client = FoxgloveClient(sink.port)
     stop = threading.Event()
 
